@@ -1,0 +1,163 @@
+"""Stevens & Lewis / NASA TP-1538 low-fidelity F-16 aerodynamics from the published tables.
+
+All numbers come from ``flightctl/data/stevens_lewis.json`` (key ``aero_tables``); the build-up
+follows its ``force_moment_buildup_in_words``. The tables take angles in degrees, so the radian
+inputs are converted here with ``flightctl.units.rad2deg`` (180/pi; see ``coefficients``).
+Lookups are the piecewise-linear CasADi expressions of ``lookup.py`` (linear extrapolation beyond
+the breakpoints, as in the book's Fortran), so the same code runs on floats and on ``SX``/``MX``.
+
+Two table variants:
+
+* ``"book"``: the ``data`` / ``value_used`` entries, which reproduce S&L Table 3.5-2;
+* ``"eam"``: E. A. Morelli's MATLAB / NASA DAVE-ML variant (the older CL table and the
+  ``alternative`` values of DLDR, DNDA and the two disputed DAMP entries), which reproduces the
+  17 DAVE-ML check cases.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from functools import cache
+from typing import ClassVar
+
+import casadi as ca
+import numpy as np
+
+from flightctl.data import load
+from flightctl.model.aero.base import AeroCoefficients
+from flightctl.model.aero.lookup import lookup_1d, lookup_2d
+from flightctl.units import deg2rad, rad2deg
+
+VARIANTS = ("book", "eam")
+"""allowed values of ``TableAero.variant``"""
+
+# Constants of the CY and CZ formulas (no tables; see aero_tables.CY/CZ "description").
+_CY_BETA = -0.02  # per deg of beta
+_CY_AIL = 0.021  # per full aileron (ail/20)
+_CY_RDR = 0.086  # per full rudder (rdr/30)
+_CZ_BETA_DEG = 57.3  # CZ0 * (1 - (beta/57.3)^2), beta in deg
+_CZ_EL = 0.19  # -0.19 * el/25
+_EL_FULL_DEG = 25.0
+_AIL_FULL_DEG = 20.0  # DLDA/DNDA/CY are per full 20-deg aileron
+_RDR_FULL_DEG = 30.0  # DLDR/DNDR/CY are per full 30-deg rudder
+
+_DATA = load("stevens_lewis")
+_AERO = _DATA["aero_tables"]
+_ALPHA_DEG = tuple(_AERO["CX"]["col_breakpoints_alpha_deg"])
+_BETA_DEG = tuple(_AERO["DLDA"]["row_breakpoints_beta_deg"])
+
+
+def _set_alternative(table: np.ndarray, variant: dict, row_pattern: str, row_labels) -> None:
+    """Put ``variant["alternative"]`` into ``table`` at the place named by ``variant["entry"]``.
+
+    The entry text names the row (matched by ``row_pattern`` against ``row_labels``) and the
+    alpha column, e.g. "beta=-10, alpha=30" or "Cmq at alpha=-5 (...)". The value found there
+    must equal ``value_used``, which guards against a misread entry.
+    """
+    entry = variant["entry"]
+    row, col = re.search(row_pattern, entry), re.search(r"alpha=(-?\d+)", entry)
+    labels = [str(x) for x in row_labels]
+    if row is None or col is None or row.group(1) not in labels:
+        raise ValueError(f"cannot locate table variant entry {entry!r}")
+    i, j = labels.index(row.group(1)), _ALPHA_DEG.index(int(col.group(1)))
+    if not np.isclose(table[i, j], variant["value_used"]):
+        raise ValueError(f"variant entry {entry!r} does not hold value_used")
+    table[i, j] = variant["alternative"]
+
+
+@cache
+def _tables(variant: str) -> dict[str, np.ndarray]:
+    """NumPy copies of the aero tables for ``variant`` (built once per variant)."""
+    t = {k: np.array(_AERO[k]["data"], dtype=float) for k in ("CX", "CM", "CN", "DLDA", "DNDR")}
+    t["CZ0"] = np.array(_AERO["CZ"]["CZ0"], dtype=float)
+    for k in ("CL", "DLDR", "DNDA", "DAMP"):
+        t[k] = np.array(_AERO[k]["data"], dtype=float)
+    if variant == "eam":
+        t["CL"] = np.array(_AERO["CL"]["variant_older"]["data"], dtype=float)
+        for k in ("DLDR", "DNDA"):
+            for v in _AERO[k]["variants"]:
+                _set_alternative(t[k], v, r"beta=(-?\d+)", _BETA_DEG)
+        damp = _AERO["DAMP"]
+        for v in damp["variants"]:
+            _set_alternative(t["DAMP"], v, r"^(\w+) at", damp["row_names"])
+    for a in t.values():
+        a.flags.writeable = False
+    return t
+
+
+@dataclass(frozen=True)
+class TableAero:
+    """Stevens & Lewis table aerodynamics (``AeroModel``), ``variant`` "book" or "eam"."""
+
+    variant: str = "book"
+    """"book" (reproduces S&L Table 3.5-2) or "eam" (Morelli's MATLAB / DAVE-ML tables)"""
+
+    name: ClassVar[str] = "tables"
+    alpha_range_rad: ClassVar[tuple[float, float]] = (
+        deg2rad(min(_ALPHA_DEG)),
+        deg2rad(max(_ALPHA_DEG)),
+    )
+    """alpha range of the tables, -10..45 deg [rad]; outside it results are extrapolated"""
+    beta_range_rad: ClassVar[tuple[float, float]] = (
+        deg2rad(min(_BETA_DEG)),
+        deg2rad(max(_BETA_DEG)),
+    )
+    """beta range of the tables, -30..30 deg [rad]"""
+    xcgr: ClassVar[float] = _DATA["mass_and_geometry"]["xcgr"]
+    """reference c.g. of the moment tables [fraction of cbar]"""
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown TableAero variant {self.variant!r}; use one of {VARIANTS}")
+
+    def coefficients(
+        self, alpha, beta, p, q, r, vt, de, da, dr, xcg: float, b: float, cbar: float
+    ) -> AeroCoefficients:
+        """Body-axis coefficients about the actual c.g.
+
+        alpha, beta, de, da, dr [rad]; p, q, r [rad/s]; vt [ft/s]; xcg [fraction of cbar];
+        b, cbar [ft]. Floats, NumPy values or CasADi ``SX``/``MX`` (float inputs give 1x1
+        ``casadi.DM`` results). Degrees are formed with 180/pi: the DAVE-ML check cases are
+        given in degrees, and 180/pi inverts the test's pi/180 exactly, whereas the Fortran
+        RTOD = 57.29578 would add a relative error of 8.5e-9 (below every printed digit).
+        """
+        t = _tables(self.variant)
+        a_deg, b_deg = rad2deg(alpha), rad2deg(beta)
+        el, ail, rdr = rad2deg(de), rad2deg(da), rad2deg(dr)
+        dail, drdr = ail / _AIL_FULL_DEG, rdr / _RDR_FULL_DEG
+        alphas, betas = _ALPHA_DEG, _BETA_DEG
+        els = _AERO["CX"]["row_breakpoints_de_deg"]
+        abs_betas = _AERO["CL"]["row_breakpoints_abs_beta_deg"]
+
+        cx = lookup_2d(el, a_deg, els, alphas, t["CX"])
+        cy = _CY_BETA * b_deg + _CY_AIL * dail + _CY_RDR * drdr
+        cz = lookup_1d(a_deg, alphas, t["CZ0"]) * (1 - (b_deg / _CZ_BETA_DEG) ** 2)
+        cz = cz - _CZ_EL * el / _EL_FULL_DEG
+        s_beta, abs_beta = ca.sign(b_deg), ca.fabs(b_deg)
+        cl = (
+            s_beta * lookup_2d(abs_beta, a_deg, abs_betas, alphas, t["CL"])
+            + lookup_2d(b_deg, a_deg, betas, alphas, t["DLDA"]) * dail
+            + lookup_2d(b_deg, a_deg, betas, alphas, t["DLDR"]) * drdr
+        )
+        cm = lookup_2d(el, a_deg, els, alphas, t["CM"])
+        cn = (
+            s_beta * lookup_2d(abs_beta, a_deg, abs_betas, alphas, t["CN"])
+            + lookup_2d(b_deg, a_deg, betas, alphas, t["DNDA"]) * dail
+            + lookup_2d(b_deg, a_deg, betas, alphas, t["DNDR"]) * drdr
+        )
+
+        # Damping (rates in rad/s), then the c.g. shift with the total CZ and CY.
+        d = {
+            k: lookup_1d(a_deg, alphas, row)
+            for k, row in zip(_AERO["DAMP"]["row_names"], t["DAMP"], strict=True)
+        }
+        cq = cbar * q / (2 * vt)
+        b2v = b / (2 * vt)
+        cx = cx + cq * d["CXq"]
+        cy = cy + b2v * (d["CYr"] * r + d["CYp"] * p)
+        cz = cz + cq * d["CZq"]
+        cl = cl + b2v * (d["Clr"] * r + d["Clp"] * p)
+        cm = cm + cq * d["Cmq"] + cz * (self.xcgr - xcg)
+        cn = cn + b2v * (d["Cnr"] * r + d["Cnp"] * p) - cy * (self.xcgr - xcg) * cbar / b
+        return AeroCoefficients(cx, cy, cz, cl, cm, cn)
