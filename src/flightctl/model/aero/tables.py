@@ -32,18 +32,13 @@ from flightctl.units import deg2rad, rad2deg
 VARIANTS = ("book", "eam")
 """allowed values of ``TableAero.variant``"""
 
-# Constants of the CY and CZ formulas (no tables; see aero_tables.CY/CZ "description").
-_CY_BETA = -0.02  # per deg of beta
-_CY_AIL = 0.021  # per full aileron (ail/20)
-_CY_RDR = 0.086  # per full rudder (rdr/30)
-_CZ_BETA_DEG = 57.3  # CZ0 * (1 - (beta/57.3)^2), beta in deg
-_CZ_EL = 0.19  # -0.19 * el/25
-_EL_FULL_DEG = 25.0
-_AIL_FULL_DEG = 20.0  # DLDA/DNDA/CY are per full 20-deg aileron
-_RDR_FULL_DEG = 30.0  # DLDR/DNDR/CY are per full 30-deg rudder
-
 _DATA = load("stevens_lewis")
 _AERO = _DATA["aero_tables"]
+# Constants of the CY and CZ formulas and the table normalisations (structured copies of the
+# "description" texts in the data file).
+_CY = _AERO["CY"]["coefficients_per_deg"]
+_CZ = _AERO["CZ"]["elevator_term"]
+_FULL = _AERO["full_deflections_deg"]
 _ALPHA_DEG = tuple(_AERO["CX"]["col_breakpoints_alpha_deg"])
 _BETA_DEG = tuple(_AERO["DLDA"]["row_breakpoints_beta_deg"])
 
@@ -125,15 +120,17 @@ class TableAero:
         t = _tables(self.variant)
         a_deg, b_deg = rad2deg(alpha), rad2deg(beta)
         el, ail, rdr = rad2deg(de), rad2deg(da), rad2deg(dr)
-        dail, drdr = ail / _AIL_FULL_DEG, rdr / _RDR_FULL_DEG
+        dail, drdr = ail / _FULL["aileron"], rdr / _FULL["rudder"]
         alphas, betas = _ALPHA_DEG, _BETA_DEG
         els = _AERO["CX"]["row_breakpoints_de_deg"]
         abs_betas = _AERO["CL"]["row_breakpoints_abs_beta_deg"]
 
         cx = lookup_2d(el, a_deg, els, alphas, t["CX"])
-        cy = _CY_BETA * b_deg + _CY_AIL * dail + _CY_RDR * drdr
-        cz = lookup_1d(a_deg, alphas, t["CZ0"]) * (1 - (b_deg / _CZ_BETA_DEG) ** 2)
-        cz = cz - _CZ_EL * el / _EL_FULL_DEG
+        cy = (
+            _CY["beta_deg"] * b_deg + _CY["per_full_aileron"] * dail + _CY["per_full_rudder"] * drdr
+        )
+        cz = lookup_1d(a_deg, alphas, t["CZ0"]) * (1 - (b_deg / _CZ["beta_scale_deg"]) ** 2)
+        cz = cz + _CZ["per_full_elevator"] * el / _FULL["elevator"]
         s_beta, abs_beta = ca.sign(b_deg), ca.fabs(b_deg)
         cl = (
             s_beta * lookup_2d(abs_beta, a_deg, abs_betas, alphas, t["CL"])

@@ -1,0 +1,110 @@
+"""Compile CasADi functions to C shared libraries, cached on disk.
+
+A function is generated to C, compiled once with the system C compiler (``-O3``) and loaded
+through ``casadi.external``. The library is stored under a cache directory keyed by a hash of the
+function's serialised form, so a second process that builds the same structure loads it at once.
+Without a C compiler the CasADi virtual machine is used, with a one-line warning.
+
+Cache directory: ``$FLIGHTCTL_CACHE_DIR`` or ``~/.cache/flightctl``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+_LOADED: dict[str, ca.Function] = {}
+
+
+def cache_dir() -> Path:
+    """Where compiled libraries are kept."""
+    root = os.environ.get("FLIGHTCTL_CACHE_DIR") or Path.home() / ".cache" / "flightctl"
+    return Path(root)
+
+
+def c_compiler() -> str | None:
+    """The C compiler to use ($CC, then cc, gcc, clang), or None."""
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+@dataclass(frozen=True)
+class CompileInfo:
+    """How a function was made available."""
+
+    backend: str
+    """"compiled" (C via gcc/clang) or "vm" (CasADi virtual machine)"""
+    cached: bool
+    """the compiled library came from the disk cache"""
+    path: str = ""
+    """the shared library"""
+
+
+def function_key(fun: ca.Function) -> str:
+    """A hash identifying the function's structure (its serialised form) and the CasADi version."""
+    h = hashlib.sha256(fun.serialize().encode() if isinstance(fun.serialize(), str)
+                       else bytes(fun.serialize()))
+    h.update(ca.__version__.encode())
+    return h.hexdigest()[:20]
+
+
+def compile_function(fun: ca.Function, flags: tuple[str, ...] = ("-O3", "-march=native"),
+                     allow_vm: bool = True) -> tuple[ca.Function, CompileInfo]:
+    """A compiled, disk-cached equivalent of ``fun`` (or ``fun`` itself on the VM fallback)."""
+    key = f"{fun.name()}_{function_key(fun)}"
+    if key in _LOADED:
+        return _LOADED[key], CompileInfo("compiled", True, str(cache_dir() / f"{key}.so"))
+    lib = cache_dir() / f"{key}.so"
+    cached = lib.exists()
+    if not cached:
+        cc = c_compiler()
+        if cc is None:
+            if not allow_vm:
+                raise RuntimeError("no C compiler found (set CC or install gcc)")
+            warnings.warn("flightctl: no C compiler found; using the slower CasADi virtual "
+                          "machine (install gcc to compile)", RuntimeWarning, stacklevel=2)
+            return fun, CompileInfo("vm", False)
+        _build(fun, key, lib, cc, flags)
+    compiled = ca.external(fun.name(), str(lib))
+    _LOADED[key] = compiled
+    return compiled, CompileInfo("compiled", cached, str(lib))
+
+
+def _build(fun: ca.Function, key: str, lib: Path, cc: str, flags: tuple[str, ...]) -> None:
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="flightctl-cc-") as tmp:
+        src = Path(tmp) / f"{key}.c"
+        gen = ca.CodeGenerator(src.name, {"with_header": False})
+        gen.add(fun)
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            gen.generate()
+        finally:
+            os.chdir(cwd)
+        out = Path(tmp) / f"{key}.so"
+        cmd = [cc, "-shared", "-fPIC", *flags, "-o", str(out), str(src), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0 and "-march=native" in flags:
+            # Some compilers reject -march=native; retry portable.
+            cmd = [c for c in cmd if c != "-march=native"]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {fun.name()} failed: {proc.stderr.strip()[:500]}")
+        # Atomic publish: concurrent processes never see a half-written library.
+        tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
+        shutil.copyfile(out, tmp_lib)
+        os.replace(tmp_lib, lib)
+
+
+__all__ = ["CompileInfo", "cache_dir", "c_compiler", "compile_function", "function_key"]
