@@ -48,6 +48,8 @@ class F16Params:
     """"rounded" (the book's printed c1..c9) or "exact" (computed from the inertias)"""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.xcg, (int, float)):
+            return  # symbolic parameters (inputs of a compiled function) are not checked here
         if not 0.0 < self.xcg < 1.0:
             raise ValueError(f"xcg = {self.xcg} is outside (0, 1): give it as a fraction of cbar")
         if self.mass_slug <= 0.0:

@@ -1,0 +1,35 @@
+"""A simple airspeed-hold autothrottle (theory note Sec. 7).
+
+The paper's controller commands the three surfaces only and assumes constant V (Assumption 2).
+A PI loop on airspeed keeps that assumption approximately true in the full 6-DOF plant:
+throttle = throttle_trim + kp (V_ref - V) + ki * integral(V_ref - V), limited to 0..1, with the
+integrator frozen while the throttle is saturated (anti-windup).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+
+@dataclass(frozen=True)
+class Autothrottle:
+    """PI airspeed hold."""
+
+    kp_per_fps: float = 0.02
+    """proportional gain [throttle per ft/s]"""
+    ki_per_fps_s: float = 0.005
+    """integral gain [throttle per ft]"""
+
+    def __post_init__(self) -> None:
+        if self.kp_per_fps < 0 or self.ki_per_fps_s < 0:
+            raise ValueError("autothrottle gains must be non-negative")
+
+    def law(self, v_ref, vt, integral, throttle_trim):
+        """(throttle in 0..1, d(integral)/dt [ft/s])."""
+        err = v_ref - vt
+        raw = throttle_trim + self.kp_per_fps * err + self.ki_per_fps_s * integral
+        throttle = ca.fmin(ca.fmax(raw, 0.0), 1.0)
+        saturated = ca.logic_or(ca.logic_and(raw >= 1.0, err > 0), ca.logic_and(raw <= 0.0, err < 0))
+        return throttle, ca.if_else(saturated, 0.0, err)

@@ -1,0 +1,128 @@
+"""Backstepping controller of Theorem 1 (Eqs. 27-29; theory note Sec. 2).
+
+    z1  = x1 - x1d
+    x2d = g1^-1 [-k1 z1 - f1 - f1g + x1d_dot]                                   (28)
+    z2  = x2 - x2d
+    A   = f2 + f2a x2 - (dx2d/dx1) x1_dot_m - (dx2d/dx3) f3 x2
+          - g1^-1 [k1 x1d_dot + x1d_ddot]                                       (29)
+    u   = g2^-1 [-k2 z2 - g1a^T z1 - g1^T z1 - A]                               (27)
+
+The partials of x2d are exact CasADi Jacobians at fixed (x1d, x1d_dot, V, T). The term
+(dx2d/dV) V_dot is neglected as in the paper unless ``include_vdot_term``. The same pieces serve
+the adaptive controller (with the modeled f2, f2a, g2: Eqs. 43-44) and the two-timescale baseline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from flightctl.analysis.affine import AffineSplit, split_terms
+from flightctl.model.dynamics import F16
+from flightctl.model.state import NX, X
+
+
+@dataclass(frozen=True)
+class BacksteppingGains:
+    """Design parameters of Theorem 1 (the paper's values by default)."""
+
+    k1: float = 3.0
+    """outer (x1) error gain [1/s]"""
+    k2: float = 8.0
+    """inner (x2) error gain [1/s]"""
+    include_vdot_term: bool = False
+    """add -(dx2d/dV) V_dot to A (the paper neglects it, Assumption 2)"""
+
+    def __post_init__(self) -> None:
+        if not (self.k1 > 0 and self.k2 > 0):
+            raise ValueError(f"gains k1 = {self.k1}, k2 = {self.k2} must be positive")
+
+
+@dataclass(frozen=True)
+class BacksteppingTerms:
+    """Everything the laws of Theorems 1 and 2 need at one instant (CasADi expressions)."""
+
+    split: AffineSplit
+    """the affine split with the *controller's* moment model"""
+    z1: object
+    z2: object
+    x2d: object
+    a: object
+    """A of Eq. 29 (or A-hat of Eq. 44 with a modeling error)"""
+    x1: object
+    x2: object
+
+
+def _x1(x):
+    return ca.vertcat(x[X.ALPHA], x[X.BETA], x[X.PHI])
+
+
+def _x2(x):
+    return ca.vertcat(x[X.P], x[X.Q], x[X.R])
+
+
+def virtual_control(plant: F16, x, thrust, x1d, x1d_dot, k1: float):
+    """x2d of Eq. 28 (force model only, so it is exact for any moment-model error)."""
+    sp = split_terms(plant, x, thrust)
+    z1 = _x1(x) - x1d
+    return ca.solve(sp.g1, -k1 * z1 - sp.f1 - sp.f1g + x1d_dot), sp
+
+
+def backstepping_terms(plant: F16, x, thrust, ref, gains: BacksteppingGains,
+                       moment_factors=None) -> BacksteppingTerms:
+    """z1, z2, x2d and A (Eq. 29, or A-hat of Eq. 44 when ``moment_factors`` are given).
+
+    ``ref`` = (x1d, x1d_dot, x1d_ddot), each 3x1.
+    """
+    x1d, x1d_dot, x1d_ddot = ref
+    # x2d as a function of the attitude states, for exact partials at fixed commands, V and T.
+    xs = ca.SX.sym("x", NX)
+    x1d_s, x1d_dot_s = ca.SX.sym("x1d", 3), ca.SX.sym("x1d_dot", 3)
+    t_s = ca.SX.sym("thrust")
+    x2d_s, sp_s = virtual_control(plant, xs, t_s, x1d_s, x1d_dot_s, gains.k1)
+    idx = [X.ALPHA, X.BETA, X.PHI, X.THETA, X.VT]
+    jac = ca.jacobian(x2d_s, xs[idx])
+    # x1_dot along the model, h1 u neglected (Assumption 7).
+    x2_s = _x2(xs)
+    x1_dot_m = sp_s.f1 + (sp_s.g1 + sp_s.g1a) @ x2_s + sp_s.f1g
+    x3_dot = sp_s.f3 @ x2_s
+    drift = jac[:, 0:3] @ x1_dot_m + jac[:, 3] * x3_dot[0]
+    cmd_terms = ca.solve(sp_s.g1, gains.k1 * x1d_dot_s)
+    outs = [x2d_s, drift, cmd_terms, jac[:, 4]]
+    if gains.include_vdot_term:
+        outs.append(_vdot_model(plant, xs, t_s))
+    fn = ca.Function("x2d_terms", [xs, t_s, x1d_s, x1d_dot_s], outs)
+    res = fn(x, thrust, x1d, x1d_dot)
+    x2d, drift, cmd_k1 = res[0], res[1], res[2]
+
+    sp = split_terms(plant, x, thrust, moment_factors)
+    x2 = _x2(x)
+    # -g1^-1 [k1 x1d_dot + x1d_ddot] of Eq. 29 (g1 is exact: force/kinematic model).
+    a = sp.f2 + sp.f2a @ x2 - drift - cmd_k1 - ca.solve(sp.g1, x1d_ddot)
+    if gains.include_vdot_term:
+        a = a - res[3] * res[4]
+    return BacksteppingTerms(split=sp, z1=_x1(x) - x1d, z2=x2 - x2d, x2d=x2d, a=a,
+                             x1=_x1(x), x2=x2)
+
+
+def _vdot_model(plant: F16, x, thrust):
+    """V_dot of Eq. 1 with the controller's force model (surfaces' force terms neglected)."""
+    zero_surfaces = ca.vertcat(0.0, 0.0, 0.0, 0.0)
+    xdot = plant.derivative(x, zero_surfaces)
+    # The plant's V_dot uses its own thrust from the power state; that is the engine model
+    # the controller knows, so ``thrust`` is not needed separately here.
+    del thrust
+    return xdot[X.VT]
+
+
+def backstepping_law(terms: BacksteppingTerms, gains: BacksteppingGains):
+    """u of Eq. 27 (surfaces [de, da, dr] in rad), before any saturation."""
+    sp = terms.split
+    nu = -gains.k2 * terms.z2 - (sp.g1a.T + sp.g1.T) @ terms.z1 - terms.a
+    return ca.solve(sp.g2, nu)
+
+
+def lyapunov_v1(terms: BacksteppingTerms):
+    """V1 = (|z1|^2 + |z2|^2)/2 of Eq. 34."""
+    return 0.5 * (ca.sumsqr(terms.z1) + ca.sumsqr(terms.z2))

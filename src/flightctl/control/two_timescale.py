@@ -1,0 +1,28 @@
+"""The two-timescale baseline of the paper's Fig. 1.
+
+Outer loop: x2d by inverting Eq. 13 (the same x2d as Eq. 28). Inner loop: invert Eq. 14 so that
+x2 follows x2d at rate k2, u = g2^-1 [-k2 (x2 - x2d) - f2 - f2a x2]. Unlike Theorem 1 it has no
+x2d_dot feed-forward and no cross term -(g1 + g1a)^T z1: it relies on p, q, r being much faster
+than alpha, beta, phi.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from flightctl.control.backstepping import BacksteppingGains, virtual_control
+from flightctl.model.state import X
+
+
+def two_timescale_law(plant, x, thrust, ref, gains: BacksteppingGains, moment_factors=None):
+    """(u [de, da, dr], z1, z2) of the two-timescale controller."""
+    from flightctl.analysis.affine import split_terms
+
+    x1d, x1d_dot, _ = ref
+    x2d, _ = virtual_control(plant, x, thrust, x1d, x1d_dot, gains.k1)
+    sp = split_terms(plant, x, thrust, moment_factors)
+    x2 = ca.vertcat(x[X.P], x[X.Q], x[X.R])
+    z1 = ca.vertcat(x[X.ALPHA], x[X.BETA], x[X.PHI]) - x1d
+    z2 = x2 - x2d
+    u = ca.solve(sp.g2, -gains.k2 * z2 - sp.f2 - sp.f2a @ x2)
+    return u, z1, z2
