@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from flightctl.control.linalg import solve3
+
 from flightctl.analysis.affine import AffineSplit, split_terms
 from flightctl.model.dynamics import F16
 from flightctl.model.state import NX, X
@@ -66,7 +68,7 @@ def virtual_control(plant: F16, x, thrust, x1d, x1d_dot, k1: float):
     """x2d of Eq. 28 (force model only, so it is exact for any moment-model error)."""
     sp = split_terms(plant, x, thrust)
     z1 = _x1(x) - x1d
-    return ca.solve(sp.g1, -k1 * z1 - sp.f1 - sp.f1g + x1d_dot), sp
+    return solve3(sp.g1, -k1 * z1 - sp.f1 - sp.f1g + x1d_dot), sp
 
 
 def backstepping_terms(plant: F16, x, thrust, ref, gains: BacksteppingGains,
@@ -88,7 +90,7 @@ def backstepping_terms(plant: F16, x, thrust, ref, gains: BacksteppingGains,
     x1_dot_m = sp_s.f1 + (sp_s.g1 + sp_s.g1a) @ x2_s + sp_s.f1g
     x3_dot = sp_s.f3 @ x2_s
     drift = jac[:, 0:3] @ x1_dot_m + jac[:, 3] * x3_dot[0]
-    cmd_terms = ca.solve(sp_s.g1, gains.k1 * x1d_dot_s)
+    cmd_terms = solve3(sp_s.g1, gains.k1 * x1d_dot_s)
     outs = [x2d_s, drift, cmd_terms, jac[:, 4]]
     if gains.include_vdot_term:
         outs.append(_vdot_model(plant, xs, t_s))
@@ -99,7 +101,7 @@ def backstepping_terms(plant: F16, x, thrust, ref, gains: BacksteppingGains,
     sp = split_terms(plant, x, thrust, moment_factors)
     x2 = _x2(x)
     # -g1^-1 [k1 x1d_dot + x1d_ddot] of Eq. 29 (g1 is exact: force/kinematic model).
-    a = sp.f2 + sp.f2a @ x2 - drift - cmd_k1 - ca.solve(sp.g1, x1d_ddot)
+    a = sp.f2 + sp.f2a @ x2 - drift - cmd_k1 - solve3(sp.g1, x1d_ddot)
     if gains.include_vdot_term:
         a = a - res[3] * res[4]
     return BacksteppingTerms(split=sp, z1=_x1(x) - x1d, z2=x2 - x2d, x2d=x2d, a=a,
@@ -120,7 +122,7 @@ def backstepping_law(terms: BacksteppingTerms, gains: BacksteppingGains):
     """u of Eq. 27 (surfaces [de, da, dr] in rad), before any saturation."""
     sp = terms.split
     nu = -gains.k2 * terms.z2 - (sp.g1a.T + sp.g1.T) @ terms.z1 - terms.a
-    return ca.solve(sp.g2, nu)
+    return solve3(sp.g2, nu)
 
 
 def lyapunov_v1(terms: BacksteppingTerms):

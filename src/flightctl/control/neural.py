@@ -21,6 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+
+from flightctl.control.linalg import solve3
 import numpy as np
 
 FORMS = ("R1", "R2", "literal")
@@ -139,12 +141,12 @@ def adaptive_law(terms, weights, gains: AdaptiveGains, k2: float, u_prev=None):
     if gains.form == "R1":
         signal = terms.z2
         rob = robust_term(signal, terms.x1, terms.x2, w, v, gains)
-        u = ca.solve(sp.g2, nu_c + nu_nn + rob)
+        u = solve3(sp.g2, nu_c + nu_nn + rob)
         nn_accel = nu_nn
     else:
         signal = sp.g2.T @ terms.z2 if gains.form == "R2" else terms.z2
         rob = robust_term(signal, terms.x1, terms.x2, w, v, gains)
-        u = ca.solve(sp.g2, nu_c) + nu_nn + rob
+        u = solve3(sp.g2, nu_c) + nu_nn + rob
         nn_accel = sp.g2 @ nu_nn
     rates = weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains)
     zhat = ca.sqrt(ca.sumsqr(w) + ca.sumsqr(v))

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import casadi as ca
 
+from flightctl.control.linalg import solve3
+
 from flightctl.control.backstepping import BacksteppingGains, virtual_control
 from flightctl.model.state import X
 
@@ -24,5 +26,5 @@ def two_timescale_law(plant, x, thrust, ref, gains: BacksteppingGains, moment_fa
     x2 = ca.vertcat(x[X.P], x[X.Q], x[X.R])
     z1 = ca.vertcat(x[X.ALPHA], x[X.BETA], x[X.PHI]) - x1d
     z2 = x2 - x2d
-    u = ca.solve(sp.g2, -gains.k2 * z2 - sp.f2 - sp.f2a @ x2)
+    u = solve3(sp.g2, -gains.k2 * z2 - sp.f2 - sp.f2a @ x2)
     return u, z1, z2

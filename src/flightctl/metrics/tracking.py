@@ -1,0 +1,39 @@
+"""Summary metrics of a closed-loop run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flightctl.sim.trajectory import Trajectory
+
+DEG = 180.0 / math.pi
+CHANNELS = ("alpha", "beta", "phi")
+SURFACES = ("elevator", "aileron", "rudder")
+
+
+def summary(traj: Trajectory, wall_time_s: float | None = None) -> dict:
+    """The run summary of the CLI and campaigns (degrees, JSON-ready)."""
+    err = traj.tracking_error * DEG
+    defl = traj.deflections * DEG
+    good = len(traj.time_s) > 0
+    out = {
+        "controller": traj.controller,
+        "diverged": bool(traj.diverged),
+        "diverged_at_s": traj.diverged_at_s,
+        "reason": traj.reason,
+        "max_abs_error_deg": {c: float(np.max(np.abs(err[:, i]))) if good else None
+                              for i, c in enumerate(CHANNELS)},
+        "rms_error_deg": {c: float(np.sqrt(np.mean(err[:, i] ** 2))) if good else None
+                          for i, c in enumerate(CHANNELS)},
+        "max_abs_deflection_deg": {s: float(np.max(np.abs(defl[:, i]))) if good else None
+                                   for i, s in enumerate(SURFACES)},
+        "steps": int(max(len(traj.time_s) - 1, 0)),
+        "final_time_s": float(traj.time_s[-1]) if good else 0.0,
+        "max_weight_norm": float(np.max(traj.weight_norm)) if good else None,
+        "min_speed_fps": float(np.min(traj.states[:, 0])) if good else None,
+    }
+    if wall_time_s is not None:
+        out["wall_time_s"] = float(wall_time_s)
+    return out

@@ -1,0 +1,106 @@
+"""The result of a closed-loop run: time histories with fixed shapes, time first."""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flightctl.model.state import STATE_NAMES, X
+
+DEG = 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Time histories of one run (SI-free Stevens & Lewis units, angles in rad).
+
+    Arrays have one row per sample time ``time_s`` (k dt, k = 0..n). When the run diverged, they
+    stop at the last good sample and ``diverged_at_s``/``reason`` say when and why.
+    """
+
+    time_s: np.ndarray
+    """sample times [s], shape (n,)"""
+    states: np.ndarray
+    """plant states, shape (n, 13), Stevens & Lewis order and units"""
+    commands: np.ndarray
+    """raw commands r = [alpha, beta, phi] [rad], shape (n, 3)"""
+    references: np.ndarray
+    """filtered references x1d [rad], shape (n, 3)"""
+    reference_rates: np.ndarray
+    """x1d_dot [rad/s], shape (n, 3)"""
+    deflections: np.ndarray
+    """surface commands [de, da, dr] [rad] applied over the step starting at each sample"""
+    surfaces: np.ndarray
+    """actual surface positions [rad] (= deflections without actuators), shape (n, 3)"""
+    throttle: np.ndarray
+    """throttle 0..1, shape (n,)"""
+    lyapunov: np.ndarray
+    """V1 = (|z1|^2 + |z2|^2)/2 of Eq. 34 (the measurable part of V2 for the adaptive law)"""
+    weight_norm: np.ndarray
+    """||Zhat||_F of the network weights (0 without a network)"""
+    det_g1: np.ndarray
+    """det g1 (Lemma 1)"""
+    g2_ratio: np.ndarray
+    """|det g2| / product of its column norms (0: singular)"""
+    x1_dot: np.ndarray
+    """plant alpha_dot, beta_dot, phi_dot [rad/s] (for Lyapunov checks), shape (n, 3)"""
+    controller: str = ""
+    diverged: bool = False
+    diverged_at_s: float | None = None
+    reason: str = ""
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def x1(self) -> np.ndarray:
+        """[alpha, beta, phi] [rad], shape (n, 3)"""
+        return self.states[:, [X.ALPHA, X.BETA, X.PHI]]
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """x1 - x1d [rad], shape (n, 3)"""
+        return self.x1 - self.references
+
+    def columns(self) -> dict:
+        """Column name -> 1-D array, with angles in degrees as named (for CSV and pandas)."""
+        cols = {"time_s": self.time_s}
+        for i, name in enumerate(STATE_NAMES):
+            unit = {"vt": "fps", "north": "ft", "east": "ft", "alt": "ft", "power": "pct"}.get(name)
+            if unit:
+                cols[f"{name}_{unit}"] = self.states[:, i]
+            elif name in ("p", "q", "r"):
+                cols[f"{name}_dps"] = self.states[:, i] * DEG
+            else:
+                cols[f"{name}_deg"] = self.states[:, i] * DEG
+        for j, ch in enumerate(("alpha", "beta", "phi")):
+            cols[f"{ch}_cmd_deg"] = self.commands[:, j] * DEG
+            cols[f"{ch}_ref_deg"] = self.references[:, j] * DEG
+        for j, s in enumerate(("elevator", "aileron", "rudder")):
+            cols[f"{s}_cmd_deg"] = self.deflections[:, j] * DEG
+            cols[f"{s}_deg"] = self.surfaces[:, j] * DEG
+        cols["throttle"] = self.throttle
+        cols["lyapunov"] = self.lyapunov
+        cols["weight_norm"] = self.weight_norm
+        return cols
+
+    def to_csv(self, path=None) -> str:
+        """CSV text (one header line, one row per sample); written to ``path`` atomically."""
+        cols = self.columns()
+        names = list(cols)
+        data = np.column_stack([cols[n] for n in names])
+        buf = io.StringIO()
+        np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+        text = buf.getvalue()
+        if path is not None:
+            from flightctl.commands import write_atomic
+
+            write_atomic(path, text)
+        return text
+
+    def to_pandas(self):
+        """A pandas DataFrame of ``columns()`` (needs pandas)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns())
