@@ -18,7 +18,7 @@ def GROUPS():
     from flightctl.commands import plant
 
     groups = [plant.register]
-    for name in ("control", "campaign"):
+    for name in ("control", "assumptions", "campaign"):
         try:
             module = __import__(f"flightctl.commands.{name}", fromlist=["register"])
         except ModuleNotFoundError as exc:

@@ -18,9 +18,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from flightctl.control.linalg import solve3
-
 from flightctl.analysis.affine import AffineSplit, split_terms
+from flightctl.control.linalg import solve3
 from flightctl.model.dynamics import F16
 from flightctl.model.state import NX, X
 

@@ -21,9 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from flightctl.control.linalg import solve3
-import numpy as np
 
 FORMS = ("R1", "R2", "literal")
 

@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from flightctl.control.linalg import solve3
-
 from flightctl.control.backstepping import BacksteppingGains, virtual_control
+from flightctl.control.linalg import solve3
 from flightctl.model.state import X
 
 
