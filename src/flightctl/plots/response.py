@@ -1,0 +1,67 @@
+"""Time-response figures in the layout of the paper's Figs. 3 and 4 (x1 and u against time)."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+
+from flightctl.sim.trajectory import Trajectory
+
+DEG = 180.0 / math.pi
+PANELS = (("alpha", "x1", 0, r"$\alpha$ [deg]"), ("beta", "x1", 1, r"$\beta$ [deg]"),
+          ("phi", "x1", 2, r"$\phi$ [deg]"), ("elevator", "u", 0, r"$\delta_e$ [deg]"),
+          ("aileron", "u", 1, r"$\delta_a$ [deg]"), ("rudder", "u", 2, r"$\delta_r$ [deg]"))
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 2, figsize=(10, 8.5), sharex=True)
+    return fig, axes
+
+
+def plot_response(runs, axes=None, title: str | None = None, command_from: Trajectory | None = None):
+    """Plot alpha, beta, phi (left) and de, da, dr (right) against time.
+
+    ``runs``: sequence of (Trajectory, label, matplotlib line style). The filtered command x1d
+    of ``command_from`` (default: the first run) is drawn dotted. Returns the axes (3 x 2).
+    """
+    fig = None
+    if axes is None:
+        fig, axes = _figure()
+    ref = command_from or runs[0][0]
+    for (name, kind, j, ylabel), ax in zip(PANELS, axes.T.ravel()):
+        for traj, label, style in runs:
+            y = traj.x1[:, j] if kind == "x1" else traj.surfaces[:, j]
+            ax.plot(traj.time_s, y * DEG, style, label=label, linewidth=1.4)
+            if traj.diverged and len(traj.time_s):
+                ax.plot(traj.time_s[-1], y[-1] * DEG, "rx")
+        if kind == "x1":
+            ax.plot(ref.time_s, ref.references[:, j] * DEG, ":", color="k", label="command",
+                    linewidth=1.4)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("time [s]")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    if fig is not None:
+        if title:
+            fig.suptitle(title)
+        fig.tight_layout()
+    return axes
+
+
+def figure_png(axes) -> bytes:
+    """The figure of ``axes`` as PNG bytes (for atomic writing); closes the figure."""
+    import matplotlib.pyplot as plt
+
+    fig = np.asarray(axes).ravel()[0].figure
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
