@@ -1,0 +1,160 @@
+"""The paper's controllers flying the F-16 (issue 3's closed-loop tests)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from flightctl.analysis.affine import split_terms
+from flightctl.control.neural import AdaptiveGains
+from flightctl.metrics.tracking import summary
+from flightctl.model.state import X
+from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.scenario import paper_scenario
+from flightctl.sim.simulate import execute, setup_run, simulate, to_trajectory, truth_plant
+from flightctl.uncertainty.modeling_error import paper
+
+TRACKING_DEG = 0.5  # issue 3: max |alpha, beta, phi error| below 0.5 deg with the exact model
+DEG = 180.0 / math.pi
+
+
+@pytest.fixture(scope="module")
+def table1():
+    return paper().as_array()
+
+
+@pytest.fixture(scope="module")
+def runs(table1):
+    out = {}
+    for ctrl in ("backstepping", "adaptive"):
+        cfg = ClosedLoopConfig(controller=ctrl)
+        out[ctrl, "exact"] = simulate(cfg)
+        out[ctrl, "table1"] = simulate(cfg, moment_factors=table1)
+    return out
+
+
+@pytest.mark.parametrize("ctrl", ["backstepping", "adaptive"])
+def test_exact_model_tracks_the_paper_manoeuvre(runs, ctrl):
+    s = summary(runs[ctrl, "exact"])
+    assert not s["diverged"], s["reason"]
+    assert s["final_time_s"] == pytest.approx(20.0)
+    for ch, err in s["max_abs_error_deg"].items():
+        assert err < TRACKING_DEG, f"{ctrl}: max |{ch} error| = {err:.3f} deg"
+    # The manoeuvre really happened: the bank angle reached the 50-deg command.
+    assert np.max(runs[ctrl, "exact"].x1[:, 2]) * DEG > 49.0
+
+
+def test_adaptive_bank_error_clearly_below_backstepping_with_table1_error(runs):
+    ad = summary(runs["adaptive", "table1"])
+    bs = summary(runs["backstepping", "table1"])
+    assert not ad["diverged"] and not bs["diverged"]
+    # The paper's Fig. 4 claim; "clearly" = at most 70 % of the backstepping error.
+    assert ad["max_abs_error_deg"]["phi"] < 0.7 * bs["max_abs_error_deg"]["phi"], (ad, bs)
+    # ... and the error really degrades backstepping (otherwise the comparison is empty).
+    assert bs["max_abs_error_deg"]["phi"] > 2 * summary(runs["backstepping", "exact"])[
+        "max_abs_error_deg"]["phi"]
+
+
+@pytest.mark.parametrize("case", ["exact", "table1"])
+def test_network_weights_stay_bounded(runs, case):
+    w = runs["adaptive", case].weight_norm
+    assert np.all(np.isfinite(w))
+    # sigma-modification bounds the weights; the printed (literal) law reaches ~100 here.
+    assert w.max() < 3.0, w.max()
+    assert w[-1] < 3.0
+
+
+def test_literal_printed_theorem2_diverges_and_is_reported(table1):
+    cfg = ClosedLoopConfig(controller="adaptive", adaptive=AdaptiveGains(form="literal"))
+    traj = simulate(cfg, moment_factors=table1)
+    assert traj.diverged
+    assert traj.diverged_at_s is not None and traj.diverged_at_s < 5.0
+    assert "diverged at t =" in traj.reason
+    # Nothing after the failure is returned as if it were a result.
+    assert traj.time_s[-1] <= traj.diverged_at_s
+    assert np.all(np.isfinite(traj.states))
+
+
+def test_lyapunov_v1_decreases_outside_the_residual_set():
+    """Eq. 40-42: with the exact model, V1_dot < 0 wherever V1 exceeds the residual bound.
+
+    The run starts off-trim (alpha + 3 deg, p = 0.3 rad/s) so that V1 starts outside the set;
+    frozen V and continuous control match the proof's assumptions. The h1 u term that the
+    proof drops (Assumption 7) is kept in the plant, so it is added to c1 c2 as a measured
+    disturbance bound."""
+    cfg = ClosedLoopConfig(controller="backstepping", speed_mode="frozen_v",
+                           control_mode="continuous")
+    setup = setup_run(cfg, paper_scenario(), duration_s=20.0)
+    z0 = setup.z0.copy()
+    z0[X.ALPHA] += math.radians(3.0)
+    z0[X.P] += 0.3
+    setup = dataclasses.replace(setup, z0=z0)
+    zs, outs, _ = execute(cfg, setup)
+    traj = to_trajectory(cfg, setup, zs, outs)
+    assert not traj.diverged
+    plant = truth_plant(cfg)
+    c_g1a = c_g1inv = c_f1 = c_f1g = c_h1u = 0.0
+    for k in range(0, len(traj.time_s), 10):
+        x = traj.states[k]
+        sp = split_terms(plant, x, plant.thrust(x))
+        g1, g1a = np.asarray(sp.g1), np.asarray(sp.g1a)
+        c_g1a = max(c_g1a, np.linalg.norm(g1a, 2))
+        c_g1inv = max(c_g1inv, np.linalg.norm(np.linalg.inv(g1), 2))
+        c_f1 = max(c_f1, np.linalg.norm(np.asarray(sp.f1)))
+        c_f1g = max(c_f1g, np.linalg.norm(np.asarray(sp.f1g)))
+        c_h1u = max(c_h1u, np.linalg.norm(np.asarray(sp.h1) @ traj.deflections[k]))
+    c_xd = np.max(np.linalg.norm(traj.reference_rates, axis=1))
+    k1, k2 = cfg.gains.k1, cfg.gains.k2
+    c1 = c_g1a * c_g1inv
+    assert c1 < 1.0  # Assumption 5
+    c2 = c_f1 + c_f1g + c_xd
+    mu1 = min(k1 / 2 * (1 - c1), k2)
+    bound = (c1 * c2 + c_h1u) ** 2 / (4 * mu1 * k1 * (1 - c1))
+    v1 = traj.lyapunov
+    v1_dot = np.gradient(v1, traj.time_s)
+    outside = v1[1:-1] > bound
+    assert outside.sum() > 20, "the test needs samples outside the residual set"
+    assert np.all(v1_dot[1:-1][outside] < 0), np.max(v1_dot[1:-1][outside])
+
+
+def test_compiled_run_equals_the_casadi_virtual_machine(table1):
+    cfg = ClosedLoopConfig(controller="adaptive")
+    setup = setup_run(cfg, paper_scenario(), table1, duration_s=4.0)
+    zc, oc, _ = execute(cfg, setup, compiled=True)
+    zv, ov, _ = execute(cfg, setup, compiled=False)
+    np.testing.assert_allclose(zc, zv, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(oc, ov, rtol=1e-9, atol=1e-9)
+
+
+def test_sampled_and_continuous_control_agree_closely():
+    base = simulate(ClosedLoopConfig(), duration_s=12.0)
+    cont = simulate(ClosedLoopConfig(control_mode="continuous"), duration_s=12.0)
+    # Both discretisations of the same law at 5 ms: within a few hundredths of a degree.
+    assert np.max(np.abs(base.x1 - cont.x1)) * DEG < 0.05
+
+
+@pytest.mark.parametrize("ctrl", ["two-timescale"])
+def test_two_timescale_baseline_flies_but_tracks_worse_than_backstepping(runs, ctrl):
+    traj = simulate(ClosedLoopConfig(controller=ctrl))
+    s = summary(traj)
+    assert not s["diverged"]
+    bs = summary(runs["backstepping", "exact"])
+    assert s["max_abs_error_deg"]["phi"] > bs["max_abs_error_deg"]["phi"]
+
+
+def test_table_plant_is_a_realistic_mismatch_and_still_flies():
+    traj = simulate(ClosedLoopConfig(controller="adaptive",
+                                     plant_aero=__import__("flightctl.model.aero.tables",
+                                                           fromlist=["TableAero"]).TableAero()))
+    assert not traj.diverged, traj.reason
+
+
+def test_actuators_keep_surfaces_within_rate_limits():
+    from flightctl.model.actuators import Actuators
+
+    act = Actuators()
+    traj = simulate(ClosedLoopConfig(actuators=act), duration_s=12.0)
+    assert not traj.diverged, traj.reason
+    rates = np.abs(np.diff(traj.surfaces, axis=0)) / np.diff(traj.time_s)[:, None]
+    assert np.all(rates <= np.array(act.rate_limits_rps) * (1 + 1e-9))
