@@ -16,7 +16,9 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import casadi as ca
@@ -56,6 +58,53 @@ def function_key(fun: ca.Function) -> str:
                        else bytes(fun.serialize()))
     h.update(ca.__version__.encode())
     return h.hexdigest()[:20]
+
+
+@cache
+def source_digest() -> str:
+    """A hash of flightctl's own source and data files: compiled libraries keyed by it are
+    rebuilt whenever the code that generated them changes."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256(ca.__version__.encode())
+    for path in sorted(root.rglob("*")):
+        if path.suffix in (".py", ".json", ".toml") and "__pycache__" not in path.parts:
+            h.update(str(path.relative_to(root)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:20]
+
+
+def compile_cached(name: str, key: str, builder: Callable[[], ca.Function],
+                   flags: tuple[str, ...] = ("-O3", "-march=native"),
+                   allow_vm: bool = True) -> tuple[ca.Function, CompileInfo]:
+    """Like ``compile_function`` but keyed by ``key`` (a description of the structure) and the
+    source digest, so a cached library loads without building the symbolic graph at all."""
+    digest = hashlib.sha256(f"{key}|{source_digest()}".encode()).hexdigest()[:20]
+    tag = f"{name}_{digest}"
+    if tag in _LOADED:
+        return _LOADED[tag], CompileInfo("compiled", True, str(cache_dir() / f"{tag}.so"))
+    lib = cache_dir() / f"{tag}.so"
+    if lib.exists():
+        try:
+            compiled = ca.external(name, str(lib))
+        except RuntimeError:
+            lib.unlink(missing_ok=True)  # unreadable (e.g. another machine's build): rebuild
+        else:
+            _LOADED[tag] = compiled
+            return compiled, CompileInfo("compiled", True, str(lib))
+    fun = builder()
+    if fun.name() != name:
+        raise ValueError(f"builder made {fun.name()!r}, expected {name!r}")
+    cc = c_compiler()
+    if cc is None:
+        if not allow_vm:
+            raise RuntimeError("no C compiler found (set CC or install gcc)")
+        warnings.warn("flightctl: no C compiler found; using the slower CasADi virtual "
+                      "machine (install gcc to compile)", RuntimeWarning, stacklevel=2)
+        return fun, CompileInfo("vm", False)
+    _build(fun, tag, lib, cc, flags)
+    compiled = ca.external(name, str(lib))
+    _LOADED[tag] = compiled
+    return compiled, CompileInfo("compiled", False, str(lib))
 
 
 def compile_function(fun: ca.Function, flags: tuple[str, ...] = ("-O3", "-march=native"),
@@ -107,4 +156,5 @@ def _build(fun: ca.Function, key: str, lib: Path, cc: str, flags: tuple[str, ...
         os.replace(tmp_lib, lib)
 
 
-__all__ = ["CompileInfo", "cache_dir", "c_compiler", "compile_function", "function_key"]
+__all__ = ["CompileInfo", "cache_dir", "c_compiler", "compile_cached", "compile_function",
+           "function_key", "source_digest"]

@@ -27,7 +27,7 @@ from flightctl.sim.closed_loop import (
     build_step,
     initial_state,
 )
-from flightctl.sim.compile import CompileInfo, compile_function
+from flightctl.sim.compile import CompileInfo, compile_cached
 from flightctl.sim.scenario import Scenario, paper_scenario
 from flightctl.sim.trajectory import Trajectory
 
@@ -128,12 +128,13 @@ def run_function(cfg: ClosedLoopConfig, steps: int, compiled: bool = True
     if key in _RUNS:
         fun, info = _RUNS[key]
         return fun, CompileInfo(info.backend, True, info.path)
-    step = build_step(cfg)
-    run = step.mapaccum("closed_loop_run", steps)
+    def build() -> ca.Function:
+        return build_step(cfg).mapaccum("closed_loop_run", steps)
+
     if compiled:
-        run, info = compile_function(run)
+        run, info = compile_cached("closed_loop_run", f"{cfg!r}|steps={steps}", build)
     else:
-        info = CompileInfo("vm", False)
+        run, info = build(), CompileInfo("vm", False)
     _RUNS[key] = (run, info)
     return run, info
 
