@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from flightctl.analysis.components import MOMENT_COEFFICIENTS, component_function
+from flightctl.analysis.components import component_function, scale_moments
 from flightctl.model.dynamics import F16
 from flightctl.model.state import X
 
@@ -61,11 +61,11 @@ def split_terms(plant: F16, x, thrust, moment_factors=None) -> AffineSplit:
     p, q, r = x[X.P], x[X.Q], x[X.R]
     rho = plant.atmosphere.density(x[X.ALT])
     qbar = 0.5 * rho * vt**2
-    k = component_function(plant.aero, float(b), float(cbar), float(prm.xcg))(alpha=alpha, beta=beta)
+    k = component_function(plant.aero, float(b), float(cbar), float(prm.xcg))(
+        alpha=alpha, beta=beta
+    )
     if moment_factors is not None:
-        k = dict(k)
-        for j, name in enumerate(MOMENT_COEFFICIENTS):
-            k[name] = (1 + moment_factors[j]) * k[name]
+        k = scale_moments(k, moment_factors)
 
     sa, ca_, sb, cb, tb = ca.sin(alpha), ca.cos(alpha), ca.sin(beta), ca.cos(beta), ca.tan(beta)
     sph, cph, sth, cth, tth = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta), ca.tan(theta)
@@ -73,39 +73,62 @@ def split_terms(plant: F16, x, thrust, moment_factors=None) -> AffineSplit:
     xf = thrust + qs * k["Cx"]
     zf, yf = qs * k["Cz"], qs * k["Cy"]
 
-    f1 = ca.vertcat((-sa * xf + ca_ * zf) / cb, -ca_ * sb * xf + cb * yf - sa * sb * zf, 0) / (m * vt)
-    g1 = ca.vertcat(ca.horzcat(-ca_ * tb, 1, -sa * tb),
-                    ca.horzcat(sa, 0, -ca_),
-                    ca.horzcat(1, sph * tth, cph * tth))
+    f1 = ca.vertcat((-sa * xf + ca_ * zf) / cb, -ca_ * sb * xf + cb * yf - sa * sb * zf, 0) / (
+        m * vt
+    )
+    g1 = ca.vertcat(
+        ca.horzcat(-ca_ * tb, 1, -sa * tb),
+        ca.horzcat(sa, 0, -ca_),
+        ca.horzcat(1, sph * tth, cph * tth),
+    )
     ka = rho * s / (4 * m)
     g1a = ka * ca.vertcat(
         ca.horzcat(0, cbar * (-sa * k["Cxq"] + ca_ * k["Czq"]) / cb, 0),
-        ca.horzcat(b * cb * k["Cyp"], -cbar * sb * (ca_ * k["Cxq"] + sa * k["Czq"]), b * cb * k["Cyr"]),
-        ca.horzcat(0, 0, 0))
-    f1g = g / vt * ca.vertcat((sa * sth + ca_ * cph * cth) / cb,
-                              ca_ * sb * sth + cb * sph * cth - sa * sb * cph * cth, 0)
+        ca.horzcat(
+            b * cb * k["Cyp"], -cbar * sb * (ca_ * k["Cxq"] + sa * k["Czq"]), b * cb * k["Cyr"]
+        ),
+        ca.horzcat(0, 0, 0),
+    )
+    f1g = (
+        g
+        / vt
+        * ca.vertcat(
+            (sa * sth + ca_ * cph * cth) / cb,
+            ca_ * sb * sth + cb * sph * cth - sa * sb * cph * cth,
+            0,
+        )
+    )
     kh = rho * vt * s / (2 * m)
     h1 = kh * ca.vertcat(
         ca.horzcat((-sa * k["Cxde"] + ca_ * k["Czde"]) / cb, 0, 0),
         ca.horzcat(-sb * (ca_ * k["Cxde"] + sa * k["Czde"]), cb * k["Cyda"], cb * k["Cydr"]),
-        ca.horzcat(0, 0, 0))
+        ca.horzcat(0, 0, 0),
+    )
 
     hx = prm.hx_slug_ft2_s
-    f2 = ca.vertcat(c2 * p * q + c1 * q * r + c4 * hx * q,
-                    c5 * p * r - c6 * (p * p - r * r) - c7 * hx * r,
-                    -c2 * q * r + c8 * p * q + c9 * hx * q)
-    f2 = f2 + qs * ca.vertcat(b * (c3 * k["Cl"] + c4 * k["Cn"]),
-                              cbar * c7 * k["Cm"],
-                              b * (c4 * k["Cl"] + c9 * k["Cn"]))
+    f2 = ca.vertcat(
+        c2 * p * q + c1 * q * r + c4 * hx * q,
+        c5 * p * r - c6 * (p * p - r * r) - c7 * hx * r,
+        -c2 * q * r + c8 * p * q + c9 * hx * q,
+    )
+    f2 = f2 + qs * ca.vertcat(
+        b * (c3 * k["Cl"] + c4 * k["Cn"]), cbar * c7 * k["Cm"], b * (c4 * k["Cl"] + c9 * k["Cn"])
+    )
     kd = rho * vt * s / 4
     f2a = kd * ca.vertcat(
-        ca.horzcat(b**2 * (c3 * k["Clp"] + c4 * k["Cnp"]), 0, b**2 * (c3 * k["Clr"] + c4 * k["Cnr"])),
+        ca.horzcat(
+            b**2 * (c3 * k["Clp"] + c4 * k["Cnp"]), 0, b**2 * (c3 * k["Clr"] + c4 * k["Cnr"])
+        ),
         ca.horzcat(0, cbar**2 * c7 * k["Cmq"], 0),
-        ca.horzcat(b**2 * (c4 * k["Clp"] + c9 * k["Cnp"]), 0, b**2 * (c4 * k["Clr"] + c9 * k["Cnr"])))
+        ca.horzcat(
+            b**2 * (c4 * k["Clp"] + c9 * k["Cnp"]), 0, b**2 * (c4 * k["Clr"] + c9 * k["Cnr"])
+        ),
+    )
     g2 = qs * ca.vertcat(
         ca.horzcat(0, b * (c3 * k["Clda"] + c4 * k["Cnda"]), b * (c3 * k["Cldr"] + c4 * k["Cndr"])),
         ca.horzcat(cbar * c7 * k["Cmde"], 0, 0),
-        ca.horzcat(0, b * (c4 * k["Clda"] + c9 * k["Cnda"]), b * (c4 * k["Cldr"] + c9 * k["Cndr"])))
+        ca.horzcat(0, b * (c4 * k["Clda"] + c9 * k["Cnda"]), b * (c4 * k["Cldr"] + c9 * k["Cndr"])),
+    )
     f3 = ca.vertcat(ca.horzcat(0, cph, -sph), ca.horzcat(0, sph / cth, cph / cth))
     return AffineSplit(f1=f1, g1=g1, g1a=g1a, h1=h1, f1g=f1g, f2=f2, f2a=f2a, g2=g2, f3=f3)
 

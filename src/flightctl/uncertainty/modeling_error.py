@@ -26,7 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from flightctl.analysis.components import ALPHA_ONLY, MOMENT_COEFFICIENTS, component_function
+from flightctl.analysis.components import (
+    ALPHA_ONLY,
+    MOMENT_COEFFICIENTS,
+    component_function,
+    scale_moments,
+)
 from flightctl.data import load
 
 try:  # Python >= 3.11
@@ -183,25 +188,6 @@ def preset(name_or_path: str | Path) -> ModelingError:
         return from_toml(name_or_path)
     raise ValueError(f"unknown modeling-error preset {name_or_path!r}; choose one of "
                      f"{', '.join(PRESETS)} or the path of a .toml file")
-
-
-def scale_moments(components: Mapping, factors) -> dict:
-    """Copy of ``components`` with the 13 moment entries multiplied by (1 + factors[j]).
-
-    ``components`` is the dict of ``component_function(...).call(...)`` (values SX, MX, DM or
-    floats); ``factors`` is any indexable of 13 relative factors [-], numbers or CasADi symbols
-    (for example an SX 13-vector that is an input of a compiled function). Not validated here.
-    """
-    n = factors.numel() if hasattr(factors, "numel") else len(factors)
-    if n != len(MOMENT_COEFFICIENTS):
-        raise ValueError(f"need {len(MOMENT_COEFFICIENTS)} factors ({_NAMES}), got {n}")
-    missing = [m for m in MOMENT_COEFFICIENTS if m not in components]
-    if missing:
-        raise KeyError(f"components lack the moment entries {', '.join(missing)}")
-    out = dict(components)
-    for j, m in enumerate(MOMENT_COEFFICIENTS):
-        out[m] = components[m] * (1 + factors[j])
-    return out
 
 
 def perturbed_components(components: Mapping, error: ModelingError) -> dict:
