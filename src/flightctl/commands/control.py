@@ -29,7 +29,13 @@ def register(sub) -> None:
                    choices=("autothrottle", "fixed_throttle", "frozen_v"))
     p.add_argument("--control-mode", default="sampled", choices=("sampled", "continuous"),
                    help="controller held over each step (default) or inside every RK4 stage")
-    p.add_argument("--adaptive-form", default="R1", choices=("R1", "R2", "literal"))
+    p.add_argument("--adaptive-form", default="R1", choices=("R1", "R2", "literal"),
+                   help="Theorem 2 as corrected (R1, default), R2, or as printed (literal)")
+    p.add_argument("--nn-inputs", default="states", choices=("states", "states+u"),
+                   help="network inputs: alpha, beta, phi, p, q, r (+ previous deflections)")
+    p.add_argument("--hidden", type=int, default=10, help="hidden units N2 (default 10)")
+    p.add_argument("--include-vdot-term", action="store_true",
+                   help="add -(dx2d/dV) V_dot to A (the paper neglects it)")
     p.add_argument("--dt-s", type=float, default=0.005, help="RK4 step [s] (default 0.005)")
     p.add_argument("--duration-s", type=float, default=None,
                    help="flight time [s] (default: the scenario's)")
@@ -53,6 +59,7 @@ def _positive(value, name: str) -> None:
 
 
 def _config_from_args(args):
+    from flightctl.control.backstepping import BacksteppingGains
     from flightctl.control.neural import AdaptiveGains
     from flightctl.model.actuators import Actuators
     from flightctl.model.aero import aero_model
@@ -60,7 +67,9 @@ def _config_from_args(args):
 
     return ClosedLoopConfig(
         controller=args.controller, plant_aero=aero_model(args.plant_aero),
-        adaptive=AdaptiveGains(form=args.adaptive_form),
+        adaptive=AdaptiveGains(form=args.adaptive_form, inputs=args.nn_inputs,
+                               hidden=args.hidden),
+        gains=BacksteppingGains(include_vdot_term=args.include_vdot_term),
         actuators=Actuators() if args.actuators else None, speed_mode=args.speed_mode,
         dt_s=args.dt_s, control_mode=args.control_mode)
 
