@@ -129,7 +129,14 @@ def run_function(cfg: ClosedLoopConfig, steps: int, compiled: bool = True
         fun, info = _RUNS[key]
         return fun, CompileInfo(info.backend, True, info.path)
     def build() -> ca.Function:
-        return build_step(cfg).mapaccum("closed_loop_run", steps)
+        step = build_step(cfg)
+        rolled = step.mapaccum("closed_loop_steps", steps)
+        z0 = ca.MX.sym("z0", step.size1_in(0))
+        cmds = ca.MX.sym("r", 3, steps)
+        params = ca.MX.sym("params", step.size1_in(2))
+        zs, outs = rolled(z0, cmds, ca.repmat(params, 1, steps))
+        return ca.Function("closed_loop_run", [z0, cmds, params], [zs, outs],
+                           ["z0", "r", "params"], ["z", "outputs"])
 
     if compiled:
         run, info = compile_cached("closed_loop_run", f"{cfg!r}|steps={steps}", build)
@@ -142,10 +149,23 @@ def run_function(cfg: ClosedLoopConfig, steps: int, compiled: bool = True
 def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tuple:
     """Raw (Z, OUT) arrays of one run and its wall time [s]."""
     run, _ = run_function(cfg, setup.steps, compiled)
+    n = setup.steps
+    z0 = np.ascontiguousarray(setup.z0, dtype=float)
+    # CasADi is column-major: a C-order (steps, k) array is a k x steps matrix, so the
+    # buffers below need no copies (a DM round trip costs ~1 ms per 26,000 numbers).
+    cmds = np.ascontiguousarray(setup.commands.T, dtype=float)
+    params = np.ascontiguousarray(setup.params.vector())
+    zs = np.empty((n, run.size1_out(0)))
+    outs = np.empty((n, run.size1_out(1)))
     t0 = time.perf_counter()
-    zs, outs = run(setup.z0, setup.commands, setup.params.vector())
+    buf, evaluate = run.buffer()
+    for i, a in enumerate((z0, cmds, params)):
+        buf.set_arg(i, memoryview(a))
+    buf.set_res(0, memoryview(zs))
+    buf.set_res(1, memoryview(outs))
+    evaluate()
     wall = time.perf_counter() - t0
-    return np.asarray(zs), np.asarray(outs), wall
+    return zs.T, outs.T, wall
 
 
 def to_trajectory(cfg: ClosedLoopConfig, setup: RunSetup, zs: np.ndarray, outs: np.ndarray
