@@ -2,7 +2,8 @@
 
 The whole run is a single CasADi function ``run(x0[13], u[4 x steps]) -> x[13 x steps]``; with
 ``compiled=True`` it is generated to C and compiled once (``flightctl.sim.compile``, disk-cached),
-so a second process with the same plant, ``dt`` and ``steps`` loads it at once. The step
+so a second process with the same plant, ``dt`` and ``steps`` loads it at once (keyed by the
+plant's description, without rebuilding the graph). The step
 expression is passed through ``casadi.cse`` (common subexpressions of the four model evaluations,
 e.g. the atmosphere, are shared), which roughly halves the cost per step.
 """
@@ -16,7 +17,7 @@ import numpy as np
 
 from flightctl.model.dynamics import F16
 from flightctl.model.state import NU, NX
-from flightctl.sim.compile import CompileInfo, compile_function
+from flightctl.sim.compile import CompileInfo, compile_cached
 
 
 def rk4_step(plant: F16, dt: float) -> ca.Function:
@@ -53,16 +54,25 @@ class OpenLoopRun:
     """how ``function`` was made available (compiled / VM, from the cache or not)"""
 
     def __call__(self, x0, u) -> np.ndarray:
-        x0 = np.asarray(x0, dtype=float).reshape(NX)
+        x0 = np.ascontiguousarray(x0, dtype=float).reshape(NX)
         u = np.asarray(u, dtype=float)
+        # CasADi matrices are column-major: a (steps, 4) C-order array is u[4 x steps] and the
+        # rows 1.. of the (steps + 1, 13) result are x[13 x steps], so no copies are needed.
         if u.shape == (NU,):
-            u_seq = np.tile(u.reshape(NU, 1), (1, self.steps))
+            u_seq = np.tile(u, (self.steps, 1))
         elif u.shape == (self.steps, NU):
-            u_seq = u.T
+            u_seq = np.ascontiguousarray(u)
         else:
             raise ValueError(f"u must have shape ({NU},) or ({self.steps}, {NU}), got {u.shape}")
-        xs = np.asarray(self.function(x0, u_seq), dtype=float).reshape(NX, self.steps)
-        return np.vstack([x0, xs.T])
+        out = np.empty((self.steps + 1, NX))
+        out[0] = x0
+        # Zero-copy evaluation (a DM round trip costs ~1 ms per 26,000 numbers).
+        buf, evaluate = self.function.buffer()
+        buf.set_arg(0, memoryview(x0))
+        buf.set_arg(1, memoryview(u_seq))
+        buf.set_res(0, memoryview(out[1:]))
+        evaluate()
+        return out
 
     @property
     def times(self) -> np.ndarray:
@@ -74,11 +84,18 @@ def open_loop_run(plant: F16, dt: float, steps: int, compiled: bool = True) -> O
     """The open-loop RK4 run of ``plant`` over ``steps`` steps of ``dt`` [s] as one function."""
     if int(steps) != steps or steps < 1:
         raise ValueError(f"steps = {steps} must be a positive integer")
-    run = rk4_step(plant, dt).mapaccum("f16_open_loop", int(steps))
+    name = "f16_open_loop"
+
+    def build() -> ca.Function:
+        return rk4_step(plant, dt).mapaccum(name, int(steps))
+
     if compiled:
-        fun, info = compile_function(run)
+        # Keyed by the plant's full description (frozen dataclasses) and the run's shape, so a
+        # cached library loads without building the symbolic graph.
+        key = f"open_loop_rk4|{plant!r}|dt={float(dt)!r}|steps={int(steps)}"
+        fun, info = compile_cached(name, key, build)
     else:
-        fun, info = run, CompileInfo("vm", False)
+        fun, info = build(), CompileInfo("vm", False)
     return OpenLoopRun(function=fun, dt=float(dt), steps=int(steps), info=info)
 
 
