@@ -1,0 +1,142 @@
+"""Drawing campaign samples from the seed alone, one generator per sample index.
+
+Sample ``i`` of a campaign with seed ``s`` uses ``numpy.random.default_rng([s, i])`` and draws a
+fixed vector of ``N_SLOTS`` uniforms on [0, 1); every uncertain quantity owns one slot (or a
+few) and turns its uniform into a value by its inverse CDF. So a sample's numbers depend on the
+seed, the index and the spec only: not on the chunking, the number of workers, the backend,
+nor on which other quantities are sampled.
+
+``draw(spec, indices)`` returns the sampled columns (absolute truth values, named with units);
+``run_inputs`` turns them into the inputs (z0, R, P) of a structure's compiled run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flightctl.campaigns.spec import CampaignSpec, Distribution
+from flightctl.uncertainty.modeling_error import MOMENT_COEFFICIENTS
+
+N_SLOTS = 64
+"""uniforms drawn per sample (room to add quantities without moving the existing slots)"""
+
+_SLOT = {f"factor_{n}": j for j, n in enumerate(MOMENT_COEFFICIENTS)}
+_SLOT.update({f"sign_{n}": 13 + j for j, n in enumerate(MOMENT_COEFFICIENTS)})
+_SLOT.update({"mass_rel": 26, "ixx_rel": 27, "iyy_rel": 28, "izz_rel": 29, "ixz_rel": 30,
+              "xcg_shift_cbar": 31, "alpha0_deg": 32, "beta0_deg": 33, "phi0_deg": 34,
+              "p0_dps": 35, "q0_dps": 36, "r0_dps": 37, "actuator_tau_s": 38,
+              "elevator_loss_rel": 39, "aileron_loss_rel": 40, "rudder_loss_rel": 41,
+              "alpha_step_scale": 42, "phi_step_scale": 43})
+
+PLANT_COLUMNS = ("mass_slug", "ixx_slug_ft2", "iyy_slug_ft2", "izz_slug_ft2", "ixz_slug_ft2",
+                 "xcg")
+IC_COLUMNS = ("alpha0_deg", "beta0_deg", "phi0_deg", "p0_dps", "q0_dps", "r0_dps")
+EFFECTIVENESS_COLUMNS = ("elevator_effectiveness", "aileron_effectiveness",
+                         "rudder_effectiveness")
+PARAM_COLUMNS = (*(f"factor_{n}" for n in MOMENT_COEFFICIENTS), *PLANT_COLUMNS, *IC_COLUMNS,
+                 "actuator_tau_s", *EFFECTIVENESS_COLUMNS, "alpha_step_scale", "phi_step_scale")
+"""the sampled parameters, one column each in metrics.parquet"""
+
+
+def uniforms(seed: int, indices) -> np.ndarray:
+    """(len(indices), N_SLOTS) uniforms on [0, 1): row k from ``default_rng([seed, i_k])``."""
+    idx = [int(i) for i in indices]
+    out = np.empty((len(idx), N_SLOTS))
+    for k, i in enumerate(idx):
+        out[k] = np.random.default_rng([int(seed), i]).random(N_SLOTS)
+    return out
+
+
+def transform(d: Distribution, u: np.ndarray) -> np.ndarray:
+    """Values of distribution ``d`` (not table1) at uniforms ``u`` (inverse CDF)."""
+    if d.kind == "none":
+        return np.zeros_like(u)
+    if d.kind == "fixed":
+        return np.full_like(u, d.value)
+    if d.kind == "uniform":
+        return d.low + u * (d.high - d.low)
+    if d.kind == "normal":
+        if d.std == 0:
+            return np.full_like(u, d.mean)
+        from scipy.special import ndtr, ndtri
+
+        lo, hi = ndtr(-d.clip_sigma), ndtr(d.clip_sigma)
+        z = ndtri(lo + u * (hi - lo))
+        return d.mean + d.std * np.clip(z, -d.clip_sigma, d.clip_sigma)
+    raise ValueError(f"distribution {d.kind!r} needs a coefficient (table1)")
+
+
+def draw(spec: CampaignSpec, indices, nominal_plant: tuple) -> dict[str, np.ndarray]:
+    """The sampled parameters (``PARAM_COLUMNS``) of samples ``indices``, plus ``sample``."""
+    idx = np.asarray([int(i) for i in indices], dtype=np.int64)
+    u = uniforms(spec.seed, idx)
+    cols: dict[str, np.ndarray] = {"sample": idx}
+    fs = spec.factors
+    for n in MOMENT_COEFFICIENTS:
+        d = fs.of(n)
+        uj = u[:, _SLOT[f"factor_{n}"]]
+        if d.kind == "table1":
+            mag = fs.table1_magnitude(n)
+            val = mag * (uj if d.magnitude == "uniform" else np.ones_like(uj))
+            if fs.random_sign(n):
+                val = np.where(u[:, _SLOT[f"sign_{n}"]] < 0.5, -val, val)
+        else:
+            val = transform(d, uj)
+        cols[f"factor_{n}"] = val
+    nom = dict(zip(PLANT_COLUMNS, nominal_plant))
+    mass = transform(spec.scalar("mass_rel"), u[:, _SLOT["mass_rel"]])
+    cols["mass_slug"] = nom["mass_slug"] * (1.0 + mass)
+    inertia = spec.scalar("inertia_rel")
+    for c in ("ixx", "iyy", "izz", "ixz"):
+        cols[f"{c}_slug_ft2"] = nom[f"{c}_slug_ft2"] * (1.0 + transform(inertia,
+                                                                          u[:, _SLOT[f"{c}_rel"]]))
+    cols["xcg"] = nom["xcg"] + transform(spec.scalar("xcg_shift_cbar"),
+                                         u[:, _SLOT["xcg_shift_cbar"]])
+    for c in IC_COLUMNS:
+        cols[c] = transform(spec.scalar(c), u[:, _SLOT[c]])
+    cols["actuator_tau_s"] = transform(spec.scalar("actuator_tau_s"), u[:, _SLOT["actuator_tau_s"]])
+    for c, s in zip(EFFECTIVENESS_COLUMNS, ("elevator", "aileron", "rudder")):
+        cols[c] = 1.0 - transform(spec.scalar(f"{s}_loss_rel"), u[:, _SLOT[f"{s}_loss_rel"]])
+    for c in ("alpha_step_scale", "phi_step_scale"):
+        cols[c] = transform(spec.scalar(c), u[:, _SLOT[c]])
+    return cols
+
+
+def varying_columns(spec: CampaignSpec) -> list[str]:
+    """The ``PARAM_COLUMNS`` that actually vary under ``spec``."""
+    out = []
+    for n in MOMENT_COEFFICIENTS:
+        d = spec.factors.of(n)
+        if d.kind == "table1":
+            if d.magnitude == "uniform" or spec.factors.random_sign(n):
+                out.append(f"factor_{n}")
+        elif d.varies():
+            out.append(f"factor_{n}")
+    pairs = [("mass_rel", ("mass_slug",)),
+             ("inertia_rel", ("ixx_slug_ft2", "iyy_slug_ft2", "izz_slug_ft2", "ixz_slug_ft2")),
+             ("xcg_shift_cbar", ("xcg",)), *((c, (c,)) for c in IC_COLUMNS),
+             ("actuator_tau_s", ("actuator_tau_s",)),
+             *((f"{s}_loss_rel", (f"{s}_effectiveness",)) for s in ("elevator", "aileron",
+                                                                    "rudder")),
+             ("alpha_step_scale", ("alpha_step_scale",)), ("phi_step_scale", ("phi_step_scale",))]
+    for name, columns in pairs:
+        if spec.scalar(name).varies():
+            out.extend(columns)
+    return out
+
+
+def scaled_commands(base: np.ndarray, alpha_trim_rad: float, alpha_scale: float,
+                    phi_scale: float) -> np.ndarray:
+    """Scenario commands (3 x steps) with the alpha step and the bank-angle step scaled."""
+    out = np.array(base, dtype=float, copy=True)
+    out[0] = alpha_trim_rad + alpha_scale * (out[0] - alpha_trim_rad)
+    out[2] = phi_scale * out[2]
+    return out
+
+
+DEG = math.pi / 180.0
+
+__all__ = ["N_SLOTS", "PARAM_COLUMNS", "draw", "scaled_commands", "transform", "uniforms",
+           "varying_columns"]

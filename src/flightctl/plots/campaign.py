@@ -1,0 +1,135 @@
+"""Figures of a campaign: error CDFs per controller, and error against the factor that matters.
+
+Each function takes the metrics table (a pandas DataFrame, one row per sample and controller)
+and an optional array of Axes, and returns the Figure. ``save_figures`` writes both as PNG.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+CHANNELS = ("alpha", "beta", "phi")
+SURFACES = ("elevator", "aileron", "rudder")
+_LABEL = {"alpha": r"$\alpha$", "beta": r"$\beta$", "phi": r"$\phi$"}
+
+
+def _pyplot():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        try:
+            matplotlib.use("Agg")
+        except Exception:  # pragma: no cover - an interactive backend already running
+            pass
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _ecdf(v: np.ndarray):
+    v = np.sort(v[np.isfinite(v)])
+    return v, np.arange(1, v.size + 1) / max(v.size, 1)
+
+
+def error_cdfs(df, axes=None):
+    """Empirical CDFs of the max tracking errors (top) and max deflections (bottom) per
+    controller, over the runs that did not diverge."""
+    plt = _pyplot()
+    if axes is None:
+        fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), constrained_layout=True)
+    else:
+        fig = np.ravel(axes)[0].figure
+    axes = np.asarray(axes).reshape(2, 3)
+    ctrls = list(dict.fromkeys(df["controller"]))
+    for c in ctrls:
+        d = df[(df["controller"] == c) & ~df["diverged"].astype(bool)]
+        n_div = int(((df["controller"] == c) & df["diverged"].astype(bool)).sum())
+        for j, ch in enumerate(CHANNELS):
+            x, y = _ecdf(d[f"max_abs_error_{ch}_deg"].to_numpy(float))
+            axes[0, j].step(x, y, where="post",
+                            label=f"{c} ({n_div} of {n_div + len(d)} diverged)")
+        for j, s in enumerate(SURFACES):
+            x, y = _ecdf(d[f"max_abs_deflection_{s}_deg"].to_numpy(float))
+            axes[1, j].step(x, y, where="post", label=c)
+    for j, ch in enumerate(CHANNELS):
+        ax = axes[0, j]
+        ax.set_xscale("log")
+        ax.set_xlabel(f"max |{_LABEL[ch]} - {_LABEL[ch]}$_d$| [deg]")
+        ax.set_ylabel("fraction of runs")
+        ax.grid(True, which="both", alpha=0.3)
+    for j, s in enumerate(SURFACES):
+        ax = axes[1, j]
+        ax.set_xlabel(f"max |{s} deflection| [deg]")
+        ax.set_ylabel("fraction of runs")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="lower right")
+    fig.suptitle("Campaign: max tracking errors and deflections (runs that did not diverge)")
+    return fig
+
+
+def error_vs_factor(df, summary: dict | None = None, axes=None):
+    """Each max tracking error against the sampled parameter most rank-correlated with it
+    (pooled over controllers), one colour per controller."""
+    from flightctl.campaigns.results import most_influential, varying_parameters
+
+    plt = _pyplot()
+    if axes is None:
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
+    else:
+        fig = np.ravel(axes)[0].figure
+    axes = np.ravel(axes)
+    good = df[~df["diverged"].astype(bool)]
+    params = varying_parameters(df)
+    ctrls = list(dict.fromkeys(df["controller"]))
+    for j, ch in enumerate(CHANNELS):
+        ax = axes[j]
+        metric = f"max_abs_error_{ch}_deg"
+        # Per controller, then the parameter with the largest mean |rho| over controllers.
+        scores: dict[str, list[float]] = {}
+        for c in ctrls:
+            d = good[good["controller"] == c]
+            for p in params:
+                _, rho = most_influential(d, metric, [p]) if len(d) >= 3 else (None, np.nan)
+                scores.setdefault(p, []).append(abs(rho) if np.isfinite(rho) else 0.0)
+        best = max(scores, key=lambda p: np.mean(scores[p])) if scores else None
+        if best is None:
+            ax.text(0.5, 0.5, "no sampled parameter varies", ha="center", transform=ax.transAxes)
+            ax.set_ylabel(f"max |{_LABEL[ch]} error| [deg]")
+            continue
+        for c in ctrls:
+            d = good[good["controller"] == c]
+            _, rho = most_influential(d, metric, [best]) if len(d) >= 3 else (None, np.nan)
+            ax.scatter(d[best], d[metric], s=6, alpha=0.5,
+                       label=f"{c} (rho = {rho:+.2f})" if np.isfinite(rho) else c)
+        ax.set_yscale("log")
+        ax.set_xlabel(best)
+        ax.set_ylabel(f"max |{_LABEL[ch]} - {_LABEL[ch]}$_d$| [deg]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, markerscale=2)
+    fig.suptitle("Max tracking error against the most rank-correlated sampled parameter")
+    return fig
+
+
+def save_figures(df, summary: dict | None, folder: str | Path) -> list[Path]:
+    """Write error_cdf.png and error_vs_factor.png into ``folder`` (atomically)."""
+    import io
+
+    from flightctl.commands import write_atomic
+
+    plt = _pyplot()
+    folder = Path(folder)
+    paths = []
+    for name, make in (("error_cdf.png", lambda: error_cdfs(df)),
+                       ("error_vs_factor.png", lambda: error_vs_factor(df, summary))):
+        fig = make()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        write_atomic(folder / name, buf.getvalue())
+        paths.append(folder / name)
+    return paths
+
+
+__all__ = ["error_cdfs", "error_vs_factor", "save_figures"]
