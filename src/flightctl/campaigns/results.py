@@ -161,7 +161,7 @@ def summary_markdown(summary: dict) -> str:
 
 def write_summary(out: str | Path, df, spec=None, figures: bool = True) -> dict:
     """Write summary.json, summary.md (and the figures) into ``out``; returns the summary."""
-    from flightctl.commands import write_atomic
+    from flightctl.io import write_atomic
 
     out = Path(out)
     meta = {}

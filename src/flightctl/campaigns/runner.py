@@ -320,7 +320,7 @@ def _parquet_bytes(table) -> bytes:
 
 def write_chunk(out: Path, k: int, columns: dict, fingerprint: str) -> Path:
     """Write chunk ``k`` atomically (readers see no file or the whole file)."""
-    from flightctl.commands import write_atomic
+    from flightctl.io import write_atomic
 
     path = chunk_path(out, k)
     write_atomic(path, _parquet_bytes(_table(columns, fingerprint)))
@@ -354,7 +354,7 @@ def assemble(out: Path, plan: Plan):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from flightctl.commands import write_atomic
+    from flightctl.io import write_atomic
 
     tables = [pq.read_table(chunk_path(out, k)) for k in range(len(plan.chunks))]
     table = pa.concat_tables(tables)
@@ -473,7 +473,7 @@ def run_campaign(spec: CampaignSpec, out: str | Path, workers: int = 1, resume: 
     total, runs_done)`` is called after every chunk; ``on_chunk(k)`` after chunk ``k`` is saved.
     """
     from flightctl.campaigns import results
-    from flightctl.commands import write_atomic
+    from flightctl.io import write_atomic
 
     require_extra()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:

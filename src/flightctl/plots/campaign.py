@@ -116,7 +116,7 @@ def save_figures(df, summary: dict | None, folder: str | Path) -> list[Path]:
     """Write error_cdf.png and error_vs_factor.png into ``folder`` (atomically)."""
     import io
 
-    from flightctl.commands import write_atomic
+    from flightctl.io import write_atomic
 
     plt = _pyplot()
     folder = Path(folder)

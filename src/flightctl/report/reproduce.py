@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from flightctl.analysis.trim import TrimCondition, trim
-from flightctl.commands import write_atomic
+from flightctl.io import write_atomic
 from flightctl.control.neural import AdaptiveGains
 from flightctl.data import load
 from flightctl.metrics.tracking import summary

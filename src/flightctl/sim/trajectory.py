@@ -94,7 +94,7 @@ class Trajectory:
         np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
         text = buf.getvalue()
         if path is not None:
-            from flightctl.commands import write_atomic
+            from flightctl.io import write_atomic
 
             write_atomic(path, text)
         return text
