@@ -56,8 +56,12 @@ def one(controller: str, runs: int, workers: int, cold: bool) -> dict:
             env["FLIGHTCTL_CACHE_DIR"] = str(Path(tmp) / "cache")
         spec = SPEC.format(runs=runs, controller=controller)
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-c", CHILD, spec, str(Path(tmp) / "out"),
-                               str(workers)], env=env, capture_output=True, text=True)
+        proc = subprocess.run(
+            [sys.executable, "-c", CHILD, spec, str(Path(tmp) / "out"), str(workers)],
+            env=env,
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             raise SystemExit(f"benchmark child failed:\n{proc.stderr}")
@@ -73,23 +77,31 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     runs = 200 if args.quick else args.runs
     print(f"flightctl campaign throughput, {runs} paper runs of 20 s ({os.cpu_count()} CPUs)")
-    print(f"{'controller':14s} {'workers':>7s} {'cache':>6s} {'process s':>10s} "
-          f"{'runs/s':>8s} {'build s':>8s} {'compute s':>10s} {'compute runs/s':>15s}")
+    print(
+        f"{'controller':14s} {'workers':>7s} {'cache':>6s} {'process s':>10s} "
+        f"{'runs/s':>8s} {'build s':>8s} {'compute s':>10s} {'compute runs/s':>15s}"
+    )
     for controller in ("backstepping", "adaptive"):
         for workers in (1, 2):
-            for cold in ((False,) if args.quick else (True, False)):
+            for cold in (False,) if args.quick else (True, False):
                 r = one(controller, runs, workers, cold)
                 t = r["timings"]
-                print(f"{controller:14s} {workers:7d} {'cold' if cold else 'warm':>6s} "
-                      f"{r['process_s']:10.2f} {runs / r['process_s']:8.1f} "
-                      f"{t.get('build_s', 0):8.2f} {t['compute_s']:10.2f} "
-                      f"{runs / t['compute_s']:15.1f}", flush=True)
+                print(
+                    f"{controller:14s} {workers:7d} {'cold' if cold else 'warm':>6s} "
+                    f"{r['process_s']:10.2f} {runs / r['process_s']:8.1f} "
+                    f"{t.get('build_s', 0):8.2f} {t['compute_s']:10.2f} "
+                    f"{runs / t['compute_s']:15.1f}",
+                    flush=True,
+                )
     print("\nscaling with the number of runs (adaptive, 2 workers, warm cache)")
     print(f"{'runs':>6s} {'process s':>10s} {'runs/s':>8s} {'compute runs/s':>15s}")
-    for n in ((50, 100, 200) if args.quick else (100, 300, 1000, 3000)):
+    for n in (50, 100, 200) if args.quick else (100, 300, 1000, 3000):
         r = one("adaptive", n, 2, False)
-        print(f"{n:6d} {r['process_s']:10.2f} {n / r['process_s']:8.1f} "
-              f"{n / r['timings']['compute_s']:15.1f}", flush=True)
+        print(
+            f"{n:6d} {r['process_s']:10.2f} {n / r['process_s']:8.1f} "
+            f"{n / r['timings']['compute_s']:15.1f}",
+            flush=True,
+        )
     return 0
 
 

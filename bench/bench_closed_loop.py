@@ -40,26 +40,37 @@ def child(ctrl: str, mode: str, cache: str) -> dict:
     env = dict(os.environ, FLIGHTCTL_CACHE_DIR=cache)
     src = os.path.join(os.path.dirname(__file__), "..", "src")
     env["PYTHONPATH"] = os.path.abspath(src) + os.pathsep + env.get("PYTHONPATH", "")
-    out = subprocess.run([sys.executable, "-c", CHILD, ctrl, mode], env=env, check=True,
-                         capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, ctrl, mode],
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
 def main() -> None:
     print("20 s paper run (Table 1 error), dt 5 ms = 4000 RK4 steps, one core")
-    print(f"{'controller':<14}{'mode':<12}{'cold build':>11}{'cached':>9}{'run':>9}"
-          f"{'per step':>10}{'x real time':>12}")
+    print(
+        f"{'controller':<14}{'mode':<12}{'cold build':>11}{'cached':>9}{'run':>9}"
+        f"{'per step':>10}{'x real time':>12}"
+    )
     for ctrl in ("backstepping", "adaptive", "two-timescale"):
         for mode in ("sampled", "continuous"):
             with tempfile.TemporaryDirectory() as cache:
                 cold = child(ctrl, mode, cache)
                 warm = child(ctrl, mode, cache)
             run = warm["best_run_s"]
-            print(f"{ctrl:<14}{mode:<12}{cold['build_s']:>10.2f}s{warm['build_s']:>8.3f}s"
-                  f"{run * 1e3:>7.1f}ms{run / warm['steps'] * 1e6:>8.2f}us"
-                  f"{20.0 / run:>12.0f}")
-    print("cold build = trim + SX graph + C codegen + gcc -O3; cached = trim + graph + hash + "
-          "load of the cached library in a new process (import time excluded)")
+            print(
+                f"{ctrl:<14}{mode:<12}{cold['build_s']:>10.2f}s{warm['build_s']:>8.3f}s"
+                f"{run * 1e3:>7.1f}ms{run / warm['steps'] * 1e6:>8.2f}us"
+                f"{20.0 / run:>12.0f}"
+            )
+    print(
+        "cold build = trim + SX graph + C codegen + gcc -O3; cached = trim + graph + hash + "
+        "load of the cached library in a new process (import time excluded)"
+    )
     _ = time
 
 

@@ -105,9 +105,18 @@ def _child(aero: str, dt: float, steps: int) -> None:
     t2 = time.perf_counter()
     run(x0, np.array([0.134, -0.0299, 0.0, 0.0]))
     t_first = time.perf_counter() - t2
-    print(json.dumps({"import_s": t_import, "build_load_s": t_build, "first_run_s": t_first,
-                      "total_s": time.perf_counter() - t0, "cached": run.info.cached,
-                      "backend": run.info.backend}))
+    print(
+        json.dumps(
+            {
+                "import_s": t_import,
+                "build_load_s": t_build,
+                "first_run_s": t_first,
+                "total_s": time.perf_counter() - t0,
+                "cached": run.info.cached,
+                "backend": run.info.backend,
+            }
+        )
+    )
 
 
 def main(argv=None) -> int:
@@ -131,17 +140,21 @@ def main(argv=None) -> int:
 
     plant = _plant(args.aero)
     x0, u0 = _paper_trim(plant)
-    print(f"flightctl plant benchmark: aero {args.aero}, US-1976, paper trim 500 ft/s, "
-          f"10,000 ft; casadi {ca.__version__}, C compiler {c_compiler()}, "
-          f"{os.cpu_count()} CPUs")
+    print(
+        f"flightctl plant benchmark: aero {args.aero}, US-1976, paper trim 500 ft/s, "
+        f"10,000 ft; casadi {ca.__version__}, C compiler {c_compiler()}, "
+        f"{os.cpu_count()} CPUs"
+    )
 
     print("\nderivative, one state (Python call per evaluation):")
     f_vm = plant.derivative_function
     f_c, info = compile_function(f_vm)
-    rows = [("NumPy path (state_derivative)", lambda: state_derivative(x0, u0, plant)),
-            ("CasADi SX virtual machine", lambda: f_vm(x0, u0)),
-            (f"compiled C ({info.backend})", lambda: f_c(x0, u0)),
-            ("compiled C, zero-copy buffer", _buffered(f_c, x0, u0))]
+    rows = [
+        ("NumPy path (state_derivative)", lambda: state_derivative(x0, u0, plant)),
+        ("CasADi SX virtual machine", lambda: f_vm(x0, u0)),
+        (f"compiled C ({info.backend})", lambda: f_c(x0, u0)),
+        ("compiled C, zero-copy buffer", _buffered(f_c, x0, u0)),
+    ]
     for name, fn in rows:
         r = _rate(fn)
         print(f"  {name:<32s}{r:12,.0f} evals/s  ({1e6 / r:9.1f} us/eval)")
@@ -158,29 +171,52 @@ def main(argv=None) -> int:
         vm = open_loop_run(plant, dt, steps, compiled=False)
         wall_vm = _time_run(vm, x_run, u0, max(1, args.repeats // 10))
         child = subprocess.run(
-            [sys.executable, str(Path(__file__).resolve()), "--aero", args.aero,
-             "--_child", str(dt), str(steps)],
-            capture_output=True, text=True, env=dict(os.environ), check=True)
+            [
+                sys.executable,
+                str(Path(__file__).resolve()),
+                "--aero",
+                args.aero,
+                "--_child",
+                str(dt),
+                str(steps),
+            ],
+            capture_output=True,
+            text=True,
+            env=dict(os.environ),
+            check=True,
+        )
         warm = json.loads(child.stdout.strip().splitlines()[-1])
         print(f"  dt {dt:g} s ({steps} steps, backend {run.info.backend}):")
         print(f"    build + compile, cold cache    {cold:8.2f} s")
-        print(f"    fresh process, cached library  {warm['total_s']:8.2f} s total "
-              f"(import {warm['import_s']:.2f} s, build + load {warm['build_load_s']:.2f} s, "
-              f"first run {warm['first_run_s'] * 1e3:.1f} ms; cached={warm['cached']})")
-        print(f"    wall time per run, compiled    {wall * 1e3:8.2f} ms  "
-              f"({wall / steps * 1e6:.2f} us per RK4 step)")
-        print(f"    wall time per run, VM          {wall_vm * 1e3:8.2f} ms  "
-              f"({wall_vm / steps * 1e6:.2f} us per RK4 step)")
+        print(
+            f"    fresh process, cached library  {warm['total_s']:8.2f} s total "
+            f"(import {warm['import_s']:.2f} s, build + load {warm['build_load_s']:.2f} s, "
+            f"first run {warm['first_run_s'] * 1e3:.1f} ms; cached={warm['cached']})"
+        )
+        print(
+            f"    wall time per run, compiled    {wall * 1e3:8.2f} ms  "
+            f"({wall / steps * 1e6:.2f} us per RK4 step)"
+        )
+        print(
+            f"    wall time per run, VM          {wall_vm * 1e3:8.2f} ms  "
+            f"({wall_vm / steps * 1e6:.2f} us per RK4 step)"
+        )
         if dt == 0.01:
             step_us, run_ms, start_s = wall / steps * 1e6, wall * 1e3, warm["build_load_s"]
     print("\ntargets (issue 2):")
-    print(f"  RK4 step < {TARGET_STEP_US:g} us: {step_us:.2f} us "
-          f"({'met' if step_us < TARGET_STEP_US else 'NOT met'})")
-    print(f"  20 s at 100 Hz < {TARGET_RUN_100HZ_MS:g} ms: {run_ms:.2f} ms "
-          f"({'met' if run_ms < TARGET_RUN_100HZ_MS else 'NOT met'})")
-    print(f"  cached start < {TARGET_CACHED_START_S:g} s (build + load of the cached run, "
-          f"after imports): {start_s:.2f} s "
-          f"({'met' if start_s < TARGET_CACHED_START_S else 'NOT met'})")
+    print(
+        f"  RK4 step < {TARGET_STEP_US:g} us: {step_us:.2f} us "
+        f"({'met' if step_us < TARGET_STEP_US else 'NOT met'})"
+    )
+    print(
+        f"  20 s at 100 Hz < {TARGET_RUN_100HZ_MS:g} ms: {run_ms:.2f} ms "
+        f"({'met' if run_ms < TARGET_RUN_100HZ_MS else 'NOT met'})"
+    )
+    print(
+        f"  cached start < {TARGET_CACHED_START_S:g} s (build + load of the cached run, "
+        f"after imports): {start_s:.2f} s "
+        f"({'met' if start_s < TARGET_CACHED_START_S else 'NOT met'})"
+    )
     print(f"\n(cache used: {cache})")
     return 0
 

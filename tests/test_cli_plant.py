@@ -43,8 +43,14 @@ def _env() -> dict:
 
 
 def run_cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "flightctl.cli", *args], capture_output=True,
-                          text=True, env=_env(), cwd=cwd, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "flightctl.cli", *args],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        cwd=cwd,
+        timeout=120,
+    )
 
 
 def test_trim_json():
@@ -60,8 +66,19 @@ def test_trim_json():
 
 
 def test_trim_text_turn():
-    proc = run_cli("trim", "--aero", "tables", "--speed-fps", "502", "--altitude-ft", "0",
-                   "--atmosphere", "stevens-lewis", "--turn-rate-rps", "0.3")
+    proc = run_cli(
+        "trim",
+        "--aero",
+        "tables",
+        "--speed-fps",
+        "502",
+        "--altitude-ft",
+        "0",
+        "--atmosphere",
+        "stevens-lewis",
+        "--turn-rate-rps",
+        "0.3",
+    )
     assert proc.returncode == 0, proc.stderr
     text = proc.stdout
     assert "converged: yes" in text and "coordinated turn at 0.3 rad/s" in text
@@ -71,8 +88,20 @@ def test_trim_text_turn():
 
 
 def test_derivative_json_equals_library():
-    proc = run_cli("derivative", "--aero", "tables", "--xcg", "0.4", "--atmosphere",
-                   "stevens-lewis", "--state", *CHECK_STATE, "--input", *CHECK_INPUT, "--json")
+    proc = run_cli(
+        "derivative",
+        "--aero",
+        "tables",
+        "--xcg",
+        "0.4",
+        "--atmosphere",
+        "stevens-lewis",
+        "--state",
+        *CHECK_STATE,
+        "--input",
+        *CHECK_INPUT,
+        "--json",
+    )
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout)
     assert got["warnings"] == []
@@ -94,10 +123,15 @@ def test_derivative_out_of_envelope_is_flagged():
 def test_linearize_npz_and_json(tmp_path):
     npz, js = tmp_path / "lin.npz", tmp_path / "lin.json"
     with ThreadPoolExecutor(2) as pool:
-        procs = list(pool.map(lambda a: run_cli(*a), [
-            ("linearize", *PAPER, "--out", str(npz), "--outputs", "nz,alpha,q"),
-            ("linearize", *PAPER, "--out", str(js), "--json"),
-        ]))
+        procs = list(
+            pool.map(
+                lambda a: run_cli(*a),
+                [
+                    ("linearize", *PAPER, "--out", str(npz), "--outputs", "nz,alpha,q"),
+                    ("linearize", *PAPER, "--out", str(js), "--json"),
+                ],
+            )
+        )
     for proc in procs:
         assert proc.returncode == 0, proc.stderr
     assert "written to" in procs[0].stdout and "eigenvalues" in procs[0].stdout
@@ -109,8 +143,7 @@ def test_linearize_npz_and_json(tmp_path):
     assert json.loads(procs[1].stdout)["out"] == str(js)
     assert np.allclose(np.array(record["A"]), data["A"], rtol=1e-14, atol=0)
     assert record["output_names"] == ["nz"] and record["trim"]["converged"] is True
-    assert math.degrees(record["x0"][1]) == pytest.approx(PAPER_ALPHA_DEG,
-                                                          abs=TOL_PAPER_ALPHA_DEG)
+    assert math.degrees(record["x0"][1]) == pytest.approx(PAPER_ALPHA_DEG, abs=TOL_PAPER_ALPHA_DEG)
 
 
 def test_failed_trim_exits_1():
@@ -128,29 +161,45 @@ BAD = {  # name -> (arguments, words the one-line message must contain)
     "speed-zero": (["trim", "--speed-fps", "0", "--altitude-ft", "0"], ["--speed-fps", "positive"]),
     "speed-nan": (["trim", "--speed-fps", "nan", "--altitude-ft", "0"], ["--speed-fps", "finite"]),
     "speed-text": (["trim", "--speed-fps", "fast", "--altitude-ft", "0"], ["--speed-fps", "fast"]),
-    "altitude-low": (["trim", "--speed-fps", "500", "--altitude-ft", "-100"],
-                     ["--altitude-ft", "us76", "0 to"]),
-    "altitude-high": (["trim", "--speed-fps", "500", "--altitude-ft", "150000", "--atmosphere",
-                       "stevens-lewis"], ["--altitude-ft", "stevens-lewis", "100000"]),
+    "altitude-low": (
+        ["trim", "--speed-fps", "500", "--altitude-ft", "-100"],
+        ["--altitude-ft", "us76", "0 to"],
+    ),
+    "altitude-high": (
+        ["trim", "--speed-fps", "500", "--altitude-ft", "150000", "--atmosphere", "stevens-lewis"],
+        ["--altitude-ft", "stevens-lewis", "100000"],
+    ),
     "xcg-high": (["trim", *PAPER, "--xcg", "1.2"], ["--xcg", "(0, 1)"]),
     "xcg-zero": (["derivative", "--xcg", "0", *_S, *_I], ["--xcg", "(0, 1)"]),
     "aero-unknown": (["trim", *PAPER, "--aero", "datcom"], ["--aero", "morelli", "tables"]),
-    "atmosphere-unknown": (["trim", *PAPER, "--atmosphere", "mars"],
-                           ["--atmosphere", "us76", "stevens-lewis"]),
-    "kind-exclusive": (["trim", *PAPER, "--climb-deg", "3", "--turn-rate-rps", "0.1"],
-                       ["--turn-rate-rps", "--climb-deg"]),
+    "atmosphere-unknown": (
+        ["trim", *PAPER, "--atmosphere", "mars"],
+        ["--atmosphere", "us76", "stevens-lewis"],
+    ),
+    "kind-exclusive": (
+        ["trim", *PAPER, "--climb-deg", "3", "--turn-rate-rps", "0.1"],
+        ["--turn-rate-rps", "--climb-deg"],
+    ),
     "climb-range": (["trim", *PAPER, "--climb-deg", "95"], ["--climb-deg", "90"]),
     "state-count": (["derivative", "--state", "500", "0.1", *_I], ["--state", "13", "got 2"]),
-    "state-text": (["derivative", "--state", *CHECK_STATE[:12], "lots", *_I],
-                   ["--state", "power", "lots"]),
-    "state-speed": (["derivative", "--state", "-500", *CHECK_STATE[1:], *_I],
-                    ["--state", "vt", "positive"]),
+    "state-text": (
+        ["derivative", "--state", *CHECK_STATE[:12], "lots", *_I],
+        ["--state", "power", "lots"],
+    ),
+    "state-speed": (
+        ["derivative", "--state", "-500", *CHECK_STATE[1:], *_I],
+        ["--state", "vt", "positive"],
+    ),
     "input-count": (["derivative", *_S, "--input", "0.5", "0", "0"], ["--input", "4", "got 3"]),
-    "input-text": (["derivative", *_S, "--input", "0.5", "up", "0", "0"],
-                   ["--input", "elevator", "up"]),
+    "input-text": (
+        ["derivative", *_S, "--input", "0.5", "up", "0", "0"],
+        ["--input", "elevator", "up"],
+    ),
     "out-suffix": (["linearize", *PAPER, "--out", "lin.mat"], ["--out", ".npz", ".json"]),
-    "outputs-unknown": (["linearize", *PAPER, "--outputs", "nz,gload"],
-                        ["--outputs", "gload", "nz"]),
+    "outputs-unknown": (
+        ["linearize", *PAPER, "--outputs", "nz,gload"],
+        ["--outputs", "gload", "nz"],
+    ),
 }
 
 

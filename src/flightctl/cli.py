@@ -44,6 +44,10 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except (RuntimeError, OSError) as exc:
+        # A computation or the machine failed (not the user's input): one line, exit 1.
+        print(f"flightctl {args.command}: failed: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"flightctl {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -101,8 +101,13 @@ def test_all_phi_bound_and_worst_phi_against_a_bank_sweep():
     b = rng.uniform(math.radians(-30), math.radians(30), 50)
     t = rng.uniform(math.radians(-40), math.radians(40), 50)
     phis = np.linspace(-math.pi, math.pi, 20001)
-    sweep = np.abs(-(np.cos(a)[:, None] + np.tan(t)[:, None] * (
-        np.sin(a)[:, None] * np.cos(phis) + np.tan(b)[:, None] * np.sin(phis)))).min(axis=1)
+    sweep = np.abs(
+        -(
+            np.cos(a)[:, None]
+            + np.tan(t)[:, None]
+            * (np.sin(a)[:, None] * np.cos(phis) + np.tan(b)[:, None] * np.sin(phis))
+        )
+    ).min(axis=1)
     np.testing.assert_allclose(min_abs_det_g1_all_phi(a, b, t), sweep, atol=1e-6)
     ph = worst_phi(a, b, t)
     at_worst = np.abs(np.cos(a) + np.tan(t) * (np.sin(a) * np.cos(ph) + np.tan(b) * np.sin(ph)))
@@ -125,14 +130,17 @@ def test_norms_against_numpy(plant, trimmed):
     for k in range(20):
         o = _eval(plant, x[k], u[k])
         assert vals.norm_g1a[k] == pytest.approx(np.linalg.norm(o["g1a"], 2), rel=1e-12)
-        assert vals.norm_g1inv[k] == pytest.approx(np.linalg.norm(np.linalg.inv(o["g1"]), 2),
-                                                   rel=1e-9)
+        assert vals.norm_g1inv[k] == pytest.approx(
+            np.linalg.norm(np.linalg.inv(o["g1"]), 2), rel=1e-9
+        )
         assert vals.norm_h1[k] == pytest.approx(np.linalg.norm(o["h1"], 2), rel=1e-12)
-        assert vals.sigma_g2[k, -1] == pytest.approx(1.0 / np.linalg.norm(np.linalg.inv(o["g2"]),
-                                                                          2), rel=1e-9)
+        assert vals.sigma_g2[k, -1] == pytest.approx(
+            1.0 / np.linalg.norm(np.linalg.inv(o["g2"]), 2), rel=1e-9
+        )
         np.testing.assert_allclose(vals.h1u[k], (o["h1"] @ u[k]), rtol=1e-12, atol=1e-15)
-        assert vals.c1[k] == pytest.approx(np.linalg.norm(o["g1a"], 2)
-                                           * np.linalg.norm(np.linalg.inv(o["g1"]), 2), rel=1e-9)
+        assert vals.c1[k] == pytest.approx(
+            np.linalg.norm(o["g1a"], 2) * np.linalg.norm(np.linalg.inv(o["g1"]), 2), rel=1e-9
+        )
 
 
 def test_g2_at_the_paper_trim_matches_the_theory_note(plant, trimmed):
@@ -150,7 +158,8 @@ def test_sigma_g2_positive_on_the_envelope(plant):
     assert env.holds["lemma1"]  # |theta| <= 30 deg on the whole data box: det >= 0.18
     assert env.min_abs_det_g1_all_phi == pytest.approx(
         float(min_abs_det_g1_all_phi(math.radians(45), math.radians(30), math.radians(30))),
-        rel=1e-12)
+        rel=1e-12,
+    )
     c1 = list(env.c1_by_theta_m.values())
     assert all(b >= a for a, b in zip(c1, c1[1:]))  # nested boxes
     json.dumps(env.to_dict(), allow_nan=False)
@@ -159,8 +168,7 @@ def test_sigma_g2_positive_on_the_envelope(plant):
 def test_singular_g1_in_a_too_large_box_is_reported_not_raised(plant):
     from flightctl.analysis.assumptions import _json_safe
 
-    env = check_envelope(plant, EnvelopeGrid(step_deg=15.0, theta_max_deg=45.0,
-                                             phi_deg=(0.0,)))
+    env = check_envelope(plant, EnvelopeGrid(step_deg=15.0, theta_max_deg=45.0, phi_deg=(0.0,)))
     assert not env.holds["lemma1"]  # beyond theta_m = 37.7 deg at alpha 45, beta 30
     assert env.min_abs_det_g1_all_phi == 0.0
     assert env.theta_m_lemma1_deg == pytest.approx(37.7, abs=0.1)
@@ -195,8 +203,14 @@ def test_manoeuvre_lemma1_g2_and_h1(manoeuvre):
 # ----------------------------------------------------------------------------- the CLI
 def _cli(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    return subprocess.run([sys.executable, "-m", "flightctl.cli", "check-assumptions", *args],
-                          capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "flightctl.cli", "check-assumptions", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=300,
+    )
 
 
 def test_cli_json():
@@ -204,28 +218,47 @@ def test_cli_json():
     assert res.returncode == 0, res.stderr
     d = json.loads(res.stdout)
     assert d["max_c1"] < d["paper_claim_c1"] == PAPER_CLAIM_C1
-    for key in ("min_abs_det_g1", "min_sigma_g2", "max_h1u_ratio", "holds", "envelope",
-                "manoeuvre"):
+    for key in (
+        "min_abs_det_g1",
+        "min_sigma_g2",
+        "max_h1u_ratio",
+        "holds",
+        "envelope",
+        "manoeuvre",
+    ):
         assert key in d
     assert set(d["holds"]) >= {"lemma1", "assumption5", "assumption6", "assumption7"}
     assert d["envelope"]["grid"]["step_deg"] == 15.0
 
 
 def test_cli_text():
-    res = _cli("--grid-step-deg", "15", "--alpha-range-deg", "-10", "20",
-               "--beta-range-deg", "-10", "10", "--theta-max-deg", "20")
+    res = _cli(
+        "--grid-step-deg",
+        "15",
+        "--alpha-range-deg",
+        "-10",
+        "20",
+        "--beta-range-deg",
+        "-10",
+        "10",
+        "--theta-max-deg",
+        "20",
+    )
     assert res.returncode == 0, res.stderr
     assert "Assumption 5" in res.stdout and "0.13" in res.stdout
 
 
-@pytest.mark.parametrize("args, flag", [
-    (("--alpha-range-deg", "-20", "20"), "--alpha-range-deg"),
-    (("--beta-range-deg", "10", "-10"), "--beta-range-deg"),
-    (("--theta-max-deg", "90"), "--theta-max-deg"),
-    (("--grid-step-deg", "0"), "--grid-step-deg"),
-    (("--grid-step-deg", "-1"), "--grid-step-deg"),
-    (("--scenario", "nope"), "--scenario"),
-])
+@pytest.mark.parametrize(
+    "args, flag",
+    [
+        (("--alpha-range-deg", "-20", "20"), "--alpha-range-deg"),
+        (("--beta-range-deg", "10", "-10"), "--beta-range-deg"),
+        (("--theta-max-deg", "90"), "--theta-max-deg"),
+        (("--grid-step-deg", "0"), "--grid-step-deg"),
+        (("--grid-step-deg", "-1"), "--grid-step-deg"),
+        (("--scenario", "nope"), "--scenario"),
+    ],
+)
 def test_cli_bad_input_one_line_exit_2(args, flag):
     res = _cli(*args)
     assert res.returncode == 2
@@ -234,4 +267,3 @@ def test_cli_bad_input_one_line_exit_2(args, flag):
     assert flag in lines[0]
     assert "Traceback" not in res.stderr
     assert res.stdout == ""
-

@@ -81,13 +81,16 @@ def test_jacobians_equal_central_differences(aero):
     plant, x, u = _plant_and_point(aero)
     lin = linearize(plant, x, u, output_names=OUTPUTS)
     rows = [f"{n}_dot" for n in STATE_NAMES] + list(OUTPUTS)
-    for which, exact, names in (("x", np.vstack([lin.a, lin.c]), STATE_NAMES),
-                                ("u", np.vstack([lin.b, lin.d]), INPUT_NAMES)):
+    for which, exact, names in (
+        ("x", np.vstack([lin.a, lin.c]), STATE_NAMES),
+        ("u", np.vstack([lin.b, lin.d]), INPUT_NAMES),
+    ):
         central, _, _ = _differences(plant, x, u, which)
         bad = np.abs(exact - central) > ATOL_FD + RTOL_FD * np.abs(central)
         assert not bad.any(), f"{aero}: Jacobian differs from central differences in " + ", ".join(
             f"d{rows[i]}/d{names[j]} (exact {exact[i, j]:.10g}, FD {central[i, j]:.10g})"
-            for i, j in zip(*np.nonzero(bad), strict=True))
+            for i, j in zip(*np.nonzero(bad), strict=True)
+        )
 
 
 def test_kink_at_engine_altitude_row():

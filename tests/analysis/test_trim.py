@@ -17,8 +17,11 @@ from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
 from flightctl.model.state import STATE_NAMES, U, X
 
-_CASES = json.loads((Path(__file__).resolve().parents[1] / "data" / "verification_cases.json")
-                    .read_text(encoding="utf-8"))
+_CASES = json.loads(
+    (Path(__file__).resolve().parents[1] / "data" / "verification_cases.json").read_text(
+        encoding="utf-8"
+    )
+)
 NOMINAL = _CASES["b_published_trim_nominal"]["case"]
 
 # The paper quotes alpha_trim = 2.659 deg; the issue asks for agreement within 0.002 deg.
@@ -88,17 +91,29 @@ def test_table_3_6_3_nominal_trim():
     plant = F16(aero=TableAero(), atmosphere=StevensLewisADC(), params=f16_params(NOMINAL["xcg"]))
     res = trim(plant, TrimCondition(speed_fps=502.0, altitude_ft=0.0))
     assert res.converged, res.message
-    got = {"alpha_rad": res.state[X.ALPHA], "theta_rad": res.state[X.THETA],
-           "beta_rad": res.state[X.BETA], "throttle": res.input[U.THROTTLE],
-           "elevator_deg": math.degrees(res.input[U.ELEVATOR]),
-           "aileron_deg": math.degrees(res.input[U.AILERON]),
-           "rudder_deg": math.degrees(res.input[U.RUDDER])}
-    tol = {"alpha_rad": ABS_NOMINAL_RAD, "theta_rad": ABS_NOMINAL_RAD,
-           "throttle": ABS_NOMINAL_THROTTLE, "elevator_deg": ABS_NOMINAL_ELEVATOR_DEG,
-           "beta_rad": ABS_NOMINAL_ZERO, "aileron_deg": ABS_NOMINAL_ZERO,
-           "rudder_deg": ABS_NOMINAL_ZERO}
-    bad = [f"{k}: got {got[k]:.7g}, Table 3.6-3 {NOMINAL[k]:.7g}" for k in tol
-           if abs(got[k] - NOMINAL[k]) > tol[k]]
+    got = {
+        "alpha_rad": res.state[X.ALPHA],
+        "theta_rad": res.state[X.THETA],
+        "beta_rad": res.state[X.BETA],
+        "throttle": res.input[U.THROTTLE],
+        "elevator_deg": math.degrees(res.input[U.ELEVATOR]),
+        "aileron_deg": math.degrees(res.input[U.AILERON]),
+        "rudder_deg": math.degrees(res.input[U.RUDDER]),
+    }
+    tol = {
+        "alpha_rad": ABS_NOMINAL_RAD,
+        "theta_rad": ABS_NOMINAL_RAD,
+        "throttle": ABS_NOMINAL_THROTTLE,
+        "elevator_deg": ABS_NOMINAL_ELEVATOR_DEG,
+        "beta_rad": ABS_NOMINAL_ZERO,
+        "aileron_deg": ABS_NOMINAL_ZERO,
+        "rudder_deg": ABS_NOMINAL_ZERO,
+    }
+    bad = [
+        f"{k}: got {got[k]:.7g}, Table 3.6-3 {NOMINAL[k]:.7g}"
+        for k in tol
+        if abs(got[k] - NOMINAL[k]) > tol[k]
+    ]
     assert not bad, "; ".join(bad)
 
 
@@ -134,8 +149,9 @@ def test_derivative_at_trim_is_zero(trims, name):
     """Re-evaluate the plant at the returned trim: the trimmed rates are zero (physics)."""
     plant, res = trims[name]
     xdot = plant.derivative(res.state, res.input)
-    bad = [f"{STATE_NAMES[i]}_dot = {xdot[i]:.3g}" for i in TRIMMED_EQUATIONS
-           if abs(xdot[i]) > 1e-8]
+    bad = [
+        f"{STATE_NAMES[i]}_dot = {xdot[i]:.3g}" for i in TRIMMED_EQUATIONS if abs(xdot[i]) > 1e-8
+    ]
     assert not bad, f"{name}: not in equilibrium: {', '.join(bad)}"
     cond = CONDITIONS[name]
     climb_rate = cond.speed_fps * math.sin(cond.climb_rad)
@@ -173,9 +189,11 @@ def test_climb_attitude(trims):
     assert res.state[X.THETA] == pytest.approx(res.state[X.ALPHA] + gamma, abs=ABS_KINEMATIC)
 
 
-@pytest.mark.parametrize("cond", [TrimCondition(120.0, 10000.0),
-                                  TrimCondition(500.0, 10000.0, turn_rate_rps=1.0)],
-                         ids=["too-slow", "turn-too-tight"])
+@pytest.mark.parametrize(
+    "cond",
+    [TrimCondition(120.0, 10000.0), TrimCondition(500.0, 10000.0, turn_rate_rps=1.0)],
+    ids=["too-slow", "turn-too-tight"],
+)
 def test_impossible_trim_fails_honestly(cond):
     res = trim(F16(), cond)
     assert not res.converged, "an impossible trim claims convergence"

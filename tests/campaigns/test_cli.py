@@ -34,14 +34,36 @@ def test_example_prints_the_spec(capsys):
 
 def test_example_spec_runs_and_summarize_rebuilds(example_run, capsys):
     root, spec, out = example_run
-    assert main(["campaign", "run", str(spec), "--out", str(out), "--runs", "3", "--workers",
-                 "2", "--json"]) == 0
+    assert (
+        main(
+            [
+                "campaign",
+                "run",
+                str(spec),
+                "--out",
+                str(out),
+                "--runs",
+                "3",
+                "--workers",
+                "2",
+                "--json",
+            ]
+        )
+        == 0
+    )
     cap = capsys.readouterr()
     assert cap.err == ""  # no progress bar when stderr is not a terminal
     res = json.loads(cap.out)
     assert res["runs"] == 3 and res["controllers"] == ["backstepping", "adaptive"]
-    for name in ("metrics.parquet", "spec.toml", "versions.json", "summary.json", "summary.md",
-                 "figures/error_cdf.png", "figures/error_vs_factor.png"):
+    for name in (
+        "metrics.parquet",
+        "spec.toml",
+        "versions.json",
+        "summary.json",
+        "summary.md",
+        "figures/error_cdf.png",
+        "figures/error_vs_factor.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     first = (out / "summary.json").read_text()
     (out / "summary.json").unlink()
@@ -52,18 +74,28 @@ def test_example_spec_runs_and_summarize_rebuilds(example_run, capsys):
     # spec.toml as run reproduces the campaign's fingerprint
     from flightctl.campaigns.spec import load_spec
 
-    assert load_spec(out / "spec.toml").fingerprint() == \
-        json.loads((out / "campaign.json").read_text())["fingerprint"]
+    assert (
+        load_spec(out / "spec.toml").fingerprint()
+        == json.loads((out / "campaign.json").read_text())["fingerprint"]
+    )
 
 
-@pytest.mark.parametrize("old, new, message", [
-    ("mass_rel =", "mass =", "unknown key(s) 'mass'"),
-    ("beta0_deg = { distribution = \"normal\", std = 0.3 }",
-     "beta0_deg = { distribution = \"normal\", std = -0.3 }", "negative"),
-    ("# [uncertainty.moment_factors.Cmde]\n# distribution = \"uniform\"\n# low = -0.3",
-     "[uncertainty.moment_factors.Cmde]\ndistribution = \"uniform\"\nhigh = 0.3\nlow = -0.6\n#",
-     "flips a control derivative's sign"),
-])
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("mass_rel =", "mass =", "unknown key(s) 'mass'"),
+        (
+            'beta0_deg = { distribution = "normal", std = 0.3 }',
+            'beta0_deg = { distribution = "normal", std = -0.3 }',
+            "negative",
+        ),
+        (
+            '# [uncertainty.moment_factors.Cmde]\n# distribution = "uniform"\n# low = -0.3',
+            '[uncertainty.moment_factors.Cmde]\ndistribution = "uniform"\nhigh = 0.3\nlow = -0.6\n#',
+            "flips a control derivative's sign",
+        ),
+    ],
+)
 def test_bad_spec_exit_2(tmp_path, capsys, old, new, message):
     assert old in example_spec()
     spec = tmp_path / "bad.toml"
@@ -82,8 +114,7 @@ def test_resume_different_spec_exit_2(example_run, tmp_path, capsys):
     before = _snapshot(out)
     other = tmp_path / "other.toml"
     other.write_text(example_spec().replace("seed = 2001", "seed = 5"))
-    assert main(["campaign", "run", str(other), "--out", str(out), "--runs", "3",
-                 "--resume"]) == 2
+    assert main(["campaign", "run", str(other), "--out", str(out), "--runs", "3", "--resume"]) == 2
     err = capsys.readouterr().err
     assert "different spec" in err and "campaign.seed" in err and err.count("\n") == 1
     # without --resume: refuses to overwrite
@@ -92,18 +123,23 @@ def test_resume_different_spec_exit_2(example_run, tmp_path, capsys):
     assert "already holds a campaign" in err and err.count("\n") == 1
     assert _snapshot(out) == before
     # a completed campaign resumes to the same table (nothing recomputed)
-    assert main(["campaign", "run", str(spec), "--out", str(out), "--runs", "3", "--resume",
-                 "--json"]) == 0
+    assert (
+        main(["campaign", "run", str(spec), "--out", str(out), "--runs", "3", "--resume", "--json"])
+        == 0
+    )
     res = json.loads(capsys.readouterr().out)
     assert res["chunks_computed"] == 0
     assert (out / "metrics.parquet").read_bytes() == before[Path("metrics.parquet")]
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--runs", "0"], "--runs"),
-    (["--workers", "-1"], "--workers"),
-    (["--dask-local", "2", "--scheduler", "tcp://x:1"], "not allowed with"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--runs", "0"], "--runs"),
+        (["--workers", "-1"], "--workers"),
+        (["--dask-local", "2", "--scheduler", "tcp://x:1"], "not allowed with"),
+    ],
+)
 def test_bad_flags_exit_2(example_run, tmp_path, capsys, args, message):
     _, spec, _ = example_run
     with pytest.raises(SystemExit) as info:
@@ -115,8 +151,7 @@ def test_bad_flags_exit_2(example_run, tmp_path, capsys, args, message):
 
 
 def test_missing_spec_and_missing_metrics(tmp_path, capsys):
-    assert main(["campaign", "run", str(tmp_path / "none.toml"), "--out",
-                 str(tmp_path / "o")]) == 2
+    assert main(["campaign", "run", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
     assert "cannot read campaign spec" in capsys.readouterr().err
     assert main(["campaign", "summarize", str(tmp_path)]) == 2
     err = capsys.readouterr().err

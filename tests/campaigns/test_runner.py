@@ -95,8 +95,10 @@ def test_resume_after_interruption_identical(ref, tmp_path):
 
     with pytest.raises(KeyboardInterrupt):
         _run(spec, out, on_chunk=stop)
-    assert sorted(p.name for p in (out / "chunks").glob("chunk-*.parquet")) == \
-        ["chunk-00000.parquet", "chunk-00001.parquet"]
+    assert sorted(p.name for p in (out / "chunks").glob("chunk-*.parquet")) == [
+        "chunk-00000.parquet",
+        "chunk-00001.parquet",
+    ]
     assert not (out / "metrics.parquet").exists()
     before = (out / "chunks" / "chunk-00000.parquet").stat().st_mtime_ns
     res = _run(spec, out, resume=True)
@@ -146,17 +148,23 @@ def test_resume_on_empty_folder_refused(ref, tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("old, new, message", [
-    ("duration_s = 2.0\n", "[uncertainty.alpha_step_scale]\n", "alpha_step_scale.*envelope"),
-    ("low = 0.5, high = 1.2", "low = 0.5, high = 2.0", "phi_step_scale.*90 deg"),
-])
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("duration_s = 2.0\n", "[uncertainty.alpha_step_scale]\n", "alpha_step_scale.*envelope"),
+        ("low = 0.5, high = 1.2", "low = 0.5, high = 2.0", "phi_step_scale.*90 deg"),
+    ],
+)
 def test_command_outside_envelope_refused_before_writing(tmp_path, old, new, message):
     from conftest import SMALL_SPEC
 
     text = SMALL_SPEC.replace(old, "" if new.startswith("[") else new)
     if new.startswith("["):  # the whole 20 s paper scenario: alpha steps to -2 deg at 10 s
-        text = text.replace("[uncertainty]\n", "[uncertainty]\nalpha_step_scale = "
-                            "{ distribution = \"uniform\", low = 1.0, high = 3.0 }\n")
+        text = text.replace(
+            "[uncertainty]\n",
+            "[uncertainty]\nalpha_step_scale = "
+            '{ distribution = "uniform", low = 1.0, high = 3.0 }\n',
+        )
     with pytest.raises(ValueError, match=message):
         _run(from_text(text), tmp_path / "x")
     assert not (tmp_path / "x").exists()
@@ -174,15 +182,18 @@ def test_wilson_and_quantiles_against_direct_computation(ref):
     for c, group in df.groupby("controller", sort=False):
         n, k = len(group), int(group["diverged"].sum())
         p = k / n
-        lo = (p + z * z / (2 * n) - z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))) / \
-            (1 + z * z / n)
-        hi = (p + z * z / (2 * n) + z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))) / \
-            (1 + z * z / n)
+        lo = (p + z * z / (2 * n) - z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))) / (
+            1 + z * z / n
+        )
+        hi = (p + z * z / (2 * n) + z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))) / (
+            1 + z * z / n
+        )
         got = s["controllers"][c]
         assert (got["runs"], got["diverged"]) == (n, k)
         assert got["divergence_rate"] == pytest.approx(p, abs=0, rel=1e-15)
-        assert got["divergence_rate_wilson95"][0] == pytest.approx(max(lo, 0.0), rel=1e-12,
-                                                                   abs=1e-15)
+        assert got["divergence_rate_wilson95"][0] == pytest.approx(
+            max(lo, 0.0), rel=1e-12, abs=1e-15
+        )
         assert got["divergence_rate_wilson95"][1] == pytest.approx(hi, rel=1e-12)
         good = group[~group["diverged"]]
         for m in ("max_abs_error_alpha_deg", "max_abs_deflection_aileron_deg"):
@@ -190,9 +201,9 @@ def test_wilson_and_quantiles_against_direct_computation(ref):
             assert got["metrics"][m]["median"] == pytest.approx(float(np.median(v)), rel=1e-14)
             # 95th percentile, linear interpolation between order statistics (by hand).
             h = (len(v) - 1) * 0.95
-            q = v[int(math.floor(h))] + (h - math.floor(h)) * (v[min(int(math.floor(h)) + 1,
-                                                                      len(v) - 1)]
-                                                               - v[int(math.floor(h))])
+            q = v[int(math.floor(h))] + (h - math.floor(h)) * (
+                v[min(int(math.floor(h)) + 1, len(v) - 1)] - v[int(math.floor(h))]
+            )
             assert got["metrics"][m]["p95"] == pytest.approx(q, rel=1e-12)
 
 

@@ -21,8 +21,12 @@ def test_a_sample_does_not_depend_on_the_batch(small_spec):
 
 def test_adding_a_quantity_leaves_the_others_alone(small_text):
     a = from_text(small_text)
-    b = from_text(small_text.replace("[uncertainty]\n", "[uncertainty]\nq0_dps = { "
-                                     "distribution = \"uniform\", low = -1.0, high = 1.0 }\n"))
+    b = from_text(
+        small_text.replace(
+            "[uncertainty]\n",
+            '[uncertainty]\nq0_dps = { distribution = "uniform", low = -1.0, high = 1.0 }\n',
+        )
+    )
     da, db = sampling.draw(a, range(10), NOMINAL), sampling.draw(b, range(10), NOMINAL)
     assert np.ptp(db["q0_dps"]) > 0 and np.all(da["q0_dps"] == 0)
     for name in da:
@@ -33,8 +37,10 @@ def test_adding_a_quantity_leaves_the_others_alone(small_text):
 def test_seed_changes_samples(small_text):
     a = from_text(small_text)
     b = from_text(small_text.replace("seed = 7", "seed = 8"))
-    assert not np.array_equal(sampling.draw(a, range(5), NOMINAL)["factor_Cm"],
-                              sampling.draw(b, range(5), NOMINAL)["factor_Cm"])
+    assert not np.array_equal(
+        sampling.draw(a, range(5), NOMINAL)["factor_Cm"],
+        sampling.draw(b, range(5), NOMINAL)["factor_Cm"],
+    )
 
 
 def test_factors_admissible_and_in_range(small_spec):

@@ -35,8 +35,9 @@ def test_x2d_partials_match_central_differences():
         xp[i] += FD_STEP
         xm[i] -= FD_STEP
         fd = (np.asarray(f(xp)) - np.asarray(f(xm))).ravel() / (2 * FD_STEP)
-        np.testing.assert_allclose(np.asarray(jac)[:, col], fd, atol=FD_TOL,
-                                   err_msg=f"d x2d / d state[{i}]")
+        np.testing.assert_allclose(
+            np.asarray(jac)[:, col], fd, atol=FD_TOL, err_msg=f"d x2d / d state[{i}]"
+        )
 
 
 def test_x2d_inverts_eq13_so_z1_dynamics_are_minus_k1_z1():
@@ -48,8 +49,9 @@ def test_x2d_inverts_eq13_so_z1_dynamics_are_minus_k1_z1():
     x2d, sp = virtual_control(plant, ca.DM(x0), thrust, x1d, x1d_dot, 3.0)
     z1 = ca.DM(x0[[X.ALPHA, X.BETA, X.PHI]]) - x1d
     z1_dot = sp.f1 + sp.g1 @ x2d + sp.f1g - x1d_dot
-    np.testing.assert_allclose(np.asarray(z1_dot).ravel(), np.asarray(-3.0 * z1).ravel(),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(z1_dot).ravel(), np.asarray(-3.0 * z1).ravel(), atol=1e-12
+    )
 
 
 def test_eq29_A_equals_f2_plus_f2a_x2_minus_x2d_dot_along_the_model():
@@ -59,11 +61,15 @@ def test_eq29_A_equals_f2_plus_f2a_x2_minus_x2d_dot_along_the_model():
     plant = F16()
     x0 = _state()
     gains = BacksteppingGains()
-    x1d, x1d_dot, x1d_ddot = np.array([0.1, 0.0, 0.5]), np.array([0.02, 0.0, 0.3]), \
-        np.array([0.05, 0.01, -0.2])
+    x1d, x1d_dot, x1d_ddot = (
+        np.array([0.1, 0.0, 0.5]),
+        np.array([0.02, 0.0, 0.3]),
+        np.array([0.05, 0.01, -0.2]),
+    )
     thrust = float(plant.thrust(x0))
-    terms = backstepping_terms(plant, ca.DM(x0), thrust,
-                               (ca.DM(x1d), ca.DM(x1d_dot), ca.DM(x1d_ddot)), gains)
+    terms = backstepping_terms(
+        plant, ca.DM(x0), thrust, (ca.DM(x1d), ca.DM(x1d_dot), ca.DM(x1d_ddot)), gains
+    )
     sp = split_terms(plant, ca.DM(x0), thrust)
     x2 = ca.DM(x0[[X.P, X.Q, X.R]])
     x1_dot = np.asarray(sp.f1 + (sp.g1 + sp.g1a) @ x2 + sp.f1g).ravel()
@@ -73,12 +79,17 @@ def test_eq29_A_equals_f2_plus_f2a_x2_minus_x2d_dot_along_the_model():
         x = x0.copy()
         x[[X.ALPHA, X.BETA, X.PHI]] += h * x1_dot
         x[X.THETA] += h * theta_dot
-        val, _ = virtual_control(plant, ca.DM(x), thrust, ca.DM(x1d + h * x1d_dot),
-                                 ca.DM(x1d_dot + h * x1d_ddot), gains.k1)
+        val, _ = virtual_control(
+            plant,
+            ca.DM(x),
+            thrust,
+            ca.DM(x1d + h * x1d_dot),
+            ca.DM(x1d_dot + h * x1d_ddot),
+            gains.k1,
+        )
         return np.asarray(val).ravel()
 
     h = 1e-5
     x2d_dot = (x2d_at(h) - x2d_at(-h)) / (2 * h)
     a_fd = np.asarray(sp.f2 + sp.f2a @ x2).ravel() - x2d_dot
-    np.testing.assert_allclose(np.asarray(terms.a).ravel(), a_fd, atol=1e-6,
-                               err_msg="A of Eq. 29")
+    np.testing.assert_allclose(np.asarray(terms.a).ravel(), a_fd, atol=1e-6, err_msg="A of Eq. 29")

@@ -19,8 +19,11 @@ from flightctl.model.params import f16_params
 from flightctl.model.state import NX, STATE_NAMES, X
 from flightctl.sim.compile import compile_function
 
-_CASES = json.loads((Path(__file__).resolve().parents[1] / "data" / "verification_cases.json")
-                    .read_text(encoding="utf-8"))
+_CASES = json.loads(
+    (Path(__file__).resolve().parents[1] / "data" / "verification_cases.json").read_text(
+        encoding="utf-8"
+    )
+)
 CHECK = _CASES["a_state_derivative_check_case"]
 
 # Table 3.5-2 is printed to 7 significant digits and reproduced with the book's rounded c1..c9
@@ -40,30 +43,67 @@ ABS_DENSITY = 5e-8
 # Thrust at the check case printed as 15912.06 lbf: half a unit in the last digit.
 ABS_THRUST = 5e-3
 
-_PUBLISHED_KEYS = ("VT_ft_s_dot", "alpha_rad_dot", "beta_rad_dot", "phi_rad_dot", "theta_rad_dot",
-                   "psi_rad_dot", "P_rad_s_dot", "Q_rad_s_dot", "R_rad_s_dot", "north_ft_dot",
-                   "east_ft_dot", "altitude_ft_dot", "power_percent_dot")
-_STATE_KEYS = ("VT_ft_s", "alpha_rad", "beta_rad", "phi_rad", "theta_rad", "psi_rad", "P_rad_s",
-               "Q_rad_s", "R_rad_s", "north_ft", "east_ft", "altitude_ft", "power_percent")
+_PUBLISHED_KEYS = (
+    "VT_ft_s_dot",
+    "alpha_rad_dot",
+    "beta_rad_dot",
+    "phi_rad_dot",
+    "theta_rad_dot",
+    "psi_rad_dot",
+    "P_rad_s_dot",
+    "Q_rad_s_dot",
+    "R_rad_s_dot",
+    "north_ft_dot",
+    "east_ft_dot",
+    "altitude_ft_dot",
+    "power_percent_dot",
+)
+_STATE_KEYS = (
+    "VT_ft_s",
+    "alpha_rad",
+    "beta_rad",
+    "phi_rad",
+    "theta_rad",
+    "psi_rad",
+    "P_rad_s",
+    "Q_rad_s",
+    "R_rad_s",
+    "north_ft",
+    "east_ft",
+    "altitude_ft",
+    "power_percent",
+)
 
 
 def _check_case():
     x = np.array([CHECK["state"][k] for k in _STATE_KEYS])
     c = CHECK["control"]
-    u = np.array([c["throttle"], math.radians(c["elevator_deg"]), math.radians(c["aileron_deg"]),
-                  math.radians(c["rudder_deg"])])
+    u = np.array(
+        [
+            c["throttle"],
+            math.radians(c["elevator_deg"]),
+            math.radians(c["aileron_deg"]),
+            math.radians(c["rudder_deg"]),
+        ]
+    )
     published = np.array([CHECK["published_state_derivatives"][k] for k in _PUBLISHED_KEYS])
     return x, u, published
 
 
 def _book_plant(inertia_constants="rounded") -> F16:
-    return F16(aero=TableAero(), atmosphere=StevensLewisADC(),
-               params=f16_params(xcg=CHECK["xcg"], inertia_constants=inertia_constants))
+    return F16(
+        aero=TableAero(),
+        atmosphere=StevensLewisADC(),
+        params=f16_params(xcg=CHECK["xcg"], inertia_constants=inertia_constants),
+    )
 
 
 def _differences(got, expected, ok) -> list[str]:
-    return [f"{n}: got {g:.8g}, published {e:.8g}"
-            for n, g, e, good in zip(STATE_NAMES, got, expected, ok, strict=True) if not good]
+    return [
+        f"{n}: got {g:.8g}, published {e:.8g}"
+        for n, g, e, good in zip(STATE_NAMES, got, expected, ok, strict=True)
+        if not good
+    ]
 
 
 def test_table_3_5_2_all_13_derivatives():
@@ -97,8 +137,9 @@ def test_check_case_air_data_and_engine():
 
 def test_atmosphere_density_at_10000_ft():
     assert float(US1976().density(10000.0)) == pytest.approx(0.0017553, abs=ABS_DENSITY), "us76"
-    assert float(StevensLewisADC().density(10000.0)) == pytest.approx(0.0017578,
-                                                                       abs=ABS_DENSITY), "adc"
+    assert float(StevensLewisADC().density(10000.0)) == pytest.approx(0.0017578, abs=ABS_DENSITY), (
+        "adc"
+    )
 
 
 PLANTS = {"morelli": F16(), "tables": F16(aero=TableAero())}
@@ -117,8 +158,7 @@ def test_symmetric_flight_has_no_lateral_motion(aero):
     """beta = phi = psi = p = r = 0 and no aileron/rudder: the lateral derivatives vanish."""
     x, u = _symmetric_state(q=0.0)
     xdot = state_derivative(x, u, PLANTS[aero])
-    bad = [f"{STATE_NAMES[i]}_dot = {xdot[i]:.3g}" for i in LATERAL
-           if abs(xdot[i]) > ABS_SYMMETRIC]
+    bad = [f"{STATE_NAMES[i]}_dot = {xdot[i]:.3g}" for i in LATERAL if abs(xdot[i]) > ABS_SYMMETRIC]
     assert not bad, f"{aero}: lateral derivatives of symmetric flight: {', '.join(bad)}"
 
 
@@ -135,8 +175,7 @@ def test_symmetric_pitching_flight_only_engine_gyroscopics(aero):
     assert xdot[X.R] == pytest.approx(c[8] * hx * x[X.Q], rel=1e-12), f"{aero}: r_dot"
     no_hx = F16(aero=plant.aero, params=plant.params.with_(hx_slug_ft2_s=0.0))
     xdot = state_derivative(x, u, no_hx)
-    bad = [f"{STATE_NAMES[i]}_dot = {xdot[i]:.3g}" for i in LATERAL
-           if abs(xdot[i]) > ABS_SYMMETRIC]
+    bad = [f"{STATE_NAMES[i]}_dot = {xdot[i]:.3g}" for i in LATERAL if abs(xdot[i]) > ABS_SYMMETRIC]
     assert not bad, f"{aero}, hx = 0: lateral derivatives: {', '.join(bad)}"
 
 
@@ -154,8 +193,10 @@ def _assert_same(a, b, what):
     scale = max(1.0, float(np.max(np.abs(b))))
     ok = np.abs(np.asarray(a) - np.asarray(b)) <= REL_SAME_GRAPH * scale
     assert ok.all(), f"{what} differ in " + ", ".join(
-        f"{n} ({x:.17g} vs {y:.17g})" for n, x, y, good in zip(STATE_NAMES, a, b, ok, strict=True)
-        if not good)
+        f"{n} ({x:.17g} vs {y:.17g})"
+        for n, x, y, good in zip(STATE_NAMES, a, b, ok, strict=True)
+        if not good
+    )
 
 
 @pytest.mark.parametrize("aero", sorted(PLANTS))
@@ -163,8 +204,11 @@ def test_numeric_equals_symbolic(aero):
     plant = PLANTS[aero]
     f = plant.derivative_function
     for x, u in _sample_states():
-        _assert_same(state_derivative(x, u, plant), np.asarray(f(x, u)).ravel(),
-                     f"{aero}: NumPy path and SX function")
+        _assert_same(
+            state_derivative(x, u, plant),
+            np.asarray(f(x, u)).ravel(),
+            f"{aero}: NumPy path and SX function",
+        )
 
 
 @pytest.mark.parametrize("aero", sorted(PLANTS))
@@ -175,8 +219,11 @@ def test_compiled_equals_virtual_machine(aero, tmp_path, monkeypatch):
     if info.backend != "compiled":
         pytest.skip("no C compiler: compile_function fell back to the virtual machine")
     for x, u in _sample_states():
-        _assert_same(np.asarray(compiled(x, u)).ravel(), np.asarray(f(x, u)).ravel(),
-                     f"{aero}: compiled and VM")
+        _assert_same(
+            np.asarray(compiled(x, u)).ravel(),
+            np.asarray(f(x, u)).ravel(),
+            f"{aero}: compiled and VM",
+        )
 
 
 @pytest.mark.parametrize("xcg", [0.25, 0.30, 0.40])
@@ -190,16 +237,23 @@ def test_morelli_cg_shift(xcg):
     phat, rhat = pr * p.b_ft / (2 * vt), rr * p.b_ft / (2 * vt)
     kw = {"alpha": alpha, "beta": beta}
     cm_ref = component("Cm0", de=de, **kw) + component("Cmq", **kw) * qhat
-    cn_ref = (component("Cn0", **kw) + component("Cnp", **kw) * phat
-              + component("Cnr", **kw) * rhat + component("Cnda", **kw) * da
-              + component("Cndr", **kw) * dr)
+    cn_ref = (
+        component("Cn0", **kw)
+        + component("Cnp", **kw) * phat
+        + component("Cnr", **kw) * rhat
+        + component("Cnda", **kw) * da
+        + component("Cndr", **kw) * dr
+    )
     cz = component("Cz0", de=de, **kw) + component("Czq", **kw) * qhat
-    cy = (component("Cy0", da=da, dr=dr, **kw) + component("Cyp", **kw) * phat
-          + component("Cyr", **kw) * rhat)
-    co = MorelliAero().coefficients(alpha, beta, pr, qr, rr, vt, de, da, dr, xcg,
-                                    p.b_ft, p.cbar_ft)
+    cy = (
+        component("Cy0", da=da, dr=dr, **kw)
+        + component("Cyp", **kw) * phat
+        + component("Cyr", **kw) * rhat
+    )
+    co = MorelliAero().coefficients(alpha, beta, pr, qr, rr, vt, de, da, dr, xcg, p.b_ft, p.cbar_ft)
     assert float(co.cz) == pytest.approx(cz, rel=1e-12), "Cz"
     assert float(co.cy) == pytest.approx(cy, rel=1e-12), "Cy"
     assert float(co.cm) == pytest.approx(cm_ref + cz * (0.35 - xcg), rel=1e-12), "Cm"
-    assert float(co.cn) == pytest.approx(cn_ref - cy * (0.35 - xcg) * p.cbar_ft / p.b_ft,
-                                         rel=1e-12), "Cn"
+    assert float(co.cn) == pytest.approx(
+        cn_ref - cy * (0.35 - xcg) * p.cbar_ft / p.b_ft, rel=1e-12
+    ), "Cn"

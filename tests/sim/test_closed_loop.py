@@ -52,8 +52,10 @@ def test_adaptive_bank_error_clearly_below_backstepping_with_table1_error(runs):
     # The paper's Fig. 4 claim; "clearly" = at most 70 % of the backstepping error.
     assert ad["max_abs_error_deg"]["phi"] < 0.7 * bs["max_abs_error_deg"]["phi"], (ad, bs)
     # ... and the error really degrades backstepping (otherwise the comparison is empty).
-    assert bs["max_abs_error_deg"]["phi"] > 2 * summary(runs["backstepping", "exact"])[
-        "max_abs_error_deg"]["phi"]
+    assert (
+        bs["max_abs_error_deg"]["phi"]
+        > 2 * summary(runs["backstepping", "exact"])["max_abs_error_deg"]["phi"]
+    )
 
 
 @pytest.mark.parametrize("case", ["exact", "table1"])
@@ -82,9 +84,11 @@ def test_lyapunov_v1_decreases_outside_the_residual_set():
     The run starts off-trim (alpha + 3 deg, p = 0.3 rad/s) so that V1 starts outside the set;
     frozen V and continuous control match the proof's assumptions. The h1 u term that the
     proof drops (Assumption 7) is kept in the plant, so it is added to c1 c2 as a measured
-    disturbance bound."""
-    cfg = ClosedLoopConfig(controller="backstepping", speed_mode="frozen_v",
-                           control_mode="continuous")
+    disturbance bound. Morelli's non-affine elevator terms (also dropped by the controller,
+    ~1e-4 in Cm) are not in the bound; they are far below the margins tested here."""
+    cfg = ClosedLoopConfig(
+        controller="backstepping", speed_mode="frozen_v", control_mode="continuous"
+    )
     setup = setup_run(cfg, paper_scenario(), duration_s=20.0)
     z0 = setup.z0.copy()
     z0[X.ALPHA] += math.radians(3.0)
@@ -119,6 +123,10 @@ def test_lyapunov_v1_decreases_outside_the_residual_set():
 
 
 def test_compiled_run_equals_the_casadi_virtual_machine(table1):
+    from flightctl.sim.compile import c_compiler
+
+    if c_compiler() is None:
+        pytest.skip("no C compiler: both paths would be the virtual machine")
     cfg = ClosedLoopConfig(controller="adaptive")
     setup = setup_run(cfg, paper_scenario(), table1, duration_s=4.0)
     zc, oc, _ = execute(cfg, setup, compiled=True)
@@ -144,17 +152,107 @@ def test_two_timescale_baseline_flies_but_tracks_worse_than_backstepping(runs, c
 
 
 def test_table_plant_is_a_realistic_mismatch_and_still_flies():
-    traj = simulate(ClosedLoopConfig(controller="adaptive",
-                                     plant_aero=__import__("flightctl.model.aero.tables",
-                                                           fromlist=["TableAero"]).TableAero()))
+    traj = simulate(
+        ClosedLoopConfig(
+            controller="adaptive",
+            plant_aero=__import__(
+                "flightctl.model.aero.tables", fromlist=["TableAero"]
+            ).TableAero(),
+        )
+    )
     assert not traj.diverged, traj.reason
 
 
-def test_actuators_keep_surfaces_within_rate_limits():
-    from flightctl.model.actuators import Actuators
+def test_actuator_rates_saturate_and_positions_are_limited():
+    from flightctl.model.actuators import Actuators, surface_limits_rad
 
     act = Actuators()
-    traj = simulate(ClosedLoopConfig(actuators=act), duration_s=12.0)
-    assert not traj.diverged, traj.reason
-    rates = np.abs(np.diff(traj.surfaces, axis=0)) / np.diff(traj.time_s)[:, None]
-    assert np.all(rates <= np.array(act.rate_limits_rps) * (1 + 1e-9))
+    lim = np.array(surface_limits_rad())
+    # A huge command step: the lag alone would ask for ~1000 rad/s; the rate limit must bind.
+    rates = np.asarray(act.rates(np.zeros(3), np.array([10.0, -10.0, 10.0]))).ravel()
+    np.testing.assert_allclose(np.abs(rates), act.rate_limits_rps)
+    assert np.sign(rates).tolist() == [1.0, -1.0, 1.0]
+    # At the position limit a command beyond it gives no further motion.
+    at_limit = np.asarray(act.rates(lim, 2 * lim)).ravel()
+    np.testing.assert_allclose(at_limit, 0.0, atol=1e-15)
+    # Small errors: first-order lag with the configured time constant.
+    small = np.asarray(act.rates(np.zeros(3), np.full(3, 1e-3))).ravel()
+    np.testing.assert_allclose(small, 1e-3 / act.time_constant_s)
+
+
+def test_configured_actuator_lag_reaches_the_plant():
+    from flightctl.model.actuators import Actuators
+
+    fast = simulate(ClosedLoopConfig(actuators=Actuators()), duration_s=3.0)
+    slow = simulate(ClosedLoopConfig(actuators=Actuators(time_constant_s=0.2)), duration_s=3.0)
+    lag = np.max(np.abs(slow.deflections - slow.surfaces))
+    assert lag > 2 * np.max(np.abs(fast.deflections - fast.surfaces))
+
+
+def test_modeling_error_enters_only_the_controller_and_dispersions_only_the_truth():
+    """Structural: the truth plant's rates do not depend on the 13 moment factors, and the
+    controller's command does not depend on the truth's mass, inertia, c.g. or effectiveness."""
+    import casadi as ca
+
+    from flightctl.sim.closed_loop import PARAM_SLICES, Layout, build_step
+
+    cfg = ClosedLoopConfig(controller="adaptive", control_mode="continuous")
+    step = build_step(cfg)
+    lay = Layout.of(cfg)
+    z = ca.SX.sym("z", lay.size)
+    r = ca.SX.sym("r", 3)
+    p = ca.SX.sym("p", step.size1_in(2))
+    z_next, out = step(z, r, p)
+    factors = p[PARAM_SLICES["moment_factors"]]
+    truth = ca.vertcat(p[PARAM_SLICES["plant_params"]], p[PARAM_SLICES["effectiveness"]])
+    # Controller output at the start of the step (u_cmd) vs the truth's parameters.
+    assert ca.depends_on(out[0:3], factors)
+    assert not ca.depends_on(out[0:3], truth)
+    # The plant's response from a given state and held command depends on the truth only.
+    from flightctl.sim.closed_loop import _Model, _plant_rates
+
+    m = _Model(cfg, p)
+    xdot, _ = _plant_rates(m, z[lay.plant], z[lay.actuators], ca.SX.sym("u", 3), 0.2)
+    assert ca.depends_on(xdot, truth)
+    assert not ca.depends_on(xdot, factors)
+
+
+def test_slower_control_rate_holds_the_command():
+    cfg = ClosedLoopConfig(control_period_steps=4)
+    traj = simulate(cfg, duration_s=3.0)
+    assert not traj.diverged
+    d = traj.deflections[:-1]
+    # Within each period of 4 steps the command is constant; it changes between periods.
+    blocks = d[: len(d) // 4 * 4].reshape(-1, 4, 3)
+    np.testing.assert_array_equal(blocks, np.repeat(blocks[:, :1, :], 4, axis=1))
+    assert np.any(np.diff(blocks[:, 0, 0]) != 0)
+    # And it still tracks the paper's commands at 50 Hz.
+    assert summary(simulate(cfg))["max_abs_error_deg"]["phi"] < TRACKING_DEG
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        # R2's robust term acts in control units and is nearly a switching term (eps = 0.001):
+        # it chatters with a 5 ms step; continuous control at 1 ms resolves it.
+        ClosedLoopConfig(
+            controller="adaptive",
+            control_mode="continuous",
+            dt_s=0.001,
+            adaptive=AdaptiveGains(form="R2"),
+        ),
+        ClosedLoopConfig(controller="adaptive", adaptive=AdaptiveGains(inputs="states+u")),
+        ClosedLoopConfig(gains=__import__("flightctl").BacksteppingGains(include_vdot_term=True)),
+        ClosedLoopConfig(speed_mode="fixed_throttle"),
+    ],
+    ids=["R2", "states+u", "vdot-term", "fixed-throttle"],
+)
+def test_options_fly_the_paper_manoeuvre_with_the_exact_model(cfg):
+    traj = simulate(cfg)
+    s = summary(traj)
+    assert not s["diverged"], s["reason"]
+    for ch, err in s["max_abs_error_deg"].items():
+        assert err < TRACKING_DEG, f"{ch}: {err:.3f} deg"
+    if cfg.speed_mode == "fixed_throttle":
+        # Theory note Sec. 7: with the throttle fixed, V falls well below 500 ft/s in 20 s.
+        assert traj.states[-1, X.VT] < 450.0

@@ -55,8 +55,15 @@ def test_compiled_rk4_matches_dop853(case):
     assert xs.shape == (steps + 1, 13)
     assert np.array_equal(xs[0], x0)
     f = plant.derivative_function
-    ref = solve_ivp(lambda t, x: np.asarray(f(x, u)).ravel(), (0.0, T_END), x0, method="DOP853",
-                    rtol=1e-11, atol=1e-11, t_eval=run.times)
+    ref = solve_ivp(
+        lambda t, x: np.asarray(f(x, u)).ravel(),
+        (0.0, T_END),
+        x0,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
+        t_eval=run.times,
+    )
     assert ref.success, ref.message
     err = np.abs(xs - ref.y.T) / SCALES
     worst = err.max(axis=0)
@@ -73,12 +80,13 @@ def test_compiled_equals_vm_and_input_sequence(case):
     compiled = open_loop_run(plant, DT, steps)
     vm = open_loop_run(plant, DT, steps, compiled=False)
     useq = np.tile(u, (steps, 1))
-    useq[steps // 2:, U.ELEVATOR] -= math.radians(1.0)  # an elevator step half way
+    useq[steps // 2 :, U.ELEVATOR] -= math.radians(1.0)  # an elevator step half way
     a, b = compiled(x0, useq), vm(x0, useq)
     scale = np.maximum(1.0, np.abs(b))
     bad = np.abs(a - b) > RTOL_COMPILED_VM * scale
     assert not bad.any(), "compiled vs VM differ in " + ", ".join(
-        sorted({STATE_NAMES[j] for j in np.nonzero(bad)[1]}))
+        sorted({STATE_NAMES[j] for j in np.nonzero(bad)[1]})
+    )
     # Constant input given as one vector equals the same input repeated.
     np.testing.assert_array_equal(compiled(x0, u), compiled(x0, np.tile(u, (steps, 1))))
     with pytest.raises(ValueError, match="shape"):

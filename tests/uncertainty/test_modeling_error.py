@@ -49,6 +49,7 @@ def _write(tmp_path: Path, text: str) -> Path:
 
 # --- Table 1 -------------------------------------------------------------------------------------
 
+
 def test_table1_file_has_13_coefficients_in_order():
     assert tuple(TABLE1) == MOMENT_COEFFICIENTS
 
@@ -108,6 +109,7 @@ def test_average_error_definition_by_independent_sum():
 
 # --- grid ----------------------------------------------------------------------------------------
 
+
 def test_grid_definition():
     alpha, beta = me.fit_grid()
     assert alpha.size == 56 and beta.size == 61
@@ -131,6 +133,7 @@ def test_grid_step_must_divide_range():
 
 
 # --- validation ----------------------------------------------------------------------------------
+
 
 def _with(name: str, value: float) -> tuple[float, ...]:
     e = [0.0] * 13
@@ -172,13 +175,16 @@ def test_non_finite_factor(value):
 def test_accessors():
     err = me.ModelingError(_with("Cnr", 0.25), "x")
     assert err.as_array()[MOMENT_COEFFICIENTS.index("Cnr")] == 0.25
-    assert err.to_dict() == {"name": "x", "factors": dict(zip(MOMENT_COEFFICIENTS,
-                                                              _with("Cnr", 0.25), strict=True))}
+    assert err.to_dict() == {
+        "name": "x",
+        "factors": dict(zip(MOMENT_COEFFICIENTS, _with("Cnr", 0.25), strict=True)),
+    }
     with pytest.raises(ValueError, match="accepted names"):
         err.scale("Cx")
 
 
 # --- TOML ----------------------------------------------------------------------------------------
+
 
 def test_toml_factors(tmp_path):
     text = '[modeling_error]\nname = "pitch"\nfactors = { Cm = 0.5, Cmde = -0.2 }\n'
@@ -203,22 +209,25 @@ def test_preset_dispatch(tmp_path):
         me.preset("table1")
 
 
-@pytest.mark.parametrize("text, pattern", [
-    ("[modeling_error]\nfactors = { Cx = 0.1 }\n", "'Cx'.*accepted names: Cl, Clp"),
-    ("[modeling_error]\nfactor = { Cl = 0.1 }\n", "'factor'.*accepted: name, factors, percent"),
-    ("[modeling_error]\nfactors = { Cl = 0.1 }\n[other]\nx = 1\n", "'other'"),
-    ("[modeling_error]\nfactors = { Cl = 'big' }\n", "Cl must be a number, got str"),
-    ("[modeling_error]\nfactors = { Cl = true }\n", "Cl must be a number, got bool"),
-    ("[modeling_error]\nfactors = 0.5\n", "inline table"),
-    ("[modeling_error]\nname = 3\nfactors = { Cl = 0.1 }\n", "name must be a string"),
-    ("[modeling_error]\nfactors = { Cl = nan }\n", "Cl is nan.*finite"),
-    ("[modeling_error]\npercent = { Cm = inf }\n", "Cm is inf.*finite"),
-    ("[modeling_error]\npercent = { Cmde = -60 }\n", "Cmde.*-0.6.*rho"),
-    ("[modeling_error]\nfactors = { Cl = 0.1 }\npercent = { Cl = 10 }\n", "exactly one of"),
-    ("[modeling_error]\nname = 'x'\n", "exactly one of"),
-    ("name = 'x'\n", r"\[modeling_error\]"),
-    ("[modeling_error\n", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ("[modeling_error]\nfactors = { Cx = 0.1 }\n", "'Cx'.*accepted names: Cl, Clp"),
+        ("[modeling_error]\nfactor = { Cl = 0.1 }\n", "'factor'.*accepted: name, factors, percent"),
+        ("[modeling_error]\nfactors = { Cl = 0.1 }\n[other]\nx = 1\n", "'other'"),
+        ("[modeling_error]\nfactors = { Cl = 'big' }\n", "Cl must be a number, got str"),
+        ("[modeling_error]\nfactors = { Cl = true }\n", "Cl must be a number, got bool"),
+        ("[modeling_error]\nfactors = 0.5\n", "inline table"),
+        ("[modeling_error]\nname = 3\nfactors = { Cl = 0.1 }\n", "name must be a string"),
+        ("[modeling_error]\nfactors = { Cl = nan }\n", "Cl is nan.*finite"),
+        ("[modeling_error]\npercent = { Cm = inf }\n", "Cm is inf.*finite"),
+        ("[modeling_error]\npercent = { Cmde = -60 }\n", "Cmde.*-0.6.*rho"),
+        ("[modeling_error]\nfactors = { Cl = 0.1 }\npercent = { Cl = 10 }\n", "exactly one of"),
+        ("[modeling_error]\nname = 'x'\n", "exactly one of"),
+        ("name = 'x'\n", r"\[modeling_error\]"),
+        ("[modeling_error\n", "not valid TOML"),
+    ],
+)
 def test_toml_errors(tmp_path, text, pattern):
     path = _write(tmp_path, text)
     with pytest.raises(ValueError, match=pattern) as info:
@@ -233,6 +242,7 @@ def test_toml_missing_file(tmp_path):
 
 # --- symbolic factors ----------------------------------------------------------------------------
 
+
 def test_symbolic_factors_agree_with_numeric():
     alpha, beta, e = ca.SX.sym("alpha"), ca.SX.sym("beta"), ca.SX.sym("e", 13)
     sym = me.scale_moments(FUN.call({"alpha": alpha, "beta": beta}), e)
@@ -243,8 +253,9 @@ def test_symbolic_factors_agree_with_numeric():
         numeric = me.perturbed_components(FUN.call({"alpha": a, "beta": b}), err)
         got = f(a, b, err.as_array())
         for j, n in enumerate(MOMENT_COEFFICIENTS):
-            assert float(got[j]) == pytest.approx(float(numeric[n]), rel=TOL_SYMBOLIC,
-                                                  abs=TOL_SYMBOLIC)
+            assert float(got[j]) == pytest.approx(
+                float(numeric[n]), rel=TOL_SYMBOLIC, abs=TOL_SYMBOLIC
+            )
 
 
 def test_scale_moments_checks_length_and_keys():

@@ -82,10 +82,12 @@ def assumption_function(plant: F16) -> ca.Function:
     g1x2 = (sp.g1 + sp.g1a) @ x2
     rest = sp.f1 + g1x2 + sp.f1g
     return ca.Function(
-        "assumption_terms", [x, thrust, u],
+        "assumption_terms",
+        [x, thrust, u],
         [ca.det(sp.g1), sp.g1, sp.g1a, sp.g2, sp.h1, sp.h1 @ u, rest, sp.f1, g1x2, sp.f1g],
         ["x", "thrust", "u"],
-        ["det_g1", "g1", "g1a", "g2", "h1", "h1u", "rest", "f1", "g1x2", "f1g"])
+        ["det_g1", "g1", "g1a", "g2", "h1", "h1u", "rest", "f1", "g1x2", "f1g"],
+    )
 
 
 @lru_cache(maxsize=8)
@@ -166,19 +168,26 @@ def evaluate_points(plant: F16, states, thrust, surfaces, chunk: int = 200_000) 
         return a[:, :, 0]
 
     return PointValues(
-        det_g1=det[:, 0, 0], norm_g1=sv_g1[:, 0], norm_g1inv=g1inv,
+        det_g1=det[:, 0, 0],
+        norm_g1=sv_g1[:, 0],
+        norm_g1inv=g1inv,
         norm_g1a=np.linalg.svd(g1a, compute_uv=False)[:, 0],
         sigma_g2=np.linalg.svd(g2, compute_uv=False),
         norm_h1=np.linalg.svd(h1, compute_uv=False)[:, 0],
-        h1u=vec(h1u), rest=vec(rest), norm_f1=np.linalg.norm(vec(f1), axis=1),
-        norm_g1x2=np.linalg.norm(vec(g1x2), axis=1), norm_f1g=np.linalg.norm(vec(f1g), axis=1),
-        g2=g2)
+        h1u=vec(h1u),
+        rest=vec(rest),
+        norm_f1=np.linalg.norm(vec(f1), axis=1),
+        norm_g1x2=np.linalg.norm(vec(g1x2), axis=1),
+        norm_f1g=np.linalg.norm(vec(f1g), axis=1),
+        g2=g2,
+    )
 
 
 def det_g1_closed_form(alpha, beta, phi, theta):
     """det g1 = -(c_a + t_th (s_a c_ph + t_b s_ph)) (theory note Sec. 1)."""
-    return -(np.cos(alpha) + np.tan(theta) * (np.sin(alpha) * np.cos(phi)
-                                              + np.tan(beta) * np.sin(phi)))
+    return -(
+        np.cos(alpha) + np.tan(theta) * (np.sin(alpha) * np.cos(phi) + np.tan(beta) * np.sin(phi))
+    )
 
 
 def min_abs_det_g1_all_phi(alpha, beta, theta):
@@ -203,8 +212,12 @@ def theta_max_lemma1(alpha, beta, min_abs_det: float = MIN_ABS_DET_G1):
 
 # ----------------------------------------------------------------------------- evaluation sets
 def _at(state, **extra) -> dict:
-    d = {"alpha_deg": float(state[X.ALPHA] * DEG), "beta_deg": float(state[X.BETA] * DEG),
-         "phi_deg": float(state[X.PHI] * DEG), "theta_deg": float(state[X.THETA] * DEG)}
+    d = {
+        "alpha_deg": float(state[X.ALPHA] * DEG),
+        "beta_deg": float(state[X.BETA] * DEG),
+        "phi_deg": float(state[X.PHI] * DEG),
+        "theta_deg": float(state[X.THETA] * DEG),
+    }
     d.update({k: float(v) for k, v in extra.items()})
     return d
 
@@ -274,9 +287,11 @@ class EnvelopeGrid:
 
     def axes_deg(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """alpha, beta and theta axes [deg]"""
-        return (self._axis(*self.alpha_deg, self.step_deg),
-                self._axis(*self.beta_deg, self.step_deg),
-                self._axis(-self.theta_max_deg, self.theta_max_deg, self.step_deg))
+        return (
+            self._axis(*self.alpha_deg, self.step_deg),
+            self._axis(*self.beta_deg, self.step_deg),
+            self._axis(-self.theta_max_deg, self.theta_max_deg, self.step_deg),
+        )
 
     @staticmethod
     def _count(lo: float, hi: float, step: float) -> int:
@@ -285,19 +300,30 @@ class EnvelopeGrid:
     def size(self) -> int:
         """number of grid points (computed without building the grid)"""
         t = self.theta_max_deg
-        return (self._count(*self.alpha_deg, self.step_deg)
-                * self._count(*self.beta_deg, self.step_deg)
-                * self._count(-t, t, self.step_deg) * (len(self.phi_deg) + 1))
+        return (
+            self._count(*self.alpha_deg, self.step_deg)
+            * self._count(*self.beta_deg, self.step_deg)
+            * self._count(-t, t, self.step_deg)
+            * (len(self.phi_deg) + 1)
+        )
 
     def to_dict(self) -> dict:
         t = self.theta_max_deg
-        shape = [self._count(*self.alpha_deg, self.step_deg),
-                 self._count(*self.beta_deg, self.step_deg),
-                 self._count(-t, t, self.step_deg), len(self.phi_deg) + 1]
-        return {"alpha_deg": list(self.alpha_deg), "beta_deg": list(self.beta_deg),
-                "theta_max_deg": self.theta_max_deg, "step_deg": self.step_deg,
-                "phi_deg": list(self.phi_deg) + ["worst-case phi per point"],
-                "shape": shape, "points": self.size()}
+        shape = [
+            self._count(*self.alpha_deg, self.step_deg),
+            self._count(*self.beta_deg, self.step_deg),
+            self._count(-t, t, self.step_deg),
+            len(self.phi_deg) + 1,
+        ]
+        return {
+            "alpha_deg": list(self.alpha_deg),
+            "beta_deg": list(self.beta_deg),
+            "theta_max_deg": self.theta_max_deg,
+            "step_deg": self.step_deg,
+            "phi_deg": list(self.phi_deg) + ["worst-case phi per point"],
+            "shape": shape,
+            "points": self.size(),
+        }
 
 
 @dataclass(frozen=True)
@@ -339,12 +365,13 @@ class EnvelopeCheck:
 
 
 def _holds(min_det, c1, inv_cond, h1_term_ratio=None) -> dict:
-    return {"lemma1": bool(min_det >= MIN_ABS_DET_G1),
-            "assumption5": bool(c1 < 1.0),
-            "assumption5_paper_claim": bool(c1 < PAPER_CLAIM_C1),
-            "assumption6": bool(inv_cond >= MIN_G2_INV_COND),
-            "assumption7": None if h1_term_ratio is None
-            else bool(h1_term_ratio < MAX_H1U_TERM_RATIO)}
+    return {
+        "lemma1": bool(min_det >= MIN_ABS_DET_G1),
+        "assumption5": bool(c1 < 1.0),
+        "assumption5_paper_claim": bool(c1 < PAPER_CLAIM_C1),
+        "assumption6": bool(inv_cond >= MIN_G2_INV_COND),
+        "assumption7": None if h1_term_ratio is None else bool(h1_term_ratio < MAX_H1U_TERM_RATIO),
+    }
 
 
 def manoeuvre_plant(cfg=None) -> F16:
@@ -353,8 +380,9 @@ def manoeuvre_plant(cfg=None) -> F16:
     from flightctl.sim.closed_loop import ClosedLoopConfig
 
     cfg = cfg or ClosedLoopConfig()
-    return F16(aero=cfg.model_aero, atmosphere=cfg.atmosphere,
-               params=f16_params(inertia_constants="exact"))
+    return F16(
+        aero=cfg.model_aero, atmosphere=cfg.atmosphere, params=f16_params(inertia_constants="exact")
+    )
 
 
 def check_trajectory(plant: F16, traj) -> ManoeuvreCheck:
@@ -372,26 +400,43 @@ def check_trajectory(plant: F16, traj) -> ManoeuvreCheck:
     ratio, term = v.h1u_ratio, v.h1u_term_ratio
     sign_change = bool(np.any(np.sign(v.det_g1) != np.sign(v.det_g1[0])))
     min_det = 0.0 if sign_change else float(np.abs(v.det_g1).min())
-    ang = {n: (float(states[:, i].min() * DEG), float(states[:, i].max() * DEG))
-           for n, i in (("alpha_deg", X.ALPHA), ("beta_deg", X.BETA), ("phi_deg", X.PHI),
-                        ("theta_deg", X.THETA))}
+    ang = {
+        n: (float(states[:, i].min() * DEG), float(states[:, i].max() * DEG))
+        for n, i in (
+            ("alpha_deg", X.ALPHA),
+            ("beta_deg", X.BETA),
+            ("phi_deg", X.PHI),
+            ("theta_deg", X.THETA),
+        )
+    }
     max_term = float(np.nanmax(term))
     inv_cond = float(np.min(smin / v.sigma_g2[:, 0]))
     return ManoeuvreCheck(
-        samples=int(states.shape[0]), duration_s=float(t[-1] - t[0]),
-        diverged=bool(traj.diverged), reason=str(traj.reason), visited=ang,
-        min_abs_det_g1=min_det, min_abs_det_g1_at=_at(states[k_det], time_s=t[k_det]),
+        samples=int(states.shape[0]),
+        duration_s=float(t[-1] - t[0]),
+        diverged=bool(traj.diverged),
+        reason=str(traj.reason),
+        visited=ang,
+        min_abs_det_g1=min_det,
+        min_abs_det_g1_at=_at(states[k_det], time_s=t[k_det]),
         det_g1_range=(float(v.det_g1.min()), float(v.det_g1.max())),
-        sup_norm_g1a=float(v.norm_g1a.max()), sup_norm_g1inv=float(v.norm_g1inv.max()),
-        max_c1=max_c1, max_c1_pointwise=float(c1[k_c1]),
+        sup_norm_g1a=float(v.norm_g1a.max()),
+        sup_norm_g1inv=float(v.norm_g1inv.max()),
+        max_c1=max_c1,
+        max_c1_pointwise=float(c1[k_c1]),
         max_c1_pointwise_at=_at(states[k_c1], time_s=t[k_c1]),
-        min_sigma_g2=float(smin[k_g2]), min_sigma_g2_at=_at(states[k_g2], time_s=t[k_g2]),
+        min_sigma_g2=float(smin[k_g2]),
+        min_sigma_g2_at=_at(states[k_g2], time_s=t[k_g2]),
         min_inv_cond_g2=inv_cond,
-        max_h1u_ratio=float(np.nanmax(ratio)), rms_h1u_ratio=_rms(ratio),
-        max_h1u_term_ratio=max_term, rms_h1u_term_ratio=_rms(term),
-        max_h1u_deg_s=float(v.h1u_norm.max() * DEG), rms_h1u_deg_s=_rms(v.h1u_norm) * DEG,
+        max_h1u_ratio=float(np.nanmax(ratio)),
+        rms_h1u_ratio=_rms(ratio),
+        max_h1u_term_ratio=max_term,
+        rms_h1u_term_ratio=_rms(term),
+        max_h1u_deg_s=float(v.h1u_norm.max() * DEG),
+        rms_h1u_deg_s=_rms(v.h1u_norm) * DEG,
         max_rest_deg_s=float(np.linalg.norm(v.rest, axis=1).max() * DEG),
-        holds=_holds(min_det, max_c1, inv_cond, max_term))
+        holds=_holds(min_det, max_c1, inv_cond, max_term),
+    )
 
 
 def check_manoeuvre(cfg=None, scenario=None) -> ManoeuvreCheck:
@@ -405,16 +450,22 @@ def check_manoeuvre(cfg=None, scenario=None) -> ManoeuvreCheck:
     return check_trajectory(manoeuvre_plant(cfg), traj)
 
 
-def check_envelope(plant: F16, grid: EnvelopeGrid | None = None, speed_fps: float = 500.0,
-                   altitude_ft: float = 10_000.0) -> EnvelopeCheck:
+def check_envelope(
+    plant: F16,
+    grid: EnvelopeGrid | None = None,
+    speed_fps: float = 500.0,
+    altitude_ft: float = 10_000.0,
+) -> EnvelopeCheck:
     """The assumptions on ``grid`` at airspeed ``speed_fps`` and ``altitude_ft``, p = q = r = 0,
     trim power and trim thrust (level trim at that condition), u = 0."""
     from flightctl.analysis.trim import TrimCondition, trim
 
     grid = grid or EnvelopeGrid()
     if grid.size() > MAX_GRID_POINTS:
-        raise ValueError(f"envelope grid of {grid.size()} points is too large "
-                         f"(at most {MAX_GRID_POINTS}); use a coarser step")
+        raise ValueError(
+            f"envelope grid of {grid.size()} points is too large "
+            f"(at most {MAX_GRID_POINTS}); use a coarser step"
+        )
     res = trim(plant, TrimCondition(speed_fps, altitude_ft))
     if not res.converged:
         raise ValueError(f"no level trim at {speed_fps} ft/s, {altitude_ft} ft: {res.message}")
@@ -424,8 +475,9 @@ def check_envelope(plant: F16, grid: EnvelopeGrid | None = None, speed_fps: floa
     a_deg, b_deg, t_deg = grid.axes_deg()
     a, b, t = np.meshgrid(np.radians(a_deg), np.radians(b_deg), np.radians(t_deg), indexing="ij")
     phis = np.radians(np.asarray(grid.phi_deg, dtype=float))
-    ph = np.concatenate([np.broadcast_to(phis, a.shape + phis.shape),
-                         worst_phi(a, b, t)[..., None]], axis=-1)  # (na, nb, nt, nphi + 1)
+    ph = np.concatenate(
+        [np.broadcast_to(phis, a.shape + phis.shape), worst_phi(a, b, t)[..., None]], axis=-1
+    )  # (na, nb, nt, nphi + 1)
     shape = ph.shape
 
     def rep(q):
@@ -443,8 +495,9 @@ def check_envelope(plant: F16, grid: EnvelopeGrid | None = None, speed_fps: floa
     absdet = np.abs(v.det_g1)
     k_det = int(np.argmin(absdet))
     all_phi = float(min_abs_det_g1_all_phi(a, b, t).min())
-    theta_m_l1 = float(theta_max_lemma1(np.radians(a_deg)[:, None],
-                                        np.radians(b_deg)[None, :]).min() * DEG)
+    theta_m_l1 = float(
+        theta_max_lemma1(np.radians(a_deg)[:, None], np.radians(b_deg)[None, :]).min() * DEG
+    )
     c1 = v.c1
     k_c1 = int(np.argmax(c1))
     smin = v.sigma_g2[:, -1]
@@ -453,8 +506,10 @@ def check_envelope(plant: F16, grid: EnvelopeGrid | None = None, speed_fps: floa
     # c1 on nested boxes |theta| <= level (g1a does not depend on theta or phi)
     g1inv_by_theta = v.norm_g1inv.reshape(shape).max(axis=(0, 1, 3))  # per theta sample
     levels = np.unique(np.abs(t_deg))
-    c1_levels = {float(lv): g1a_sup * float(g1inv_by_theta[np.abs(t_deg) <= lv + 1e-9].max())
-                 for lv in levels}
+    c1_levels = {
+        float(lv): g1a_sup * float(g1inv_by_theta[np.abs(t_deg) <= lv + 1e-9].max())
+        for lv in levels
+    }
 
     def largest(limit):
         # nested boxes: c1 does not decrease with the level, so keep the last passing one
@@ -465,18 +520,30 @@ def check_envelope(plant: F16, grid: EnvelopeGrid | None = None, speed_fps: floa
     min_det = min(float(absdet.min()), all_phi)
     inv_cond = float(np.min(smin / v.sigma_g2[:, 0]))
     return EnvelopeCheck(
-        grid=grid, speed_fps=float(speed_fps), altitude_ft=float(altitude_ft), thrust_lbf=thrust,
-        min_abs_det_g1=float(absdet[k_det]), min_abs_det_g1_at=_at(states[k_det]),
-        min_abs_det_g1_all_phi=all_phi, theta_m_lemma1_deg=theta_m_l1,
-        sup_norm_g1a=g1a_sup, sup_norm_g1inv=float(v.norm_g1inv.max()), max_c1=max_c1,
-        max_c1_pointwise=float(c1[k_c1]), max_c1_pointwise_at=_at(states[k_c1]),
-        theta_m_c1_below_1_deg=largest(1.0), theta_m_c1_below_claim_deg=largest(PAPER_CLAIM_C1),
+        grid=grid,
+        speed_fps=float(speed_fps),
+        altitude_ft=float(altitude_ft),
+        thrust_lbf=thrust,
+        min_abs_det_g1=float(absdet[k_det]),
+        min_abs_det_g1_at=_at(states[k_det]),
+        min_abs_det_g1_all_phi=all_phi,
+        theta_m_lemma1_deg=theta_m_l1,
+        sup_norm_g1a=g1a_sup,
+        sup_norm_g1inv=float(v.norm_g1inv.max()),
+        max_c1=max_c1,
+        max_c1_pointwise=float(c1[k_c1]),
+        max_c1_pointwise_at=_at(states[k_c1]),
+        theta_m_c1_below_1_deg=largest(1.0),
+        theta_m_c1_below_claim_deg=largest(PAPER_CLAIM_C1),
         c1_by_theta_m={f"{k:g}": val for k, val in c1_levels.items()},
         min_sigma_g2=float(smin[k_g2]),
-        min_sigma_g2_at={k: val for k, val in _at(states[k_g2]).items()
-                         if k in ("alpha_deg", "beta_deg")},  # g2 depends on alpha, beta only
-        min_inv_cond_g2=inv_cond, max_norm_h1=float(v.norm_h1.max()),
-        holds=_holds(min_det, max_c1, inv_cond))
+        min_sigma_g2_at={
+            k: val for k, val in _at(states[k_g2]).items() if k in ("alpha_deg", "beta_deg")
+        },  # g2 depends on alpha, beta only
+        min_inv_cond_g2=inv_cond,
+        max_norm_h1=float(v.norm_h1.max()),
+        holds=_holds(min_det, max_c1, inv_cond),
+    )
 
 
 # ----------------------------------------------------------------------------- the report
@@ -507,37 +574,46 @@ class AssumptionReport:
     def to_dict(self) -> dict:
         """JSON-ready (non-finite numbers, e.g. ||g1^-1|| of a singular g1, become None)."""
         m = self.manoeuvre
-        return _json_safe({
-            "scenario": self.scenario,
-            "paper_claim_c1": PAPER_CLAIM_C1,
-            "max_c1": m.max_c1,
-            "max_c1_pointwise": m.max_c1_pointwise,
-            "min_abs_det_g1": m.min_abs_det_g1,
-            "min_sigma_g2": m.min_sigma_g2,
-            "max_h1u_ratio": m.max_h1u_ratio,
-            "rms_h1u_ratio": m.rms_h1u_ratio,
-            "max_h1u_term_ratio": m.max_h1u_term_ratio,
-            "max_h1u_deg_s": m.max_h1u_deg_s,
-            "holds": self.holds,
-            "all_hold": self.all_hold,
-            "definitions": {
-                "max_c1": "sup||g1a||_2 * sup||g1^-1||_2 over the set (the paper's c_g1a c_g1^-1)",
-                "max_c1_pointwise": "max over the points of ||g1a||_2 ||g1^-1||_2",
-                "min_abs_det_g1": "min |det g1| (Lemma 1)",
-                "min_sigma_g2": "smallest singular value of g2 [rad/s^2 per rad] (Assumption 6)",
-                "max_h1u_ratio": "max ||h1 u|| / ||f1 + (g1+g1a) x2 + f1g|| (~1 near trim)",
-                "max_h1u_term_ratio": "max ||h1 u|| / (||f1|| + ||(g1+g1a) x2|| + ||f1g||)",
-                "holds": "on both sets (manoeuvre and envelope; Assumption 7: manoeuvre only); "
-                         "per set under manoeuvre.holds and envelope.holds",
-                "top-level figures": "along the manoeuvre",
-            },
-            "thresholds": {"min_abs_det_g1": MIN_ABS_DET_G1, "c1": 1.0,
-                           "min_inv_cond_g2": MIN_G2_INV_COND,
-                           "max_h1u_term_ratio": MAX_H1U_TERM_RATIO},
-            "manoeuvre": m.to_dict(),
-            "envelope": self.envelope.to_dict(),
-            "notes": list(self.notes),
-        })
+        return _json_safe(
+            {
+                "scenario": self.scenario,
+                "paper_claim_c1": PAPER_CLAIM_C1,
+                "max_c1": m.max_c1,
+                "max_c1_pointwise": m.max_c1_pointwise,
+                "min_abs_det_g1": m.min_abs_det_g1,
+                "min_sigma_g2": m.min_sigma_g2,
+                "max_h1u_ratio": m.max_h1u_ratio,
+                "rms_h1u_ratio": m.rms_h1u_ratio,
+                "max_h1u_term_ratio": m.max_h1u_term_ratio,
+                "max_h1u_deg_s": m.max_h1u_deg_s,
+                "holds": self.holds,
+                "all_hold": self.all_hold,
+                "definitions": {
+                    "max_c1": (
+                        "sup||g1a||_2 * sup||g1^-1||_2 over the set (the paper's c_g1a c_g1^-1)"
+                    ),
+                    "max_c1_pointwise": "max over the points of ||g1a||_2 ||g1^-1||_2",
+                    "min_abs_det_g1": "min |det g1| (Lemma 1)",
+                    "min_sigma_g2": (
+                        "smallest singular value of g2 [rad/s^2 per rad] (Assumption 6)"
+                    ),
+                    "max_h1u_ratio": "max ||h1 u|| / ||f1 + (g1+g1a) x2 + f1g|| (~1 near trim)",
+                    "max_h1u_term_ratio": "max ||h1 u|| / (||f1|| + ||(g1+g1a) x2|| + ||f1g||)",
+                    "holds": "on both sets (manoeuvre and envelope; Assumption 7: manoeuvre only); "
+                    "per set under manoeuvre.holds and envelope.holds",
+                    "top-level figures": "along the manoeuvre",
+                },
+                "thresholds": {
+                    "min_abs_det_g1": MIN_ABS_DET_G1,
+                    "c1": 1.0,
+                    "min_inv_cond_g2": MIN_G2_INV_COND,
+                    "max_h1u_term_ratio": MAX_H1U_TERM_RATIO,
+                },
+                "manoeuvre": m.to_dict(),
+                "envelope": self.envelope.to_dict(),
+                "notes": list(self.notes),
+            }
+        )
 
     def to_text(self) -> str:
         m, e = self.manoeuvre, self.envelope
@@ -549,8 +625,11 @@ class AssumptionReport:
             f"(a) Along the {self.scenario} manoeuvre: backstepping run, exact model, "
             f"{m.samples} samples over {m.duration_s:g} s"
             + (f" -- DIVERGED: {m.reason}" if m.diverged else ""),
-            "    visits " + ", ".join(f"{k.replace('_deg', '')} {lo:.1f}..{hi:.1f}"
-                                      for k, (lo, hi) in m.visited.items()) + " deg",
+            "    visits "
+            + ", ".join(
+                f"{k.replace('_deg', '')} {lo:.1f}..{hi:.1f}" for k, (lo, hi) in m.visited.items()
+            )
+            + " deg",
             f"  Lemma 1       {_yes(mh['lemma1']):6s} min |det g1| = {m.min_abs_det_g1:.4f}",
             f"                       ({_at_text(m.min_abs_det_g1_at)})",
             f"  Assumption 5  {_yes(mh['assumption5']):6s} c1 = sup|g1a| sup|g1^-1| = "
@@ -595,9 +674,11 @@ class AssumptionReport:
             f"  Assumption 7  {_yes(eh['assumption7']):6s} not checked (u = 0 on the grid); "
             f"max |h1|_2 = {e.max_norm_h1:.4f} (deg/s)/deg",
             "",
-            "Overall: " + ", ".join(f"{k} {_yes(self.holds[k])}"
-                                    for k in ("lemma1", "assumption5", "assumption6",
-                                              "assumption7")),
+            "Overall: "
+            + ", ".join(
+                f"{k} {_yes(self.holds[k])}"
+                for k in ("lemma1", "assumption5", "assumption6", "assumption7")
+            ),
         ]
         lines += [f"Note: {n}" for n in self.notes]
         return "\n".join(lines) + "\n"
@@ -625,8 +706,9 @@ def _yes(b) -> str:
 
 def _at_text(d: dict) -> str:
     """Where a figure occurs, in words."""
-    where = ", ".join(f"{k.replace('_deg', '')} {v:.1f}" for k, v in d.items()
-                      if k.endswith("_deg"))
+    where = ", ".join(
+        f"{k.replace('_deg', '')} {v:.1f}" for k, v in d.items() if k.endswith("_deg")
+    )
     return where + (f" at t = {d['time_s']:.2f} s" if "time_s" in d else "")
 
 
@@ -636,8 +718,9 @@ def _deg_or_none(v, limit: float) -> str:
     return f"{v:g} deg" + (" (the box's limit)" if v >= limit - 1e-9 else "")
 
 
-def check_assumptions(scenario=None, grid: EnvelopeGrid | None = None, cfg=None,
-                      scenario_name: str = "paper") -> AssumptionReport:
+def check_assumptions(
+    scenario=None, grid: EnvelopeGrid | None = None, cfg=None, scenario_name: str = "paper"
+) -> AssumptionReport:
     """Both evaluation sets: the manoeuvre (``scenario``, default the paper's, flown by ``cfg``,
     default backstepping with the exact model) and the envelope ``grid`` at the scenario's
     airspeed and altitude."""
@@ -650,7 +733,7 @@ def check_assumptions(scenario=None, grid: EnvelopeGrid | None = None, cfg=None,
     env = check_envelope(manoeuvre_plant(cfg), grid, scenario.speed_fps, scenario.altitude_ft)
     notes = []
     if man.diverged:
-        notes.append(f"the manoeuvre run diverged ({man.reason}); figures (a) cover the samples "
-                     "before that")
-    return AssumptionReport(manoeuvre=man, envelope=env, scenario=scenario_name,
-                            notes=tuple(notes))
+        notes.append(
+            f"the manoeuvre run diverged ({man.reason}); figures (a) cover the samples before that"
+        )
+    return AssumptionReport(manoeuvre=man, envelope=env, scenario=scenario_name, notes=tuple(notes))

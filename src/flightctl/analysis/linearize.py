@@ -32,9 +32,20 @@ def outputs(plant: F16, x, u, names) -> list:
                 f"unknown output {name!r}: use a state name or one of {', '.join(DERIVED_OUTPUTS)}"
             )
         p = plant.params
-        co = plant.aero.coefficients(x[X.ALPHA], x[X.BETA], x[X.P], x[X.Q], x[X.R], x[X.VT],
-                                     u[U.ELEVATOR], u[U.AILERON], u[U.RUDDER],
-                                     p.xcg, p.b_ft, p.cbar_ft)
+        co = plant.aero.coefficients(
+            x[X.ALPHA],
+            x[X.BETA],
+            x[X.P],
+            x[X.Q],
+            x[X.R],
+            x[X.VT],
+            u[U.ELEVATOR],
+            u[U.AILERON],
+            u[U.RUDDER],
+            p.xcg,
+            p.b_ft,
+            p.cbar_ft,
+        )
         qbar = plant.air_data(x[X.VT], x[X.ALT]).qbar
         weight = p.mass_slug * p.g_ft_s2
         force = co.cz if name == "nz" else co.cy
@@ -61,24 +72,40 @@ class LinearModel:
     output_units: tuple = ()
 
     def to_statespace(self):
-        """A python-control ``StateSpace`` (needs the optional extra: pip install 'flightctl[control]')."""
+        """A python-control ``StateSpace``.
+
+        Needs the optional extra: ``pip install 'flightctl[control]'``."""
         try:
             import control
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise ImportError(
                 "to_statespace() needs python-control: pip install 'flightctl[control]'"
             ) from exc
-        return control.ss(self.a, self.b, self.c, self.d, inputs=list(self.input_names),
-                          states=list(self.state_names), outputs=list(self.output_names))
+        return control.ss(
+            self.a,
+            self.b,
+            self.c,
+            self.d,
+            inputs=list(self.input_names),
+            states=list(self.state_names),
+            outputs=list(self.output_names),
+        )
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (lists of floats)."""
         return {
-            "A": self.a.tolist(), "B": self.b.tolist(), "C": self.c.tolist(), "D": self.d.tolist(),
-            "x0": self.x0.tolist(), "u0": self.u0.tolist(),
-            "state_names": list(self.state_names), "state_units": list(self.state_units),
-            "input_names": list(self.input_names), "input_units": list(self.input_units),
-            "output_names": list(self.output_names), "output_units": list(self.output_units),
+            "A": self.a.tolist(),
+            "B": self.b.tolist(),
+            "C": self.c.tolist(),
+            "D": self.d.tolist(),
+            "x0": self.x0.tolist(),
+            "u0": self.u0.tolist(),
+            "state_names": list(self.state_names),
+            "state_units": list(self.state_units),
+            "input_names": list(self.input_names),
+            "input_units": list(self.input_units),
+            "output_names": list(self.output_names),
+            "output_units": list(self.output_units),
         }
 
 
@@ -88,11 +115,21 @@ def linearize(plant: F16, x0, u0, output_names=("nz",)) -> LinearModel:
     u = ca.SX.sym("u", NU)
     f = plant.derivative(x, u)
     y = ca.vertcat(*outputs(plant, x, u, output_names)) if output_names else ca.SX(0, 1)
-    jac = ca.Function("lin", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u),
-                                      ca.jacobian(y, x), ca.jacobian(y, u)])
+    jac = ca.Function(
+        "lin", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u), ca.jacobian(y, x), ca.jacobian(y, u)]
+    )
     a, b, c, d = (np.asarray(m, dtype=float).reshape(m.shape) for m in jac(x0, u0))
-    units = tuple(STATE_UNITS[STATE_NAMES.index(n)] if n in STATE_NAMES else DERIVED_OUTPUTS[n]
-                  for n in output_names)
-    return LinearModel(a=a, b=b, c=c.reshape(len(output_names), NX), d=d.reshape(len(output_names), NU),
-                       x0=np.asarray(x0, float).ravel(), u0=np.asarray(u0, float).ravel(),
-                       output_names=tuple(output_names), output_units=units)
+    units = tuple(
+        STATE_UNITS[STATE_NAMES.index(n)] if n in STATE_NAMES else DERIVED_OUTPUTS[n]
+        for n in output_names
+    )
+    return LinearModel(
+        a=a,
+        b=b,
+        c=c.reshape(len(output_names), NX),
+        d=d.reshape(len(output_names), NU),
+        x0=np.asarray(x0, float).ravel(),
+        u0=np.asarray(u0, float).ravel(),
+        output_names=tuple(output_names),
+        output_units=units,
+    )

@@ -51,7 +51,7 @@ class TrimCondition:
 
     @property
     def kind(self) -> str:
-        """"level", "climb", "turn" or "pull-up" """
+        """ "level", "climb", "turn" or "pull-up" """
         if self.turn_rate_rps != 0.0:
             return "turn"
         if self.pull_up_rate_rps != 0.0:
@@ -103,8 +103,21 @@ def _assemble(z, cond: TrimCondition):
     else:
         p, r = 0.0 * alpha, 0.0 * alpha
         q = cond.pull_up_rate_rps + 0.0 * alpha
-    x = ca.vertcat(cond.speed_fps, alpha, beta, phi, theta, 0.0, p, q, r,
-                   0.0, 0.0, cond.altitude_ft, tgear(throttle))
+    x = ca.vertcat(
+        cond.speed_fps,
+        alpha,
+        beta,
+        phi,
+        theta,
+        0.0,
+        p,
+        q,
+        r,
+        0.0,
+        0.0,
+        cond.altitude_ft,
+        tgear(throttle),
+    )
     u = ca.vertcat(throttle, de, da, dr)
     return x, u
 
@@ -122,9 +135,20 @@ def _equations(plant: F16, cond: TrimCondition):
     if cond.kind == "turn":
         # Coordination: no aerodynamic side force (the ball is centred).
         p_ = plant.params
-        co = plant.aero.coefficients(x[X.ALPHA], x[X.BETA], x[X.P], x[X.Q], x[X.R], x[X.VT],
-                                     u[U.ELEVATOR], u[U.AILERON], u[U.RUDDER],
-                                     p_.xcg, p_.b_ft, p_.cbar_ft)
+        co = plant.aero.coefficients(
+            x[X.ALPHA],
+            x[X.BETA],
+            x[X.P],
+            x[X.Q],
+            x[X.R],
+            x[X.VT],
+            u[U.ELEVATOR],
+            u[U.AILERON],
+            u[U.RUDDER],
+            p_.xcg,
+            p_.b_ft,
+            p_.cbar_ft,
+        )
         eqs.append(co.cy)
         names.append("coordination")
     else:
@@ -139,12 +163,26 @@ def _bounds(plant: F16):
 
     lim = data.load("stevens_lewis")["control_limits"]
     d2r = math.pi / 180.0
-    lo = [plant.aero.alpha_range_rad[0] - 0.2, -0.5, -math.pi / 2 + 1e-3, -math.pi / 2 + 1e-3,
-          lim["throttle"][0], lim["elevator_deg"][0] * d2r, lim["aileron_deg"][0] * d2r,
-          lim["rudder_deg"][0] * d2r]
-    hi = [plant.aero.alpha_range_rad[1] + 0.2, 0.5, math.pi / 2 - 1e-3, math.pi / 2 - 1e-3,
-          lim["throttle"][1], lim["elevator_deg"][1] * d2r, lim["aileron_deg"][1] * d2r,
-          lim["rudder_deg"][1] * d2r]
+    lo = [
+        plant.aero.alpha_range_rad[0] - 0.2,
+        -0.5,
+        -math.pi / 2 + 1e-3,
+        -math.pi / 2 + 1e-3,
+        lim["throttle"][0],
+        lim["elevator_deg"][0] * d2r,
+        lim["aileron_deg"][0] * d2r,
+        lim["rudder_deg"][0] * d2r,
+    ]
+    hi = [
+        plant.aero.alpha_range_rad[1] + 0.2,
+        0.5,
+        math.pi / 2 - 1e-3,
+        math.pi / 2 - 1e-3,
+        lim["throttle"][1],
+        lim["elevator_deg"][1] * d2r,
+        lim["aileron_deg"][1] * d2r,
+        lim["rudder_deg"][1] * d2r,
+    ]
     return np.array(lo), np.array(hi)
 
 
@@ -173,8 +211,17 @@ def trim(plant: F16, condition: TrimCondition, tol: float = RESIDUAL_TOL) -> Tri
             g = plant.params.g_ft_s2
             z0[2] = math.atan(condition.turn_rate_rps * condition.speed_fps / g)
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
-        sol = least_squares(residual, z0, jac=jac, bounds=(lo, hi), method="trf",
-                            xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=500)
+        sol = least_squares(
+            residual,
+            z0,
+            jac=jac,
+            bounds=(lo, hi),
+            method="trf",
+            xtol=1e-15,
+            ftol=1e-15,
+            gtol=1e-15,
+            max_nfev=500,
+        )
         if best is None or np.max(np.abs(sol.fun)) < np.max(np.abs(best.fun)):
             best = sol
         if np.max(np.abs(sol.fun)) < tol:
@@ -186,8 +233,9 @@ def trim(plant: F16, condition: TrimCondition, tol: float = RESIDUAL_TOL) -> Tri
     x, u = _assemble(ca.DM(z), condition)
     state, inp = np.asarray(x).ravel(), np.asarray(u).ravel()
     span = hi - lo
-    at_bounds = tuple(n for n, v, a, b, s in zip(_UNKNOWNS, z, lo, hi, span)
-                      if min(v - a, b - v) < 1e-7 * s)
+    at_bounds = tuple(
+        n for n, v, a, b, s in zip(_UNKNOWNS, z, lo, hi, span) if min(v - a, b - v) < 1e-7 * s
+    )
     converged = worst < tol
     message = ""
     if not converged:
@@ -196,8 +244,14 @@ def trim(plant: F16, condition: TrimCondition, tol: float = RESIDUAL_TOL) -> Tri
         if at_bounds:
             message += "; at a bound: " + ", ".join(at_bounds)
     return TrimResult(
-        converged=converged, residual=worst, residuals=dict(zip(names, map(float, res))),
-        state=state, input=inp, condition=condition, at_bounds=at_bounds, message=message,
+        converged=converged,
+        residual=worst,
+        residuals=dict(zip(names, map(float, res))),
+        state=state,
+        input=inp,
+        condition=condition,
+        at_bounds=at_bounds,
+        message=message,
         warnings=tuple(envelope_warnings(plant, state, inp)),
     )
 
@@ -209,15 +263,21 @@ def envelope_warnings(plant: F16, x, u) -> list[str]:
     b_lo, b_hi = plant.aero.beta_range_rad
     deg = 180.0 / math.pi
     if not a_lo <= x[X.ALPHA] <= a_hi:
-        notes.append(f"alpha = {x[X.ALPHA] * deg:.2f} deg is outside the {plant.aero.name} "
-                     f"data ({a_lo * deg:.0f} to {a_hi * deg:.0f} deg): extrapolated")
+        notes.append(
+            f"alpha = {x[X.ALPHA] * deg:.2f} deg is outside the {plant.aero.name} "
+            f"data ({a_lo * deg:.0f} to {a_hi * deg:.0f} deg): extrapolated"
+        )
     if not b_lo <= x[X.BETA] <= b_hi:
-        notes.append(f"beta = {x[X.BETA] * deg:.2f} deg is outside the {plant.aero.name} "
-                     f"data ({b_lo * deg:.0f} to {b_hi * deg:.0f} deg): extrapolated")
+        notes.append(
+            f"beta = {x[X.BETA] * deg:.2f} deg is outside the {plant.aero.name} "
+            f"data ({b_lo * deg:.0f} to {b_hi * deg:.0f} deg): extrapolated"
+        )
     lo_alt, hi_alt = plant.atmosphere.altitude_range_ft
     if not lo_alt <= x[X.ALT] <= hi_alt:
-        notes.append(f"altitude = {x[X.ALT]:.0f} ft is outside the {plant.atmosphere.name} "
-                     f"atmosphere ({lo_alt:g} to {hi_alt:.0f} ft)")
+        notes.append(
+            f"altitude = {x[X.ALT]:.0f} ft is outside the {plant.atmosphere.name} "
+            f"atmosphere ({lo_alt:g} to {hi_alt:.0f} ft)"
+        )
     if x[X.VT] <= 0:
         notes.append(f"vt = {x[X.VT]} ft/s is not positive: the equations are singular")
     if abs(abs(x[X.THETA]) - math.pi / 2) < 1e-3:
@@ -225,9 +285,11 @@ def envelope_warnings(plant: F16, x, u) -> list[str]:
     import flightctl.data as data
 
     lim = data.load("stevens_lewis")["control_limits"]
-    for name, idx, key in (("elevator", U.ELEVATOR, "elevator_deg"),
-                           ("aileron", U.AILERON, "aileron_deg"),
-                           ("rudder", U.RUDDER, "rudder_deg")):
+    for name, idx, key in (
+        ("elevator", U.ELEVATOR, "elevator_deg"),
+        ("aileron", U.AILERON, "aileron_deg"),
+        ("rudder", U.RUDDER, "rudder_deg"),
+    ):
         lo, hi = lim[key]
         if not lo <= u[idx] * deg <= hi:
             notes.append(f"{name} = {u[idx] * deg:.2f} deg is beyond its limit ({lo} to {hi} deg)")

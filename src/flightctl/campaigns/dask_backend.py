@@ -23,18 +23,22 @@ _PLAN_LOCK = threading.Lock()
 def check_dask_args(dask_local: int | None, scheduler: str | None) -> None:
     """One-line ``ValueError`` for bad backend options or a missing dask."""
     if (dask_local is None) == (scheduler is None):
-        raise ValueError("the dask backend needs exactly one of --dask-local K or "
-                         "--scheduler ADDRESS")
-    if dask_local is not None and (isinstance(dask_local, bool) or not isinstance(dask_local, int)
-                                   or dask_local < 1):
+        raise ValueError(
+            "the dask backend needs exactly one of --dask-local K or --scheduler ADDRESS"
+        )
+    if dask_local is not None and (
+        isinstance(dask_local, bool) or not isinstance(dask_local, int) or dask_local < 1
+    ):
         raise ValueError(f"--dask-local must be a positive number of workers, got {dask_local!r}")
     if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
         raise ValueError("--scheduler needs an address such as tcp://10.0.0.5:8786")
     try:
         import dask.distributed  # noqa: F401
     except ModuleNotFoundError:
-        raise ValueError("the dask backend needs dask[distributed] (the optional 'campaign' "
-                         "extra): pip install 'flightctl[campaign]'") from None
+        raise ValueError(
+            "the dask backend needs dask[distributed] (the optional 'campaign' "
+            "extra): pip install 'flightctl[campaign]'"
+        ) from None
 
 
 def _worker_plan(spec, scenario, fingerprint):
@@ -56,9 +60,14 @@ def _task(spec, scenario, fingerprint, k, workers):
     return k, compute_chunk(plan, k, workers)
 
 
-def dask_chunks(plan, pending: Iterable[int], workers: int = 1, dask_local: int | None = None,
-                scheduler: str | None = None, processes: bool = True
-                ) -> Iterator[tuple[int, dict]]:
+def dask_chunks(
+    plan,
+    pending: Iterable[int],
+    workers: int = 1,
+    dask_local: int | None = None,
+    scheduler: str | None = None,
+    processes: bool = True,
+) -> Iterator[tuple[int, dict]]:
     """Yield ``(k, columns)`` as the chunks finish on the cluster (any order)."""
     import logging
 
@@ -68,8 +77,13 @@ def dask_chunks(plan, pending: Iterable[int], workers: int = 1, dask_local: int 
     pending = list(pending)
     cluster = None
     if dask_local is not None:
-        cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=processes,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=dask_local,
+            threads_per_worker=1,
+            processes=processes,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
         client = Client(cluster)
     else:
         try:
@@ -79,9 +93,19 @@ def dask_chunks(plan, pending: Iterable[int], workers: int = 1, dask_local: int 
     futures = []
     try:
         spec_f, scen_f = client.scatter([plan.spec, plan.scenario], broadcast=True)
-        futures = [client.submit(_task, spec_f, scen_f, plan.fingerprint, k, workers,
-                                 key=f"flightctl-chunk-{plan.fingerprint}-{k}", pure=False)
-                   for k in pending]
+        futures = [
+            client.submit(
+                _task,
+                spec_f,
+                scen_f,
+                plan.fingerprint,
+                k,
+                workers,
+                key=f"flightctl-chunk-{plan.fingerprint}-{k}",
+                pure=False,
+            )
+            for k in pending
+        ]
         for fut in as_completed(futures):
             k, columns = fut.result()
             fut.release()

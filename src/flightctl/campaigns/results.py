@@ -24,8 +24,7 @@ Z95 = 1.959963984540054
 """two-sided 95 % standard-normal quantile"""
 
 ERROR_METRICS = tuple(f"max_abs_error_{c}_deg" for c in ("alpha", "beta", "phi"))
-DEFLECTION_METRICS = tuple(f"max_abs_deflection_{s}_deg" for s in ("elevator", "aileron",
-                                                                    "rudder"))
+DEFLECTION_METRICS = tuple(f"max_abs_deflection_{s}_deg" for s in ("elevator", "aileron", "rudder"))
 SUMMARY_METRICS = ERROR_METRICS + DEFLECTION_METRICS
 
 
@@ -77,12 +76,14 @@ def compute_summary(df, meta: dict | None = None) -> dict:
     """The summary dict of a metrics table (see the module docstring)."""
     params = varying_parameters(df)
     controllers = list(dict.fromkeys(df["controller"]))
-    out = {"campaign": dict(meta or {}),
-           "samples": int(df["sample"].nunique()),
-           "quantiles_over": "runs that did not diverge",
-           "percentile_method": "numpy linear interpolation",
-           "varying_parameters": params,
-           "controllers": {}}
+    out = {
+        "campaign": dict(meta or {}),
+        "samples": int(df["sample"].nunique()),
+        "quantiles_over": "runs that did not diverge",
+        "percentile_method": "numpy linear interpolation",
+        "varying_parameters": params,
+        "controllers": {},
+    }
     for c in controllers:
         d = df[df["controller"] == c]
         n = int(len(d))
@@ -93,8 +94,11 @@ def compute_summary(df, meta: dict | None = None) -> dict:
         for m in SUMMARY_METRICS:
             v = good[m].to_numpy(dtype=float)
             v = v[np.isfinite(v)]
-            metrics[m] = ({"median": _num(np.median(v)), "p95": _num(np.percentile(v, 95))}
-                          if v.size else {"median": None, "p95": None})
+            metrics[m] = (
+                {"median": _num(np.median(v)), "p95": _num(np.percentile(v, 95))}
+                if v.size
+                else {"median": None, "p95": None}
+            )
         infl = {}
         for m in ERROR_METRICS:
             p, rho = most_influential(good, m, params) if len(good) >= 3 else (None, math.nan)
@@ -104,7 +108,9 @@ def compute_summary(df, meta: dict | None = None) -> dict:
             key = re.sub(r"[-+]?\d[\d.]*(e[-+]?\d+)?", "#", str(r).split(": ", 1)[-1])
             reasons[key] = reasons.get(key, 0) + 1
         out["controllers"][c] = {
-            "runs": n, "diverged": k, "completed": n - k,
+            "runs": n,
+            "diverged": k,
+            "completed": n - k,
             "divergence_rate": k / n if n else None,
             "divergence_rate_wilson95": [lo, hi],
             "metrics": metrics,
@@ -123,34 +129,57 @@ def summary_markdown(summary: dict) -> str:
     camp = summary.get("campaign", {})
     ctrls = list(summary["controllers"])
     lines = [f"# Campaign {camp.get('name', '')}".rstrip(), ""]
-    lines.append(f"{summary['samples']} samples, each flown by {', '.join(ctrls)}"
-                 + (f"; seed {camp['seed']}" if "seed" in camp else "") + ".")
-    lines += ["", "## Divergence", "", "| controller | runs | diverged | rate | 95 % Wilson "
-              "interval |", "|---|---|---|---|---|"]
+    lines.append(
+        f"{summary['samples']} samples, each flown by {', '.join(ctrls)}"
+        + (f"; seed {camp['seed']}" if "seed" in camp else "")
+        + "."
+    )
+    lines += [
+        "",
+        "## Divergence",
+        "",
+        "| controller | runs | diverged | rate | 95 % Wilson interval |",
+        "|---|---|---|---|---|",
+    ]
     for c, s in summary["controllers"].items():
         lo, hi = s["divergence_rate_wilson95"]
-        lines.append(f"| {c} | {s['runs']} | {s['diverged']} | {100 * s['divergence_rate']:.1f} "
-                     f"% | {100 * lo:.1f} to {100 * hi:.1f} % |")
-    lines += ["", "## Max tracking errors and deflections (runs that did not diverge)", "",
-              "| metric | " + " | ".join(f"{c} median | {c} p95" for c in ctrls) + " |",
-              "|---|" + "---|---|" * len(ctrls)]
+        lines.append(
+            f"| {c} | {s['runs']} | {s['diverged']} | {100 * s['divergence_rate']:.1f} "
+            f"% | {100 * lo:.1f} to {100 * hi:.1f} % |"
+        )
+    lines += [
+        "",
+        "## Max tracking errors and deflections (runs that did not diverge)",
+        "",
+        "| metric | " + " | ".join(f"{c} median | {c} p95" for c in ctrls) + " |",
+        "|---|" + "---|---|" * len(ctrls),
+    ]
     for m in SUMMARY_METRICS:
         cells = []
         for c in ctrls:
             q = summary["controllers"][c]["metrics"][m]
             cells += [_fmt(q["median"]), _fmt(q["p95"])]
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    lines += ["", "## Sampled parameter most rank-correlated with each max error", "",
-              "| metric | " + " | ".join(ctrls) + " |", "|---|" + "---|" * len(ctrls)]
+    lines += [
+        "",
+        "## Sampled parameter most rank-correlated with each max error",
+        "",
+        "| metric | " + " | ".join(ctrls) + " |",
+        "|---|" + "---|" * len(ctrls),
+    ]
     for m in ERROR_METRICS:
         cells = []
         for c in ctrls:
             i = summary["controllers"][c]["most_influential"][m]
-            cells.append("-" if i["parameter"] is None else
-                         f"{i['parameter']} (rho = {i['spearman']:+.2f})")
+            cells.append(
+                "-" if i["parameter"] is None else f"{i['parameter']} (rho = {i['spearman']:+.2f})"
+            )
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    reasons = {c: s["divergence_reasons"] for c, s in summary["controllers"].items()
-               if s["divergence_reasons"]}
+    reasons = {
+        c: s["divergence_reasons"]
+        for c, s in summary["controllers"].items()
+        if s["divergence_reasons"]
+    }
     if reasons:
         lines += ["", "## Divergence reasons", ""]
         for c, r in reasons.items():
@@ -166,8 +195,13 @@ def write_summary(out: str | Path, df, spec=None, figures: bool = True) -> dict:
     out = Path(out)
     meta = {}
     if spec is not None:
-        meta = {"name": spec.name, "runs": spec.runs, "seed": spec.seed,
-                "controllers": list(spec.controllers), "fingerprint": spec.fingerprint()}
+        meta = {
+            "name": spec.name,
+            "runs": spec.runs,
+            "seed": spec.seed,
+            "controllers": list(spec.controllers),
+            "fingerprint": spec.fingerprint(),
+        }
     summary = compute_summary(df, meta)
     write_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
     write_atomic(out / "summary.md", summary_markdown(summary))
@@ -188,9 +222,11 @@ def summarize(out: str | Path, figures: bool = True) -> dict:
     out = Path(out)
     path = out / "metrics.parquet"
     if not path.exists():
-        raise ValueError(f"{out} holds no metrics.parquet (is it a finished campaign folder? "
-                         "an interrupted one continues with 'campaign run SPEC --out DIR "
-                         "--resume')")
+        raise ValueError(
+            f"{out} holds no metrics.parquet (is it a finished campaign folder? "
+            "an interrupted one continues with 'campaign run SPEC --out DIR "
+            "--resume')"
+        )
     try:
         df = pd.read_parquet(path)
     except Exception as exc:  # pyarrow raises several types
@@ -209,5 +245,4 @@ def summarize(out: str | Path, figures: bool = True) -> dict:
     return write_summary(out, df, spec, figures=figures)
 
 
-__all__ = ["compute_summary", "summarize", "summary_markdown", "wilson_interval",
-           "write_summary"]
+__all__ = ["compute_summary", "summarize", "summary_markdown", "wilson_interval", "write_summary"]

@@ -36,7 +36,12 @@ METRIC_COLUMNS = (
     *(f"max_abs_error_{c}_deg" for c in ("alpha", "beta", "phi")),
     *(f"rms_error_{c}_deg" for c in ("alpha", "beta", "phi")),
     *(f"max_abs_deflection_{s}_deg" for s in ("elevator", "aileron", "rudder")),
-    "diverged", "diverged_at_s", "reason", "steps", "final_time_s", "max_weight_norm",
+    "diverged",
+    "diverged_at_s",
+    "reason",
+    "steps",
+    "final_time_s",
+    "max_weight_norm",
     "min_speed_fps",
 )
 """per-run metrics (``flightctl.metrics.tracking.summary``, flattened), after the parameters"""
@@ -51,8 +56,10 @@ def require_extra() -> None:
         except ModuleNotFoundError:
             missing.append(mod)
     if missing:
-        raise ValueError(f"campaigns need {' and '.join(missing)} (the optional 'campaign' "
-                         "extra): pip install 'flightctl[campaign]'")
+        raise ValueError(
+            f"campaigns need {' and '.join(missing)} (the optional 'campaign' "
+            "extra): pip install 'flightctl[campaign]'"
+        )
 
 
 # ----------------------------------------------------------------------------- plan
@@ -84,9 +91,17 @@ def configs_of(spec: CampaignSpec) -> dict:
 
     aero = aero_model(spec.aero)
     act = Actuators() if spec.actuators else None
-    return {c: ClosedLoopConfig(controller=c, plant_aero=aero, actuators=act, dt_s=spec.dt_s,
-                                control_mode=spec.control_mode, speed_mode=spec.speed_mode)
-            for c in spec.controllers}
+    return {
+        c: ClosedLoopConfig(
+            controller=c,
+            plant_aero=aero,
+            actuators=act,
+            dt_s=spec.dt_s,
+            control_mode=spec.control_mode,
+            speed_mode=spec.speed_mode,
+        )
+        for c in spec.controllers
+    }
 
 
 def prepare(spec: CampaignSpec, scenario=None, fingerprint: str | None = None) -> Plan:
@@ -103,9 +118,15 @@ def prepare(spec: CampaignSpec, scenario=None, fingerprint: str | None = None) -
     _check_command_envelope(spec, any_cfg, base)
     n, m = spec.runs, spec.chunk_runs
     chunks = [(s, min(s + m, n)) for s in range(0, n, m)]
-    return Plan(spec=spec, scenario=scen, configs=configs, setups=setups,
-                nominal_plant=nominal_plant_params(),
-                fingerprint=fingerprint or spec.fingerprint(), chunks=chunks)
+    return Plan(
+        spec=spec,
+        scenario=scen,
+        configs=configs,
+        setups=setups,
+        nominal_plant=nominal_plant_params(),
+        fingerprint=fingerprint or spec.fingerprint(),
+        chunks=chunks,
+    )
 
 
 def _check_command_envelope(spec: CampaignSpec, cfg, setup) -> None:
@@ -116,15 +137,19 @@ def _check_command_envelope(spec: CampaignSpec, cfg, setup) -> None:
     for s in spec.scalar("alpha_step_scale").support():
         cmd = scaled_commands(setup.commands, trim_alpha, s, 1.0)[0]
         if cmd.min() < a_lo or cmd.max() > a_hi:
-            raise ValueError(f"uncertainty.alpha_step_scale: at scale {s:g} the alpha command "
-                             f"reaches {cmd.min() / DEG:.1f}..{cmd.max() / DEG:.1f} deg, outside "
-                             f"the model envelope ({a_lo / DEG:.0f} to {a_hi / DEG:.0f} deg)")
+            raise ValueError(
+                f"uncertainty.alpha_step_scale: at scale {s:g} the alpha command "
+                f"reaches {cmd.min() / DEG:.1f}..{cmd.max() / DEG:.1f} deg, outside "
+                f"the model envelope ({a_lo / DEG:.0f} to {a_hi / DEG:.0f} deg)"
+            )
     for s in spec.scalar("phi_step_scale").support():
         cmd = scaled_commands(setup.commands, trim_alpha, 1.0, s)[2]
         if np.max(np.abs(cmd)) >= math.radians(90.0):
-            raise ValueError(f"uncertainty.phi_step_scale: at scale {s:g} the bank-angle "
-                             f"command reaches {np.max(np.abs(cmd)) / DEG:.0f} deg; keep it "
-                             "within +-90 deg")
+            raise ValueError(
+                f"uncertainty.phi_step_scale: at scale {s:g} the bank-angle "
+                f"command reaches {np.max(np.abs(cmd)) / DEG:.0f} deg; keep it "
+                "within +-90 deg"
+            )
 
 
 # ----------------------------------------------------------------------------- batched runs
@@ -171,8 +196,9 @@ def call_numpy(fun, args) -> list[np.ndarray]:
     for i, a in enumerate(args):
         flat = np.ascontiguousarray(np.asarray(a, dtype=float).ravel(order="F"))
         if flat.size != fun.nnz_in(i):
-            raise ValueError(f"input {i} of {fun.name()} has {flat.size} numbers, "
-                             f"expected {fun.nnz_in(i)}")
+            raise ValueError(
+                f"input {i} of {fun.name()} has {flat.size} numbers, expected {fun.nnz_in(i)}"
+            )
         keep.append(flat)
         buf.set_arg(i, memoryview(flat))
     res = [np.empty(fun.nnz_out(i)) for i in range(fun.n_out())]
@@ -206,16 +232,20 @@ def run_inputs(plan: Plan, controller: str, cols: dict) -> tuple:
         for col, idx in zip(IC_COLUMNS, (X.ALPHA, X.BETA, X.PHI, X.P, X.Q, X.R)):
             x0[idx] += cols[col][i] * DEG
         z0 = initial_state(cfg, x0, base.trim_input[1:])
-        cmds = scaled_commands(base.commands, trim_alpha, cols["alpha_step_scale"][i],
-                               cols["phi_step_scale"][i])
+        cmds = scaled_commands(
+            base.commands, trim_alpha, cols["alpha_step_scale"][i], cols["phi_step_scale"][i]
+        )
         params = RunParams(
-            v_ref_fps=base.params.v_ref_fps, throttle_trim=base.params.throttle_trim,
+            v_ref_fps=base.params.v_ref_fps,
+            throttle_trim=base.params.throttle_trim,
             moment_factors=tuple(float(cols[f"factor_{m}"][i]) for m in MOMENT_COEFFICIENTS),
             plant_params=tuple(float(cols[c][i]) for c in PLANT_COLUMNS),
             actuator_tau_s=float(cols["actuator_tau_s"][i]),
-            effectiveness=tuple(float(cols[c][i]) for c in
-                                ("elevator_effectiveness", "aileron_effectiveness",
-                                 "rudder_effectiveness")))
+            effectiveness=tuple(
+                float(cols[c][i])
+                for c in ("elevator_effectiveness", "aileron_effectiveness", "rudder_effectiveness")
+            ),
+        )
         z0s.append(z0)
         rs.append(cmds)
         ps.append(params.vector())
@@ -232,8 +262,9 @@ def _metrics(summary: dict) -> dict:
     for s in ("elevator", "aileron", "rudder"):
         out[f"max_abs_deflection_{s}_deg"] = summary["max_abs_deflection_deg"][s]
     out["diverged"] = bool(summary["diverged"])
-    out["diverged_at_s"] = (math.nan if summary["diverged_at_s"] is None
-                            else float(summary["diverged_at_s"]))
+    out["diverged_at_s"] = (
+        math.nan if summary["diverged_at_s"] is None else float(summary["diverged_at_s"])
+    )
     out["reason"] = summary["reason"]
     out["steps"] = int(summary["steps"])
     for k in ("final_time_s", "max_weight_norm", "min_speed_fps"):
@@ -283,8 +314,9 @@ def compute_chunk(plan: Plan, k: int, workers: int = 1) -> dict:
 
 
 # ----------------------------------------------------------------------------- backends
-def local_chunks(plan: Plan, pending: Iterable[int], workers: int = 1
-                 ) -> Iterator[tuple[int, dict]]:
+def local_chunks(
+    plan: Plan, pending: Iterable[int], workers: int = 1
+) -> Iterator[tuple[int, dict]]:
     """Compute ``pending`` chunks in this process (CasADi threads), in order."""
     for k in pending:
         yield k, compute_chunk(plan, k, workers)
@@ -305,8 +337,7 @@ def _table(columns: dict, fingerprint: str):
     types = {"diverged": pa.bool_(), "reason": pa.string(), "steps": pa.int64()}
     fields += [pa.field(c, types.get(c, pa.float64())) for c in METRIC_COLUMNS]
     schema = pa.schema(fields, metadata={FINGERPRINT_KEY: fingerprint.encode()})
-    return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in fields},
-                    schema=schema)
+    return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in fields}, schema=schema)
 
 
 def _parquet_bytes(table) -> bytes:
@@ -342,8 +373,9 @@ def finished_chunks(out: Path, plan: Plan) -> set[int]:
         except Exception:  # unreadable: recompute it
             continue
         if meta.get(FINGERPRINT_KEY, b"").decode() != plan.fingerprint:
-            raise ValueError(f"{path} belongs to a different campaign spec; use a fresh --out "
-                             "folder")
+            raise ValueError(
+                f"{path} belongs to a different campaign spec; use a fresh --out folder"
+            )
         if rows == (stop - start) * len(plan.configs):
             done.add(k)
     return done
@@ -384,16 +416,19 @@ def check_out_dir(out: Path, spec: CampaignSpec, fingerprint: str, resume: bool)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a folder")
     manifest = out / MANIFEST
-    holds = any((out / n).exists() for n in (MANIFEST, "spec.toml", CHUNK_DIR,
-                                             "metrics.parquet"))
+    holds = any((out / n).exists() for n in (MANIFEST, "spec.toml", CHUNK_DIR, "metrics.parquet"))
     if not resume:
         if holds:
-            raise ValueError(f"{out} already holds a campaign; continue it with --resume or "
-                             "choose another --out folder")
+            raise ValueError(
+                f"{out} already holds a campaign; continue it with --resume or "
+                "choose another --out folder"
+            )
         return
     if not manifest.exists():
-        raise ValueError(f"--resume: {out} holds no campaign to resume (no {MANIFEST}); run "
-                         "without --resume to start one")
+        raise ValueError(
+            f"--resume: {out} holds no campaign to resume (no {MANIFEST}); run "
+            "without --resume to start one"
+        )
     try:
         old = json.loads(manifest.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
@@ -405,8 +440,10 @@ def check_out_dir(out: Path, spec: CampaignSpec, fingerprint: str, resume: bool)
         except ValueError:
             pass
         what = f" (differs in {', '.join(diff)})" if diff else ""
-        raise ValueError(f"--resume: {out} holds a campaign from a different spec{what}; "
-                         "resume it with the spec it was started with, or use another --out")
+        raise ValueError(
+            f"--resume: {out} holds a campaign from a different spec{what}; "
+            "resume it with the spec it was started with, or use another --out"
+        )
 
 
 def versions() -> dict:
@@ -415,13 +452,24 @@ def versions() -> dict:
     import sys
     from importlib import metadata
 
-    out = {"python": sys.version.split()[0], "platform": platform.platform(),
-           "machine": platform.machine()}
+    out = {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+    }
     import flightctl
 
     out["flightctl"] = flightctl.__version__
-    for pkg in ("casadi", "numpy", "scipy", "pandas", "pyarrow", "dask", "distributed",
-                "matplotlib"):
+    for pkg in (
+        "casadi",
+        "numpy",
+        "scipy",
+        "pandas",
+        "pyarrow",
+        "dask",
+        "distributed",
+        "matplotlib",
+    ):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
@@ -451,21 +499,35 @@ class CampaignResult:
 
     def to_dict(self) -> dict:
         flown = self.runs_computed * len(self.controllers)
-        return {"out": str(self.out), "runs": self.runs, "controllers": list(self.controllers),
-                "chunks_total": self.chunks_total, "chunks_computed": self.chunks_computed,
-                "chunks_reused": self.chunks_reused, "wall_time_s": self.wall_time_s,
-                "build_time_s": self.build_time_s, "runs_computed": self.runs_computed,
-                "timings_s": self.timings_s,
-                "runs_per_s": (flown / self.wall_time_s if flown and self.wall_time_s else None),
-                "summary": self.summary}
+        return {
+            "out": str(self.out),
+            "runs": self.runs,
+            "controllers": list(self.controllers),
+            "chunks_total": self.chunks_total,
+            "chunks_computed": self.chunks_computed,
+            "chunks_reused": self.chunks_reused,
+            "wall_time_s": self.wall_time_s,
+            "build_time_s": self.build_time_s,
+            "runs_computed": self.runs_computed,
+            "timings_s": self.timings_s,
+            "runs_per_s": (flown / self.wall_time_s if flown and self.wall_time_s else None),
+            "summary": self.summary,
+        }
 
 
-def run_campaign(spec: CampaignSpec, out: str | Path, workers: int = 1, resume: bool = False,
-                 backend: str = "local", dask_local: int | None = None,
-                 scheduler: str | None = None, dask_processes: bool = True,
-                 progress: Callable[[int, int, int], None] | None = None,
-                 on_chunk: Callable[[int], None] | None = None,
-                 figures: bool = True) -> CampaignResult:
+def run_campaign(
+    spec: CampaignSpec,
+    out: str | Path,
+    workers: int = 1,
+    resume: bool = False,
+    backend: str = "local",
+    dask_local: int | None = None,
+    scheduler: str | None = None,
+    dask_processes: bool = True,
+    progress: Callable[[int, int, int], None] | None = None,
+    on_chunk: Callable[[int], None] | None = None,
+    figures: bool = True,
+) -> CampaignResult:
     """Run (or resume) a campaign into folder ``out``; see the module docstring.
 
     ``backend`` "local" (CasADi threads, ``workers`` of them) or "dask" (``dask_local`` local
@@ -494,9 +556,14 @@ def run_campaign(spec: CampaignSpec, out: str | Path, workers: int = 1, resume: 
     out.mkdir(parents=True, exist_ok=True)
     if not resume:
         write_atomic(out / "spec.toml", spec.to_toml())
-    manifest = {"fingerprint": fingerprint, "name": spec.name, "runs": spec.runs,
-                "controllers": list(spec.controllers), "chunks": len(plan.chunks),
-                "status": "running"}
+    manifest = {
+        "fingerprint": fingerprint,
+        "name": spec.name,
+        "runs": spec.runs,
+        "controllers": list(spec.controllers),
+        "chunks": len(plan.chunks),
+        "status": "running",
+    }
     write_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
     write_atomic(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
     for stale in (out / CHUNK_DIR).glob(".chunk-*.tmp") if (out / CHUNK_DIR).exists() else ():
@@ -517,8 +584,14 @@ def run_campaign(spec: CampaignSpec, out: str | Path, workers: int = 1, resume: 
         else:
             from flightctl.campaigns.dask_backend import dask_chunks
 
-            stream = dask_chunks(plan, pending, workers, dask_local=dask_local,
-                                 scheduler=scheduler, processes=dask_processes)
+            stream = dask_chunks(
+                plan,
+                pending,
+                workers,
+                dask_local=dask_local,
+                scheduler=scheduler,
+                processes=dask_processes,
+            )
         finished = len(done)
         t_compute = time.perf_counter()
         try:
@@ -543,16 +616,39 @@ def run_campaign(spec: CampaignSpec, out: str | Path, workers: int = 1, resume: 
     summary = results.write_summary(out, df, spec, figures=figures)
     timings["summary_and_figures_s"] = time.perf_counter() - t_out
     wall = time.perf_counter() - t0
-    manifest.update(status="complete", wall_time_s=wall, build_time_s=build, timings_s=timings,
-                    chunks_computed=len(pending), chunks_reused=len(done), backend=backend,
-                    workers=workers)
+    manifest.update(
+        status="complete",
+        wall_time_s=wall,
+        build_time_s=build,
+        timings_s=timings,
+        chunks_computed=len(pending),
+        chunks_reused=len(done),
+        backend=backend,
+        workers=workers,
+    )
     write_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-    return CampaignResult(out=out, runs=spec.runs, controllers=spec.controllers,
-                          chunks_total=total, chunks_computed=len(pending),
-                          chunks_reused=len(done), wall_time_s=wall, build_time_s=build,
-                          summary=summary, runs_computed=spec.runs - runs_reused,
-                          timings_s=timings)
+    return CampaignResult(
+        out=out,
+        runs=spec.runs,
+        controllers=spec.controllers,
+        chunks_total=total,
+        chunks_computed=len(pending),
+        chunks_reused=len(done),
+        wall_time_s=wall,
+        build_time_s=build,
+        summary=summary,
+        runs_computed=spec.runs - runs_reused,
+        timings_s=timings,
+    )
 
 
-__all__ = ["CampaignResult", "METRIC_COLUMNS", "Plan", "assemble", "batched_run",
-           "compute_chunk", "prepare", "run_campaign"]
+__all__ = [
+    "CampaignResult",
+    "METRIC_COLUMNS",
+    "Plan",
+    "assemble",
+    "batched_run",
+    "compute_chunk",
+    "prepare",
+    "run_campaign",
+]

@@ -24,19 +24,41 @@ N_SLOTS = 64
 
 _SLOT = {f"factor_{n}": j for j, n in enumerate(MOMENT_COEFFICIENTS)}
 _SLOT.update({f"sign_{n}": 13 + j for j, n in enumerate(MOMENT_COEFFICIENTS)})
-_SLOT.update({"mass_rel": 26, "ixx_rel": 27, "iyy_rel": 28, "izz_rel": 29, "ixz_rel": 30,
-              "xcg_shift_cbar": 31, "alpha0_deg": 32, "beta0_deg": 33, "phi0_deg": 34,
-              "p0_dps": 35, "q0_dps": 36, "r0_dps": 37, "actuator_tau_s": 38,
-              "elevator_loss_rel": 39, "aileron_loss_rel": 40, "rudder_loss_rel": 41,
-              "alpha_step_scale": 42, "phi_step_scale": 43})
+_SLOT.update(
+    {
+        "mass_rel": 26,
+        "ixx_rel": 27,
+        "iyy_rel": 28,
+        "izz_rel": 29,
+        "ixz_rel": 30,
+        "xcg_shift_cbar": 31,
+        "alpha0_deg": 32,
+        "beta0_deg": 33,
+        "phi0_deg": 34,
+        "p0_dps": 35,
+        "q0_dps": 36,
+        "r0_dps": 37,
+        "actuator_tau_s": 38,
+        "elevator_loss_rel": 39,
+        "aileron_loss_rel": 40,
+        "rudder_loss_rel": 41,
+        "alpha_step_scale": 42,
+        "phi_step_scale": 43,
+    }
+)
 
-PLANT_COLUMNS = ("mass_slug", "ixx_slug_ft2", "iyy_slug_ft2", "izz_slug_ft2", "ixz_slug_ft2",
-                 "xcg")
+PLANT_COLUMNS = ("mass_slug", "ixx_slug_ft2", "iyy_slug_ft2", "izz_slug_ft2", "ixz_slug_ft2", "xcg")
 IC_COLUMNS = ("alpha0_deg", "beta0_deg", "phi0_deg", "p0_dps", "q0_dps", "r0_dps")
-EFFECTIVENESS_COLUMNS = ("elevator_effectiveness", "aileron_effectiveness",
-                         "rudder_effectiveness")
-PARAM_COLUMNS = (*(f"factor_{n}" for n in MOMENT_COEFFICIENTS), *PLANT_COLUMNS, *IC_COLUMNS,
-                 "actuator_tau_s", *EFFECTIVENESS_COLUMNS, "alpha_step_scale", "phi_step_scale")
+EFFECTIVENESS_COLUMNS = ("elevator_effectiveness", "aileron_effectiveness", "rudder_effectiveness")
+PARAM_COLUMNS = (
+    *(f"factor_{n}" for n in MOMENT_COEFFICIENTS),
+    *PLANT_COLUMNS,
+    *IC_COLUMNS,
+    "actuator_tau_s",
+    *EFFECTIVENESS_COLUMNS,
+    "alpha_step_scale",
+    "phi_step_scale",
+)
 """the sampled parameters, one column each in metrics.parquet"""
 
 
@@ -90,10 +112,12 @@ def draw(spec: CampaignSpec, indices, nominal_plant: tuple) -> dict[str, np.ndar
     cols["mass_slug"] = nom["mass_slug"] * (1.0 + mass)
     inertia = spec.scalar("inertia_rel")
     for c in ("ixx", "iyy", "izz", "ixz"):
-        cols[f"{c}_slug_ft2"] = nom[f"{c}_slug_ft2"] * (1.0 + transform(inertia,
-                                                                          u[:, _SLOT[f"{c}_rel"]]))
-    cols["xcg"] = nom["xcg"] + transform(spec.scalar("xcg_shift_cbar"),
-                                         u[:, _SLOT["xcg_shift_cbar"]])
+        cols[f"{c}_slug_ft2"] = nom[f"{c}_slug_ft2"] * (
+            1.0 + transform(inertia, u[:, _SLOT[f"{c}_rel"]])
+        )
+    cols["xcg"] = nom["xcg"] + transform(
+        spec.scalar("xcg_shift_cbar"), u[:, _SLOT["xcg_shift_cbar"]]
+    )
     for c in IC_COLUMNS:
         cols[c] = transform(spec.scalar(c), u[:, _SLOT[c]])
     cols["actuator_tau_s"] = transform(spec.scalar("actuator_tau_s"), u[:, _SLOT["actuator_tau_s"]])
@@ -114,21 +138,25 @@ def varying_columns(spec: CampaignSpec) -> list[str]:
                 out.append(f"factor_{n}")
         elif d.varies():
             out.append(f"factor_{n}")
-    pairs = [("mass_rel", ("mass_slug",)),
-             ("inertia_rel", ("ixx_slug_ft2", "iyy_slug_ft2", "izz_slug_ft2", "ixz_slug_ft2")),
-             ("xcg_shift_cbar", ("xcg",)), *((c, (c,)) for c in IC_COLUMNS),
-             ("actuator_tau_s", ("actuator_tau_s",)),
-             *((f"{s}_loss_rel", (f"{s}_effectiveness",)) for s in ("elevator", "aileron",
-                                                                    "rudder")),
-             ("alpha_step_scale", ("alpha_step_scale",)), ("phi_step_scale", ("phi_step_scale",))]
+    pairs = [
+        ("mass_rel", ("mass_slug",)),
+        ("inertia_rel", ("ixx_slug_ft2", "iyy_slug_ft2", "izz_slug_ft2", "ixz_slug_ft2")),
+        ("xcg_shift_cbar", ("xcg",)),
+        *((c, (c,)) for c in IC_COLUMNS),
+        ("actuator_tau_s", ("actuator_tau_s",)),
+        *((f"{s}_loss_rel", (f"{s}_effectiveness",)) for s in ("elevator", "aileron", "rudder")),
+        ("alpha_step_scale", ("alpha_step_scale",)),
+        ("phi_step_scale", ("phi_step_scale",)),
+    ]
     for name, columns in pairs:
         if spec.scalar(name).varies():
             out.extend(columns)
     return out
 
 
-def scaled_commands(base: np.ndarray, alpha_trim_rad: float, alpha_scale: float,
-                    phi_scale: float) -> np.ndarray:
+def scaled_commands(
+    base: np.ndarray, alpha_trim_rad: float, alpha_scale: float, phi_scale: float
+) -> np.ndarray:
     """Scenario commands (3 x steps) with the alpha step and the bank-angle step scaled."""
     out = np.array(base, dtype=float, copy=True)
     out[0] = alpha_trim_rad + alpha_scale * (out[0] - alpha_trim_rad)
@@ -138,5 +166,12 @@ def scaled_commands(base: np.ndarray, alpha_trim_rad: float, alpha_scale: float,
 
 DEG = math.pi / 180.0
 
-__all__ = ["N_SLOTS", "PARAM_COLUMNS", "draw", "scaled_commands", "transform", "uniforms",
-           "varying_columns"]
+__all__ = [
+    "N_SLOTS",
+    "PARAM_COLUMNS",
+    "draw",
+    "scaled_commands",
+    "transform",
+    "uniforms",
+    "varying_columns",
+]

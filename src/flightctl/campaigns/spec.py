@@ -53,41 +53,73 @@ MAX_RUNS = 10_000_000
 
 # Scalar uncertainties: name -> (nominal value, domain (lo, hi, lo_open, hi_open), meaning).
 SCALARS: dict[str, tuple[float, tuple[float, float, bool, bool], str]] = {
-    "mass_rel": (0.0, (-0.5, 1.0, False, False),
-                 "truth mass = nominal * (1 + mass_rel)"),
-    "inertia_rel": (0.0, (-0.5, 1.0, False, False),
-                    "Ixx, Iyy, Izz, Ixz of the truth each * (1 + d), d drawn independently"),
-    "xcg_shift_cbar": (0.0, (-0.1, 0.1, False, False),
-                       "truth c.g. = nominal xcg + shift [fraction of the mean chord]"),
+    "mass_rel": (0.0, (-0.5, 1.0, False, False), "truth mass = nominal * (1 + mass_rel)"),
+    "inertia_rel": (
+        0.0,
+        (-0.5, 1.0, False, False),
+        "Ixx, Iyy, Izz, Ixz of the truth each * (1 + d), d drawn independently",
+    ),
+    "xcg_shift_cbar": (
+        0.0,
+        (-0.1, 0.1, False, False),
+        "truth c.g. = nominal xcg + shift [fraction of the mean chord]",
+    ),
     "alpha0_deg": (0.0, (-5.0, 5.0, False, False), "initial alpha offset from trim [deg]"),
     "beta0_deg": (0.0, (-5.0, 5.0, False, False), "initial sideslip [deg]"),
     "phi0_deg": (0.0, (-10.0, 10.0, False, False), "initial bank angle [deg]"),
     "p0_dps": (0.0, (-20.0, 20.0, False, False), "initial roll rate [deg/s]"),
     "q0_dps": (0.0, (-20.0, 20.0, False, False), "initial pitch rate [deg/s]"),
     "r0_dps": (0.0, (-20.0, 20.0, False, False), "initial yaw rate [deg/s]"),
-    "actuator_tau_s": (1.0 / 20.2, (0.0, 0.5, True, False),
-                       "actuator time constant [s] (needs plant.actuators = true)"),
-    "elevator_loss_rel": (0.0, (0.0, 1.0, False, True),
-                          "elevator effectiveness = 1 - loss"),
+    "actuator_tau_s": (
+        1.0 / 20.2,
+        (0.0, 0.5, True, False),
+        "actuator time constant [s] (needs plant.actuators = true)",
+    ),
+    "elevator_loss_rel": (0.0, (0.0, 1.0, False, True), "elevator effectiveness = 1 - loss"),
     "aileron_loss_rel": (0.0, (0.0, 1.0, False, True), "aileron effectiveness = 1 - loss"),
     "rudder_loss_rel": (0.0, (0.0, 1.0, False, True), "rudder effectiveness = 1 - loss"),
-    "alpha_step_scale": (1.0, (0.0, 5.0, False, False),
-                         "alpha command = trim + scale * (scenario command - trim)"),
-    "phi_step_scale": (1.0, (0.0, 5.0, False, False),
-                       "bank-angle command = scale * scenario command"),
+    "alpha_step_scale": (
+        1.0,
+        (0.0, 5.0, False, False),
+        "alpha command = trim + scale * (scenario command - trim)",
+    ),
+    "phi_step_scale": (
+        1.0,
+        (0.0, 5.0, False, False),
+        "bank-angle command = scale * scenario command",
+    ),
 }
 
 _TOP = ("campaign", "scenario", "plant", "uncertainty")
 _CAMPAIGN = ("name", "runs", "seed", "controllers", "chunk_runs")
 _SCENARIO = ("source", "duration_s")
 _PLANT = ("aero", "actuators", "dt_s", "control_mode", "speed_mode")
-_FACTOR_KEYS = ("distribution", "value", "low", "high", "mean", "std", "clip_sigma", "scale",
-                "signs", "magnitude")
-_DIST_KEYS = {"fixed": ("value",), "uniform": ("low", "high"),
-              "normal": ("mean", "std", "clip_sigma"), "none": (),
-              "table1": ("scale", "signs", "magnitude")}
-_REQUIRED = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("std",),
-             "none": (), "table1": ()}
+_FACTOR_KEYS = (
+    "distribution",
+    "value",
+    "low",
+    "high",
+    "mean",
+    "std",
+    "clip_sigma",
+    "scale",
+    "signs",
+    "magnitude",
+)
+_DIST_KEYS = {
+    "fixed": ("value",),
+    "uniform": ("low", "high"),
+    "normal": ("mean", "std", "clip_sigma"),
+    "none": (),
+    "table1": ("scale", "signs", "magnitude"),
+}
+_REQUIRED = {
+    "fixed": ("value",),
+    "uniform": ("low", "high"),
+    "normal": ("std",),
+    "none": (),
+    "table1": (),
+}
 
 
 def _keys(where: str, table, allowed, required=()) -> None:
@@ -95,8 +127,10 @@ def _keys(where: str, table, allowed, required=()) -> None:
         raise ValueError(f"{where} must be a table")
     unknown = [k for k in table if k not in allowed]
     if unknown:
-        raise ValueError(f"unknown key(s) {', '.join(map(repr, unknown))} in {where}; "
-                         f"accepted: {', '.join(allowed)}")
+        raise ValueError(
+            f"unknown key(s) {', '.join(map(repr, unknown))} in {where}; "
+            f"accepted: {', '.join(allowed)}"
+        )
     missing = [k for k in required if k not in table]
     if missing:
         raise ValueError(f"missing key(s) {', '.join(map(repr, missing))} in {where}")
@@ -171,8 +205,14 @@ class Distribution:
 
 
 def _distribution(where: str, table, kinds) -> Distribution:
-    _keys(where, table, _FACTOR_KEYS if "table1" in kinds else
-          ("distribution", "value", "low", "high", "mean", "std", "clip_sigma"), ("distribution",))
+    _keys(
+        where,
+        table,
+        _FACTOR_KEYS
+        if "table1" in kinds
+        else ("distribution", "value", "low", "high", "mean", "std", "clip_sigma"),
+        ("distribution",),
+    )
     kind = _choice(f"{where}.distribution", table["distribution"], kinds)
     allowed = ("distribution", *_DIST_KEYS[kind])
     _keys(where, table, allowed, ("distribution", *_REQUIRED[kind]))
@@ -188,15 +228,19 @@ def _distribution(where: str, table, kinds) -> Distribution:
             vals[k] = _num(f"{where}.{k}", table[k])
     d = Distribution(kind=kind, **vals)
     if kind == "uniform" and d.low > d.high:
-        raise ValueError(f"{where}: low = {d.low} > high = {d.high}; a uniform range needs "
-                         "low <= high")
+        raise ValueError(
+            f"{where}: low = {d.low} > high = {d.high}; a uniform range needs low <= high"
+        )
     if kind == "normal":
         if d.std < 0:
-            raise ValueError(f"{where}: std = {d.std} is negative; a standard deviation "
-                             "must be >= 0")
+            raise ValueError(
+                f"{where}: std = {d.std} is negative; a standard deviation must be >= 0"
+            )
         if not d.clip_sigma > 0:
-            raise ValueError(f"{where}: clip_sigma = {d.clip_sigma} must be > 0 (the normal "
-                             "is truncated at mean +- clip_sigma * std)")
+            raise ValueError(
+                f"{where}: clip_sigma = {d.clip_sigma} must be > 0 (the normal "
+                "is truncated at mean +- clip_sigma * std)"
+            )
     if kind == "table1" and not d.scale > 0:
         raise ValueError(f"{where}: scale = {d.scale} must be > 0")
     return d
@@ -209,8 +253,9 @@ def _check_domain(where: str, d: Distribution, domain) -> None:
     bad_hi = hi >= dhi if hi_open else hi > dhi
     if bad_lo or bad_hi:
         rng = f"{'(' if lo_open else '['}{dlo:g}, {dhi:g}{')' if hi_open else ']'}"
-        raise ValueError(f"{where}: the distribution can give {lo:g}..{hi:g}, outside the "
-                         f"domain {rng}")
+        raise ValueError(
+            f"{where}: the distribution can give {lo:g}..{hi:g}, outside the domain {rng}"
+        )
 
 
 @dataclass(frozen=True)
@@ -293,11 +338,21 @@ class CampaignSpec:
         unc = {n: d.to_dict() for n, d in self.scalars}
         unc["moment_factors"] = self.factors.to_dict()
         return {
-            "campaign": {"name": self.name, "runs": self.runs, "seed": self.seed,
-                         "controllers": list(self.controllers), "chunk_runs": self.chunk_runs},
+            "campaign": {
+                "name": self.name,
+                "runs": self.runs,
+                "seed": self.seed,
+                "controllers": list(self.controllers),
+                "chunk_runs": self.chunk_runs,
+            },
             "scenario": scen,
-            "plant": {"aero": self.aero, "actuators": self.actuators, "dt_s": self.dt_s,
-                      "control_mode": self.control_mode, "speed_mode": self.speed_mode},
+            "plant": {
+                "aero": self.aero,
+                "actuators": self.actuators,
+                "dt_s": self.dt_s,
+                "control_mode": self.control_mode,
+                "speed_mode": self.speed_mode,
+            },
             "uncertainty": unc,
         }
 
@@ -333,8 +388,9 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
     chunk = _int("campaign.chunk_runs", camp.get("chunk_runs", DEFAULT_CHUNK_RUNS), 1, 100_000)
     ctrls = camp["controllers"]
     if not isinstance(ctrls, list) or not ctrls:
-        raise ValueError("campaign.controllers must be a non-empty list, e.g. "
-                         "[\"backstepping\", \"adaptive\"]")
+        raise ValueError(
+            'campaign.controllers must be a non-empty list, e.g. ["backstepping", "adaptive"]'
+        )
     for c in ctrls:
         _choice("campaign.controllers entry", c, CONTROLLERS)
     if len(set(ctrls)) != len(ctrls):
@@ -344,10 +400,10 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
     _keys("[scenario]", scen, _SCENARIO)
     source = scen.get("source", "paper")
     if not isinstance(source, str) or not source:
-        raise ValueError(f"scenario.source must be \"paper\" or a .toml path, got {source!r}")
+        raise ValueError(f'scenario.source must be "paper" or a .toml path, got {source!r}')
     if source != "paper":
         if not source.endswith(".toml"):
-            raise ValueError(f"scenario.source = {source!r}: use \"paper\" or a .toml file")
+            raise ValueError(f'scenario.source = {source!r}: use "paper" or a .toml file')
         p = Path(source)
         if not p.is_absolute() and base_dir is not None:
             p = base_dir / p
@@ -384,12 +440,26 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
             _check_domain(where, d, SCALARS[n][1])
             scalars.append((n, d))
     if not act and "actuator_tau_s" in unc:
-        raise ValueError("uncertainty.actuator_tau_s samples the actuator lag, which needs "
-                         "actuators in the plant: set plant.actuators = true")
-    return CampaignSpec(name=name, runs=runs, seed=seed, controllers=tuple(ctrls),
-                        chunk_runs=chunk, scenario_source=source, duration_s=duration, aero=aero,
-                        actuators=act, dt_s=dt, control_mode=cmode, speed_mode=smode,
-                        factors=factors, scalars=tuple(scalars))
+        raise ValueError(
+            "uncertainty.actuator_tau_s samples the actuator lag, which needs "
+            "actuators in the plant: set plant.actuators = true"
+        )
+    return CampaignSpec(
+        name=name,
+        runs=runs,
+        seed=seed,
+        controllers=tuple(ctrls),
+        chunk_runs=chunk,
+        scenario_source=source,
+        duration_s=duration,
+        aero=aero,
+        actuators=act,
+        dt_s=dt,
+        control_mode=cmode,
+        speed_mode=smode,
+        factors=factors,
+        scalars=tuple(scalars),
+    )
 
 
 def _factor_spec(table) -> FactorSpec:
@@ -402,12 +472,17 @@ def _factor_spec(table) -> FactorSpec:
         rest = {"distribution": "none", **rest}
     unknown = [k for k in rest if k not in _FACTOR_KEYS]
     if unknown:
-        raise ValueError(f"unknown key(s) {', '.join(map(repr, unknown))} in [{where}]; "
-                         f"accepted: {', '.join(_FACTOR_KEYS)} and the coefficient names "
-                         f"{', '.join(MOMENT_COEFFICIENTS)}")
+        raise ValueError(
+            f"unknown key(s) {', '.join(map(repr, unknown))} in [{where}]; "
+            f"accepted: {', '.join(_FACTOR_KEYS)} and the coefficient names "
+            f"{', '.join(MOMENT_COEFFICIENTS)}"
+        )
     default = _distribution(f"[{where}]", rest, FACTOR_KINDS)
-    overrides = tuple((n, _distribution(f"{where}.{n}", per[n], FACTOR_KINDS))
-                      for n in MOMENT_COEFFICIENTS if n in per)
+    overrides = tuple(
+        (n, _distribution(f"{where}.{n}", per[n], FACTOR_KINDS))
+        for n in MOMENT_COEFFICIENTS
+        if n in per
+    )
     spec = FactorSpec(default, overrides)
     for n in MOMENT_COEFFICIENTS:
         d = spec.of(n)
@@ -416,11 +491,15 @@ def _factor_spec(table) -> FactorSpec:
             try:
                 check_factor(n, v)
             except ValueError as exc:
-                what = ("a factor range that flips a control derivative's sign or violates "
-                        f"e > -0.5 for {n}" if n in CONTROL_DERIVATIVES else
-                        f"a factor range that zeroes or flips {n}")
-                raise ValueError(f"{where}: {what} (the distribution can give {v:g}): "
-                                 f"{exc}") from None
+                what = (
+                    "a factor range that flips a control derivative's sign or violates "
+                    f"e > -0.5 for {n}"
+                    if n in CONTROL_DERIVATIVES
+                    else f"a factor range that zeroes or flips {n}"
+                )
+                raise ValueError(
+                    f"{where}: {what} (the distribution can give {v:g}): {exc}"
+                ) from None
     return spec
 
 
@@ -481,7 +560,7 @@ def _dump_toml(doc: dict) -> str:
 
 
 # ----------------------------------------------------------------------------- example
-_EXAMPLE = '''\
+_EXAMPLE = """\
 # flightctl campaign spec: Monte Carlo robustness of the paper's controllers.
 # Run it with:  flightctl campaign run campaign.toml --out results/
 # Plain numbers carry their unit in the name (_s, _deg, _dps, _rel = relative, 0.1 = 10 %).
@@ -542,7 +621,7 @@ magnitude = "uniform"
 # distribution = "uniform"
 # low = -0.3                # a range reaching -0.5 or below would be rejected
 # high = 0.3
-'''
+"""
 
 
 def example_spec() -> str:
@@ -550,5 +629,13 @@ def example_spec() -> str:
     return _EXAMPLE
 
 
-__all__ = ["CampaignSpec", "Distribution", "FactorSpec", "SCALARS", "example_spec", "from_dict",
-           "from_text", "load_spec"]
+__all__ = [
+    "CampaignSpec",
+    "Distribution",
+    "FactorSpec",
+    "SCALARS",
+    "example_spec",
+    "from_dict",
+    "from_text",
+    "load_spec",
+]

@@ -32,31 +32,55 @@ def register(subparsers) -> None:
 
     d = EnvelopeGrid()
     p = subparsers.add_parser(
-        "check-assumptions", help="Lemma 1 and Assumptions 5-7 of Lee & Kim (2001)",
+        "check-assumptions",
+        help="Lemma 1 and Assumptions 5-7 of Lee & Kim (2001)",
         description="Evaluate Lemma 1 (g1 invertible), Assumption 5 (c_g1a c_g1^-1 < 1; the "
-                    "paper: < 0.13), Assumption 6 (g2 invertible) and Assumption 7 (h1 u "
-                    "negligible) along the paper's manoeuvre (a backstepping run, exact model) "
-                    "and over an (alpha, beta, theta) envelope grid at the scenario's airspeed "
-                    "and altitude. Exit code 0 when evaluated (see the holds flags), 2 for bad "
-                    "input.")
+        "paper: < 0.13), Assumption 6 (g2 invertible) and Assumption 7 (h1 u "
+        "negligible) along the paper's manoeuvre (a backstepping run, exact model) "
+        "and over an (alpha, beta, theta) envelope grid at the scenario's airspeed "
+        "and altitude. Exit code 0 when evaluated (see the holds flags), 2 for bad "
+        "input.",
+    )
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
-    p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
-                   help="the manoeuvre to fly and the envelope's flight condition "
-                        "(default: paper)")
-    p.add_argument("--alpha-range-deg", nargs=2, type=_number, metavar=("LO", "HI"),
-                   default=list(d.alpha_deg),
-                   help="envelope alpha range [deg], within the aero data "
-                        f"(default: {d.alpha_deg[0]:g} {d.alpha_deg[1]:g})")
-    p.add_argument("--beta-range-deg", nargs=2, type=_number, metavar=("LO", "HI"),
-                   default=list(d.beta_deg),
-                   help="envelope beta range [deg], within the aero data "
-                        f"(default: {d.beta_deg[0]:g} {d.beta_deg[1]:g})")
-    p.add_argument("--theta-max-deg", type=_number, default=d.theta_max_deg, metavar="T",
-                   help=f"envelope pitch range |theta| <= T [deg], 0 < T <= "
-                        f"{THETA_MAX_LIMIT_DEG:g} (default: {d.theta_max_deg:g})")
-    p.add_argument("--grid-step-deg", type=_number, default=d.step_deg, metavar="S",
-                   help=f"largest grid spacing in alpha, beta, theta [deg], > 0 "
-                        f"(default: {d.step_deg:g})")
+    p.add_argument(
+        "--scenario",
+        default="paper",
+        metavar="paper|FILE.toml",
+        help="the manoeuvre to fly and the envelope's flight condition (default: paper)",
+    )
+    p.add_argument(
+        "--alpha-range-deg",
+        nargs=2,
+        type=_number,
+        metavar=("LO", "HI"),
+        default=list(d.alpha_deg),
+        help="envelope alpha range [deg], within the aero data "
+        f"(default: {d.alpha_deg[0]:g} {d.alpha_deg[1]:g})",
+    )
+    p.add_argument(
+        "--beta-range-deg",
+        nargs=2,
+        type=_number,
+        metavar=("LO", "HI"),
+        default=list(d.beta_deg),
+        help="envelope beta range [deg], within the aero data "
+        f"(default: {d.beta_deg[0]:g} {d.beta_deg[1]:g})",
+    )
+    p.add_argument(
+        "--theta-max-deg",
+        type=_number,
+        default=d.theta_max_deg,
+        metavar="T",
+        help=f"envelope pitch range |theta| <= T [deg], 0 < T <= "
+        f"{THETA_MAX_LIMIT_DEG:g} (default: {d.theta_max_deg:g})",
+    )
+    p.add_argument(
+        "--grid-step-deg",
+        type=_number,
+        default=d.step_deg,
+        metavar="S",
+        help=f"largest grid spacing in alpha, beta, theta [deg], > 0 (default: {d.step_deg:g})",
+    )
     p.set_defaults(handler=run_check_assumptions)
 
 
@@ -84,15 +108,19 @@ def grid_from_args(args, aero):
     beta = _range("--beta-range-deg", args.beta_range_deg, *aero.beta_range_rad)
     t = args.theta_max_deg
     if not (math.isfinite(t) and 0.0 < t <= THETA_MAX_LIMIT_DEG):
-        raise UsageError(f"--theta-max-deg {t:g} is outside the accepted range: "
-                         f"0 < T <= {THETA_MAX_LIMIT_DEG:g} deg")
+        raise UsageError(
+            f"--theta-max-deg {t:g} is outside the accepted range: "
+            f"0 < T <= {THETA_MAX_LIMIT_DEG:g} deg"
+        )
     s = args.grid_step_deg
     if not (math.isfinite(s) and s > 0.0):
         raise UsageError(f"--grid-step-deg {s:g} must be positive: accepted S > 0 deg")
     grid = EnvelopeGrid(alpha_deg=alpha, beta_deg=beta, theta_max_deg=float(t), step_deg=float(s))
     if grid.size() > MAX_GRID_POINTS:
-        raise UsageError(f"--grid-step-deg {s:g} gives {grid.size()} grid points, more than "
-                         f"{MAX_GRID_POINTS}: use a larger step")
+        raise UsageError(
+            f"--grid-step-deg {s:g} gives {grid.size()} grid points, more than "
+            f"{MAX_GRID_POINTS}: use a larger step"
+        )
     return grid
 
 

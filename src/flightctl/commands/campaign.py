@@ -20,8 +20,7 @@ def _positive_int(flag: str):
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") \
-                from None
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
         if value < 1:
             raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
         return value
@@ -32,33 +31,55 @@ def _positive_int(flag: str):
 
 def register(subparsers) -> None:
     """Add the ``campaign`` group to the ``flightctl`` command line."""
-    p = subparsers.add_parser("campaign", help="Monte Carlo robustness campaigns",
-                              description="Monte Carlo robustness campaigns: many closed-loop "
-                                          "flights under sampled model errors.")
-    sub = p.add_subparsers(dest="campaign_command", required=True,
-                           parser_class=subparsers._parser_class)
+    p = subparsers.add_parser(
+        "campaign",
+        help="Monte Carlo robustness campaigns",
+        description="Monte Carlo robustness campaigns: many closed-loop "
+        "flights under sampled model errors.",
+    )
+    sub = p.add_subparsers(
+        dest="campaign_command", required=True, parser_class=subparsers._parser_class
+    )
     ex = sub.add_parser("example", help="print a commented example spec that runs as it is")
     ex.set_defaults(handler=_example)
 
     run = sub.add_parser("run", help="run (or --resume) a campaign from a TOML spec")
     run.add_argument("spec", help="campaign spec (.toml); see 'flightctl campaign example'")
     run.add_argument("--out", required=True, help="output folder (created; never overwritten)")
-    run.add_argument("--runs", type=_positive_int("--runs"),
-                     help="number of samples (overrides campaign.runs)")
-    run.add_argument("--workers", type=_positive_int("--workers"), default=1,
-                     help="CasADi threads per batch (default 1; with Dask: per task)")
+    run.add_argument(
+        "--runs", type=_positive_int("--runs"), help="number of samples (overrides campaign.runs)"
+    )
+    run.add_argument(
+        "--workers",
+        type=_positive_int("--workers"),
+        default=1,
+        help="CasADi threads per batch (default 1; with Dask: per task)",
+    )
     backend = run.add_mutually_exclusive_group()
-    backend.add_argument("--dask-local", type=_positive_int("--dask-local"), metavar="K",
-                         help="run on a Dask LocalCluster of K worker processes")
-    backend.add_argument("--scheduler", metavar="ADDRESS",
-                         help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786)")
-    run.add_argument("--resume", action="store_true",
-                     help="continue an interrupted campaign in --out (same spec)")
+    backend.add_argument(
+        "--dask-local",
+        type=_positive_int("--dask-local"),
+        metavar="K",
+        help="run on a Dask LocalCluster of K worker processes",
+    )
+    backend.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786)",
+    )
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted campaign in --out (same spec)",
+    )
     run.add_argument("--json", action="store_true", help="machine-readable result on stdout")
     run.set_defaults(handler=_run)
 
-    summ = sub.add_parser("summarize", help="rebuild summary.json, summary.md and the figures "
-                                            "of a campaign folder from its metrics.parquet")
+    summ = sub.add_parser(
+        "summarize",
+        help="rebuild summary.json, summary.md and the figures "
+        "of a campaign folder from its metrics.parquet",
+    )
     summ.add_argument("dir", help="campaign folder")
     summ.add_argument("--json", action="store_true", help="print summary.json on stdout")
     summ.add_argument("--no-figures", action="store_true", help="skip the figures")
@@ -95,8 +116,10 @@ class _Progress:
         if 0 < frac < 1 and rate > 0 and done:
             left = (runs / frac - runs) / rate
             eta = f" ETA {left:4.0f} s"
-        self.stream.write(f"\r[{'#' * fill}{'.' * (self.width - fill)}] {done}/{total} chunks, "
-                          f"{runs} samples, {rate:.0f} samples/s{eta}   ")
+        self.stream.write(
+            f"\r[{'#' * fill}{'.' * (self.width - fill)}] {done}/{total} chunks, "
+            f"{runs} samples, {rate:.0f} samples/s{eta}   "
+        )
         self.stream.flush()
 
     def close(self) -> None:
@@ -110,8 +133,9 @@ def _run(args) -> int:
     from flightctl.campaigns.spec import load_spec
 
     if not str(args.spec).endswith(".toml"):
-        raise UsageError(f"spec {args.spec!r} must be a .toml file (see 'flightctl campaign "
-                         "example')")
+        raise UsageError(
+            f"spec {args.spec!r} must be a .toml file (see 'flightctl campaign example')"
+        )
     require_extra()
     spec = load_spec(args.spec)
     if args.runs is not None:
@@ -119,14 +143,24 @@ def _run(args) -> int:
     backend = "dask" if (args.dask_local or args.scheduler) else "local"
     progress = _Progress()
     try:
-        res = run_campaign(spec, args.out, workers=args.workers, resume=args.resume,
-                           backend=backend, dask_local=args.dask_local, scheduler=args.scheduler,
-                           progress=progress)
+        res = run_campaign(
+            spec,
+            args.out,
+            workers=args.workers,
+            resume=args.resume,
+            backend=backend,
+            dask_local=args.dask_local,
+            scheduler=args.scheduler,
+            progress=progress,
+        )
     except KeyboardInterrupt:
         progress.close()
-        print(f"flightctl campaign: interrupted; finished chunks are saved in {args.out}; "
-              f"continue with: flightctl campaign run {args.spec} --out {args.out} --resume"
-              + (f" --runs {args.runs}" if args.runs else ""), file=sys.stderr)
+        print(
+            f"flightctl campaign: interrupted; finished chunks are saved in {args.out}; "
+            f"continue with: flightctl campaign run {args.spec} --out {args.out} --resume"
+            + (f" --runs {args.runs}" if args.runs else ""),
+            file=sys.stderr,
+        )
         return 130
     progress.close()
     if args.json:
@@ -149,9 +183,11 @@ def _clean(obj):
 def _print_result(res) -> None:
     d = res.to_dict()
     rate = f", {d['runs_per_s']:.1f} runs/s" if d["runs_per_s"] else ""
-    print(f"campaign: {res.runs} samples x {len(res.controllers)} controllers in "
-          f"{res.wall_time_s:.1f} s ({res.chunks_computed} chunks computed, "
-          f"{res.chunks_reused} reused{rate})")
+    print(
+        f"campaign: {res.runs} samples x {len(res.controllers)} controllers in "
+        f"{res.wall_time_s:.1f} s ({res.chunks_computed} chunks computed, "
+        f"{res.chunks_reused} reused{rate})"
+    )
     _print_summary(res.summary)
     print(f"results in {res.out}/ (metrics.parquet, summary.json, summary.md, figures/)")
 
@@ -163,13 +199,14 @@ def _print_summary(summary: dict) -> None:
 
         def q(name, m=m):
             v = m[name]
-            return ("-" if v["median"] is None else
-                    f"{v['median']:.3g}/{v['p95']:.3g}")
+            return "-" if v["median"] is None else f"{v['median']:.3g}/{v['p95']:.3g}"
 
-        print(f"  {c:14s} diverged {s['diverged']}/{s['runs']} "
-              f"({100 * s['divergence_rate']:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %); "
-              f"max error median/p95 [deg]: alpha {q('max_abs_error_alpha_deg')}, "
-              f"beta {q('max_abs_error_beta_deg')}, phi {q('max_abs_error_phi_deg')}")
+        print(
+            f"  {c:14s} diverged {s['diverged']}/{s['runs']} "
+            f"({100 * s['divergence_rate']:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %); "
+            f"max error median/p95 [deg]: alpha {q('max_abs_error_alpha_deg')}, "
+            f"beta {q('max_abs_error_beta_deg')}, phi {q('max_abs_error_phi_deg')}"
+        )
 
 
 def _summarize(args) -> int:
@@ -180,6 +217,8 @@ def _summarize(args) -> int:
         emit_json(_clean(summary))
         return 0
     _print_summary(summary)
-    print(f"rebuilt {args.dir}/summary.json, summary.md" +
-          ("" if args.no_figures else " and figures/"))
+    print(
+        f"rebuilt {args.dir}/summary.json, summary.md"
+        + ("" if args.no_figures else " and figures/")
+    )
     return 0

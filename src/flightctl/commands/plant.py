@@ -23,11 +23,17 @@ ATMOSPHERE_CHOICES = ("us76", "stevens-lewis")
 _ANGLES = ("alpha", "beta", "phi", "theta", "psi")
 _RATES = ("p", "q", "r")
 _SURFACES = ("elevator", "aileron", "rudder")
-_RATE_UNIT = {"ft/s": "ft/s^2", "rad": "rad/s", "rad/s": "rad/s^2", "ft": "ft/s",
-              "percent": "percent/s"}
+_RATE_UNIT = {
+    "ft/s": "ft/s^2",
+    "rad": "rad/s",
+    "rad/s": "rad/s^2",
+    "ft": "ft/s",
+    "percent": "percent/s",
+}
 # argparse (before 3.13) takes "-1e-3" or "-inf" for an option; accept every negative float.
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$",
-                              re.IGNORECASE)
+_NEGATIVE_NUMBER = re.compile(
+    r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE
+)
 
 
 # ----------------------------------------------------------------------------- argument parsing
@@ -39,65 +45,110 @@ def _number(accepted: str):
             return float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"expected a number ({accepted}), got {text!r}") from None
+                f"expected a number ({accepted}), got {text!r}"
+            ) from None
 
     return parse
 
 
 def _add_plant_flags(p: argparse.ArgumentParser) -> None:
     p._negative_number_matcher = _NEGATIVE_NUMBER  # see _NEGATIVE_NUMBER
-    p.add_argument("--aero", choices=AERO_CHOICES, default="morelli",
-                   help="aerodynamic model: Morelli (1998) polynomials or S&L tables "
-                        "(default: morelli)")
-    p.add_argument("--xcg", type=_number("0 < xcg < 1"), default=0.35,
-                   help="c.g. position, fraction of the mean chord, in (0, 1) (default: 0.35)")
-    p.add_argument("--atmosphere", choices=ATMOSPHERE_CHOICES, default="us76",
-                   help="US-1976 standard atmosphere or the S&L adc law (default: us76)")
+    p.add_argument(
+        "--aero",
+        choices=AERO_CHOICES,
+        default="morelli",
+        help="aerodynamic model: Morelli (1998) polynomials or S&L tables (default: morelli)",
+    )
+    p.add_argument(
+        "--xcg",
+        type=_number("0 < xcg < 1"),
+        default=0.35,
+        help="c.g. position, fraction of the mean chord, in (0, 1) (default: 0.35)",
+    )
+    p.add_argument(
+        "--atmosphere",
+        choices=ATMOSPHERE_CHOICES,
+        default="us76",
+        help="US-1976 standard atmosphere or the S&L adc law (default: us76)",
+    )
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
 
 
 def _add_trim_flags(p: argparse.ArgumentParser) -> None:
     _add_plant_flags(p)
-    p.add_argument("--speed-fps", type=_number("ft/s, > 0"), required=True,
-                   help="true airspeed [ft/s], > 0")
-    p.add_argument("--altitude-ft", type=_number("ft"), required=True,
-                   help="altitude [ft], within the atmosphere model's range")
+    p.add_argument(
+        "--speed-fps", type=_number("ft/s, > 0"), required=True, help="true airspeed [ft/s], > 0"
+    )
+    p.add_argument(
+        "--altitude-ft",
+        type=_number("ft"),
+        required=True,
+        help="altitude [ft], within the atmosphere model's range",
+    )
     kind = p.add_mutually_exclusive_group()
-    kind.add_argument("--climb-deg", type=_number("deg, -90 to 90"),
-                      help="flight-path angle [deg], in (-90, 90)")
-    kind.add_argument("--turn-rate-rps", type=_number("rad/s"),
-                      help="coordinated turn rate [rad/s], positive right")
-    kind.add_argument("--pull-up-rate-rps", type=_number("rad/s"),
-                      help="pull-up pitch rate [rad/s]")
+    kind.add_argument(
+        "--climb-deg", type=_number("deg, -90 to 90"), help="flight-path angle [deg], in (-90, 90)"
+    )
+    kind.add_argument(
+        "--turn-rate-rps",
+        type=_number("rad/s"),
+        help="coordinated turn rate [rad/s], positive right",
+    )
+    kind.add_argument(
+        "--pull-up-rate-rps", type=_number("rad/s"), help="pull-up pitch rate [rad/s]"
+    )
 
 
 def register(subparsers) -> None:
     """Add ``trim``, ``derivative`` and ``linearize`` to the ``flightctl`` command line."""
-    p = subparsers.add_parser("trim", help="steady-flight trim (level, climb, turn, pull-up)",
-                              description="Trim the F-16 (Stevens & Lewis Sec. 3.6).")
+    p = subparsers.add_parser(
+        "trim",
+        help="steady-flight trim (level, climb, turn, pull-up)",
+        description="Trim the F-16 (Stevens & Lewis Sec. 3.6).",
+    )
     _add_trim_flags(p)
     p.set_defaults(handler=run_trim)
 
-    p = subparsers.add_parser("derivative", help="state derivative at a given state and input",
-                              description="Time derivative of the 13 states (alt rate positive "
-                                          "up) at --state and --input, in the package units.")
+    p = subparsers.add_parser(
+        "derivative",
+        help="state derivative at a given state and input",
+        description="Time derivative of the 13 states (alt rate positive "
+        "up) at --state and --input, in the package units.",
+    )
     _add_plant_flags(p)
-    p.add_argument("--state", nargs="+", required=True, metavar="X",
-                   help="13 numbers: vt [ft/s], alpha, beta, phi, theta, psi [rad], "
-                        "p, q, r [rad/s], north, east, alt [ft], power [percent] "
-                        "(space or comma separated)")
-    p.add_argument("--input", nargs="+", required=True, metavar="U",
-                   help="4 numbers: throttle [0..1], elevator, aileron, rudder [rad]")
+    p.add_argument(
+        "--state",
+        nargs="+",
+        required=True,
+        metavar="X",
+        help="13 numbers: vt [ft/s], alpha, beta, phi, theta, psi [rad], "
+        "p, q, r [rad/s], north, east, alt [ft], power [percent] "
+        "(space or comma separated)",
+    )
+    p.add_argument(
+        "--input",
+        nargs="+",
+        required=True,
+        metavar="U",
+        help="4 numbers: throttle [0..1], elevator, aileron, rudder [rad]",
+    )
     p.set_defaults(handler=run_derivative)
 
-    p = subparsers.add_parser("linearize", help="A, B, C, D about a trim",
-                              description="Trim, then linearise exactly (CasADi Jacobians).")
+    p = subparsers.add_parser(
+        "linearize",
+        help="A, B, C, D about a trim",
+        description="Trim, then linearise exactly (CasADi Jacobians).",
+    )
     _add_trim_flags(p)
-    p.add_argument("--out", metavar="FILE", help="write A, B, C, D, names and units to FILE "
-                                                 "(.npz or .json)")
-    p.add_argument("--outputs", default="nz", metavar="NAMES",
-                   help="comma-separated outputs for C, D: state names and/or nz, ny "
-                        "(default: nz)")
+    p.add_argument(
+        "--out", metavar="FILE", help="write A, B, C, D, names and units to FILE (.npz or .json)"
+    )
+    p.add_argument(
+        "--outputs",
+        default="nz",
+        metavar="NAMES",
+        help="comma-separated outputs for C, D: state names and/or nz, ny (default: nz)",
+    )
     p.set_defaults(handler=run_linearize)
 
 
@@ -117,10 +168,15 @@ def _plant(args):
 
     xcg = _finite("--xcg", args.xcg, "0 < xcg < 1 (fraction of the mean chord)")
     if not 0.0 < xcg < 1.0:
-        raise UsageError(f"--xcg = {xcg:g} is outside (0, 1): give the c.g. as a fraction of "
-                         "the mean chord, e.g. 0.35")
-    return F16(aero=aero_model(args.aero), atmosphere=ATMOSPHERES[args.atmosphere],
-               params=f16_params(xcg=xcg))
+        raise UsageError(
+            f"--xcg = {xcg:g} is outside (0, 1): give the c.g. as a fraction of "
+            "the mean chord, e.g. 0.35"
+        )
+    return F16(
+        aero=aero_model(args.aero),
+        atmosphere=ATMOSPHERES[args.atmosphere],
+        params=f16_params(xcg=xcg),
+    )
 
 
 def _condition(args, plant):
@@ -131,8 +187,10 @@ def _condition(args, plant):
     alt = _finite("--altitude-ft", args.altitude_ft, "an altitude in ft")
     lo, hi = plant.atmosphere.altitude_range_ft
     if not lo <= alt <= hi:
-        raise UsageError(f"--altitude-ft = {alt:g} is outside the {plant.atmosphere.name} "
-                         f"atmosphere: accepted {lo:g} to {hi:.0f} ft")
+        raise UsageError(
+            f"--altitude-ft = {alt:g} is outside the {plant.atmosphere.name} "
+            f"atmosphere: accepted {lo:g} to {hi:.0f} ft"
+        )
     climb = 0.0
     if args.climb_deg is not None:
         climb = _finite("--climb-deg", args.climb_deg, "-90 < climb < 90 deg")
@@ -146,16 +204,22 @@ def _condition(args, plant):
         pull = _finite("--pull-up-rate-rps", args.pull_up_rate_rps, "a finite rate in rad/s")
     from flightctl.analysis.trim import TrimCondition  # imports SciPy: after validation
 
-    return TrimCondition(speed_fps=speed, altitude_ft=alt, climb_rad=math.radians(climb),
-                         turn_rate_rps=turn, pull_up_rate_rps=pull)
+    return TrimCondition(
+        speed_fps=speed,
+        altitude_ft=alt,
+        climb_rad=math.radians(climb),
+        turn_rate_rps=turn,
+        pull_up_rate_rps=pull,
+    )
 
 
 def _vector(flag: str, tokens: list[str], names: tuple[str, ...]) -> list[float]:
     """Numbers of --state / --input, given space- or comma-separated; exactly len(names)."""
     parts = [t for tok in tokens for t in tok.replace(",", " ").split()]
     if len(parts) != len(names):
-        raise UsageError(f"{flag} takes exactly {len(names)} numbers ({', '.join(names)}), "
-                         f"got {len(parts)}")
+        raise UsageError(
+            f"{flag} takes exactly {len(names)} numbers ({', '.join(names)}), got {len(parts)}"
+        )
     values = []
     for name, text in zip(names, parts, strict=True):
         try:
@@ -184,39 +248,59 @@ def _fmt_input(name: str, value: float) -> str:
 
 
 def _condition_text(cond, args) -> str:
-    what = {"level": "level flight",
-            "climb": f"climb at {math.degrees(cond.climb_rad):g} deg",
-            "turn": f"coordinated turn at {cond.turn_rate_rps:g} rad/s",
-            "pull-up": f"pull-up at {cond.pull_up_rate_rps:g} rad/s"}[cond.kind]
-    return (f"{what}, {cond.speed_fps:g} ft/s, {cond.altitude_ft:g} ft "
-            f"(aero {args.aero}, atmosphere {args.atmosphere}, xcg {args.xcg:g})")
+    what = {
+        "level": "level flight",
+        "climb": f"climb at {math.degrees(cond.climb_rad):g} deg",
+        "turn": f"coordinated turn at {cond.turn_rate_rps:g} rad/s",
+        "pull-up": f"pull-up at {cond.pull_up_rate_rps:g} rad/s",
+    }[cond.kind]
+    return (
+        f"{what}, {cond.speed_fps:g} ft/s, {cond.altitude_ft:g} ft "
+        f"(aero {args.aero}, atmosphere {args.atmosphere}, xcg {args.xcg:g})"
+    )
 
 
 def _condition_json(cond, args) -> dict:
-    return {"kind": cond.kind, "speed_fps": cond.speed_fps, "altitude_ft": cond.altitude_ft,
-            "climb_deg": math.degrees(cond.climb_rad), "turn_rate_rps": cond.turn_rate_rps,
-            "pull_up_rate_rps": cond.pull_up_rate_rps, "aero": args.aero,
-            "atmosphere": args.atmosphere, "xcg": args.xcg}
+    return {
+        "kind": cond.kind,
+        "speed_fps": cond.speed_fps,
+        "altitude_ft": cond.altitude_ft,
+        "climb_deg": math.degrees(cond.climb_rad),
+        "turn_rate_rps": cond.turn_rate_rps,
+        "pull_up_rate_rps": cond.pull_up_rate_rps,
+        "aero": args.aero,
+        "atmosphere": args.atmosphere,
+        "xcg": args.xcg,
+    }
 
 
 def _trim_json(result, plant, args) -> dict:
     from flightctl.model.state import INPUT_UNITS, STATE_UNITS
 
-    out = {"converged": bool(result.converged), "residual": float(result.residual),
-           "state": result.state_dict() if result.converged else None,
-           "input": result.input_dict() if result.converged else None,
-           "message": result.message, "at_bounds": list(result.at_bounds),
-           "warnings": list(result.warnings) if result.converged else [],
-           "residuals": dict(result.residuals),
-           "condition": _condition_json(result.condition, args),
-           "units": {"state": dict(zip(result.state_dict(), STATE_UNITS, strict=True)),
-                     "input": dict(zip(result.input_dict(), INPUT_UNITS, strict=True))}}
+    out = {
+        "converged": bool(result.converged),
+        "residual": float(result.residual),
+        "state": result.state_dict() if result.converged else None,
+        "input": result.input_dict() if result.converged else None,
+        "message": result.message,
+        "at_bounds": list(result.at_bounds),
+        "warnings": list(result.warnings) if result.converged else [],
+        "residuals": dict(result.residuals),
+        "condition": _condition_json(result.condition, args),
+        "units": {
+            "state": dict(zip(result.state_dict(), STATE_UNITS, strict=True)),
+            "input": dict(zip(result.input_dict(), INPUT_UNITS, strict=True)),
+        },
+    }
     if result.converged:
         out["thrust_lbf"] = float(plant.thrust(result.state))
     else:
         # Not a trim: the closest point the solver reached, for diagnosis only.
-        out["closest"] = {"state": result.state_dict(), "input": result.input_dict(),
-                          "warnings": list(result.warnings)}
+        out["closest"] = {
+            "state": result.state_dict(),
+            "input": result.input_dict(),
+            "warnings": list(result.warnings),
+        }
     return out
 
 
@@ -270,31 +354,41 @@ def run_derivative(args) -> int:
     x = np.array(_vector("--state", args.state, STATE_NAMES))
     u = np.array(_vector("--input", args.input, INPUT_NAMES))
     if x[X.VT] <= 0.0:
-        raise UsageError(f"--state: vt = {x[X.VT]:g} must be a positive speed in ft/s "
-                         "(the equations divide by it)")
+        raise UsageError(
+            f"--state: vt = {x[X.VT]:g} must be a positive speed in ft/s "
+            "(the equations divide by it)"
+        )
     plant = _plant(args)
     from flightctl.analysis.trim import envelope_warnings
     from flightctl.model.dynamics import state_derivative
+
     notes = envelope_warnings(plant, x, u)
     xdot = state_derivative(x, u, plant)
     if not np.all(np.isfinite(xdot)):
         bad = [n for n, v in zip(STATE_NAMES, xdot, strict=True) if not math.isfinite(v)]
-        raise UsageError(f"--state/--input: the derivative is not finite ({', '.join(bad)}); "
-                         "check the state (theta = +-90 deg is singular)")
+        raise UsageError(
+            f"--state/--input: the derivative is not finite ({', '.join(bad)}); "
+            "check the state (theta = +-90 deg is singular)"
+        )
     deriv = {n: float(v) for n, v in zip(STATE_NAMES, xdot, strict=True)}
     if args.json:
         units = {n: _RATE_UNIT[u_] for n, u_ in zip(STATE_NAMES, STATE_UNITS, strict=True)}
         emit_json({"derivative": deriv, "warnings": notes, "units": units})
     else:
-        print(f"state derivative (aero {args.aero}, atmosphere {args.atmosphere}, "
-              f"xcg {args.xcg:g}):")
+        print(
+            f"state derivative (aero {args.aero}, atmosphere {args.atmosphere}, xcg {args.xcg:g}):"
+        )
         for (name, value), unit in zip(deriv.items(), STATE_UNITS, strict=True):
             if name in _ANGLES:
-                print(f"  {name + '_dot':<11s}{value:16.8g} rad/s    "
-                      f"({math.degrees(value):.6g} deg/s)")
+                print(
+                    f"  {name + '_dot':<11s}{value:16.8g} rad/s    "
+                    f"({math.degrees(value):.6g} deg/s)"
+                )
             elif name in _RATES:
-                print(f"  {name + '_dot':<11s}{value:16.8g} rad/s^2  "
-                      f"({math.degrees(value):.6g} deg/s^2)")
+                print(
+                    f"  {name + '_dot':<11s}{value:16.8g} rad/s^2  "
+                    f"({math.degrees(value):.6g} deg/s^2)"
+                )
             else:
                 print(f"  {name + '_dot':<11s}{value:16.8g} {_RATE_UNIT[unit]}")
     _warn(notes)
@@ -313,8 +407,10 @@ def run_linearize(args) -> int:
     names = tuple(n.strip() for n in args.outputs.split(",") if n.strip())
     unknown = [n for n in names if n not in STATE_NAMES and n not in DERIVED_OUTPUTS]
     if unknown:
-        raise UsageError(f"--outputs: unknown output {unknown[0]!r}; accepted: "
-                         f"{', '.join((*STATE_NAMES, *DERIVED_OUTPUTS))}")
+        raise UsageError(
+            f"--outputs: unknown output {unknown[0]!r}; accepted: "
+            f"{', '.join((*STATE_NAMES, *DERIVED_OUTPUTS))}"
+        )
     plant, _, result = _solve_trim(args)
     if not result.converged:
         if args.json:
@@ -329,12 +425,22 @@ def run_linearize(args) -> int:
             write_atomic(out, json.dumps(record, indent=1, allow_nan=False) + "\n")
         else:
             buf = io.BytesIO()
-            np.savez(buf, A=lin.a, B=lin.b, C=lin.c, D=lin.d, x0=lin.x0, u0=lin.u0,
-                     state_names=np.array(lin.state_names), state_units=np.array(lin.state_units),
-                     input_names=np.array(lin.input_names), input_units=np.array(lin.input_units),
-                     output_names=np.array(lin.output_names, dtype=str),
-                     output_units=np.array(lin.output_units, dtype=str),
-                     trim=np.array(json.dumps(record["trim"])))
+            np.savez(
+                buf,
+                A=lin.a,
+                B=lin.b,
+                C=lin.c,
+                D=lin.d,
+                x0=lin.x0,
+                u0=lin.u0,
+                state_names=np.array(lin.state_names),
+                state_units=np.array(lin.state_units),
+                input_names=np.array(lin.input_names),
+                input_units=np.array(lin.input_units),
+                output_names=np.array(lin.output_names, dtype=str),
+                output_units=np.array(lin.output_units, dtype=str),
+                trim=np.array(json.dumps(record["trim"])),
+            )
             write_atomic(out, buf.getvalue())
     if args.json:
         if out is not None:
@@ -350,12 +456,16 @@ def _print_linear(lin, result, args, out) -> None:
     import numpy as np
 
     print(f"linearised about the trim: {_condition_text(result.condition, args)}")
-    print(f"  alpha {math.degrees(result.state[1]):.4f} deg, theta "
-          f"{math.degrees(result.state[4]):.4f} deg, throttle {result.input[0]:.4f}, elevator "
-          f"{math.degrees(result.input[1]):.4f} deg (max |residual| {result.residual:.1e})")
-    for label, names, units in (("states: ", lin.state_names, lin.state_units),
-                                ("inputs: ", lin.input_names, lin.input_units),
-                                ("outputs:", lin.output_names, lin.output_units)):
+    print(
+        f"  alpha {math.degrees(result.state[1]):.4f} deg, theta "
+        f"{math.degrees(result.state[4]):.4f} deg, throttle {result.input[0]:.4f}, elevator "
+        f"{math.degrees(result.input[1]):.4f} deg (max |residual| {result.residual:.1e})"
+    )
+    for label, names, units in (
+        ("states: ", lin.state_names, lin.state_units),
+        ("inputs: ", lin.input_names, lin.input_units),
+        ("outputs:", lin.output_names, lin.output_units),
+    ):
         if names:
             pairs = zip(names, units, strict=True)
             print(f"{label} " + ", ".join(f"{n} [{u}]" for n, u in pairs))
@@ -365,8 +475,9 @@ def _print_linear(lin, result, args, out) -> None:
     for e in eig:
         print(f"  {e.real:12.6f} {'+' if e.imag >= 0 else '-'} {abs(e.imag):.6f}j")
     if out is not None:
-        print(f"A {lin.a.shape}, B {lin.b.shape}, C {lin.c.shape}, D {lin.d.shape} "
-              f"written to {out}")
+        print(
+            f"A {lin.a.shape}, B {lin.b.shape}, C {lin.c.shape}, D {lin.d.shape} written to {out}"
+        )
     else:
         with np.printoptions(precision=4, suppress=False, linewidth=160):
             print("A =")

@@ -31,6 +31,7 @@ class Autothrottle:
         err = v_ref - vt
         raw = throttle_trim + self.kp_per_fps * err + self.ki_per_fps_s * integral
         throttle = ca.fmin(ca.fmax(raw, 0.0), 1.0)
-        saturated = ca.logic_or(ca.logic_and(raw >= 1.0, err > 0),
-                                ca.logic_and(raw <= 0.0, err < 0))
+        saturated = ca.logic_or(
+            ca.logic_and(raw >= 1.0, err > 0), ca.logic_and(raw <= 0.0, err < 0)
+        )
         return throttle, ca.if_else(saturated, 0.0, err)

@@ -70,14 +70,16 @@ def virtual_control(plant: F16, x, thrust, x1d, x1d_dot, k1: float):
     return solve3(sp.g1, -k1 * z1 - sp.f1 - sp.f1g + x1d_dot), sp
 
 
-def backstepping_terms(plant: F16, x, thrust, ref, gains: BacksteppingGains,
-                       moment_factors=None) -> BacksteppingTerms:
+def backstepping_terms(
+    plant: F16, x, thrust, ref, gains: BacksteppingGains, moment_factors=None
+) -> BacksteppingTerms:
     """z1, z2, x2d and A (Eq. 29, or A-hat of Eq. 44 when ``moment_factors`` are given).
 
     ``ref`` = (x1d, x1d_dot, x1d_ddot), each 3x1.
     """
     x1d, x1d_dot, x1d_ddot = ref
     # x2d as a function of the attitude states, for exact partials at fixed commands, V and T.
+    # (The density's altitude dependence is held too: d x2d/dh h_dot is ~1e-3 rad/s^2 here.)
     xs = ca.SX.sym("x", NX)
     x1d_s, x1d_dot_s = ca.SX.sym("x1d", 3), ca.SX.sym("x1d_dot", 3)
     t_s = ca.SX.sym("thrust")
@@ -92,7 +94,7 @@ def backstepping_terms(plant: F16, x, thrust, ref, gains: BacksteppingGains,
     cmd_terms = solve3(sp_s.g1, gains.k1 * x1d_dot_s)
     outs = [x2d_s, drift, cmd_terms, jac[:, 4]]
     if gains.include_vdot_term:
-        outs.append(_vdot_model(plant, xs, t_s))
+        outs.append(_vdot_model(plant, xs))
     fn = ca.Function("x2d_terms", [xs, t_s, x1d_s, x1d_dot_s], outs)
     res = fn(x, thrust, x1d, x1d_dot)
     x2d, drift, cmd_k1 = res[0], res[1], res[2]
@@ -103,18 +105,13 @@ def backstepping_terms(plant: F16, x, thrust, ref, gains: BacksteppingGains,
     a = sp.f2 + sp.f2a @ x2 - drift - cmd_k1 - solve3(sp.g1, x1d_ddot)
     if gains.include_vdot_term:
         a = a - res[3] * res[4]
-    return BacksteppingTerms(split=sp, z1=_x1(x) - x1d, z2=x2 - x2d, x2d=x2d, a=a,
-                             x1=_x1(x), x2=x2)
+    return BacksteppingTerms(split=sp, z1=_x1(x) - x1d, z2=x2 - x2d, x2d=x2d, a=a, x1=_x1(x), x2=x2)
 
 
-def _vdot_model(plant: F16, x, thrust):
-    """V_dot of Eq. 1 with the controller's force model (surfaces' force terms neglected)."""
-    zero_surfaces = ca.vertcat(0.0, 0.0, 0.0, 0.0)
-    xdot = plant.derivative(x, zero_surfaces)
-    # The plant's V_dot uses its own thrust from the power state; that is the engine model
-    # the controller knows, so ``thrust`` is not needed separately here.
-    del thrust
-    return xdot[X.VT]
+def _vdot_model(plant: F16, x):
+    """V_dot of Eq. 1 along the controller's model: thrust from the measured power state (the
+    engine model is known), surface deflections' force terms neglected (Assumption 7)."""
+    return plant.derivative(x, ca.vertcat(0.0, 0.0, 0.0, 0.0))[X.VT]
 
 
 def backstepping_law(terms: BacksteppingTerms, gains: BacksteppingGains):

@@ -33,11 +33,13 @@ class CommandFilter:
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """Continuous (A, B) of one channel, state [x, x_dot, x_ddot], input r."""
         w, z = self.omega_rps, self.zeta
-        a = np.array([
-            [0.0, 1.0, 0.0],
-            [0.0, 0.0, 1.0],
-            [-(w**3), -(2 * z + 1) * w**2, -(2 * z + 1) * w],
-        ])
+        a = np.array(
+            [
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+                [-(w**3), -(2 * z + 1) * w**2, -(2 * z + 1) * w],
+            ]
+        )
         b = np.array([[0.0], [0.0], [w**3]])
         return a, b
 

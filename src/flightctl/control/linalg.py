@@ -21,6 +21,7 @@ def solve3(a, b):
     c21 = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
     c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
     det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
-    adj = ca.vertcat(ca.horzcat(c00, c10, c20), ca.horzcat(c01, c11, c21),
-                     ca.horzcat(c02, c12, c22))
+    adj = ca.vertcat(
+        ca.horzcat(c00, c10, c20), ca.horzcat(c01, c11, c21), ca.horzcat(c02, c12, c22)
+    )
     return (adj @ b) / det

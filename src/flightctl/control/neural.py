@@ -95,7 +95,7 @@ def unpack(weights, gains: AdaptiveGains):
     """(W, V) as matrices from the flat weight vector (column-major, as CasADi reshapes)."""
     (wr, wc), (vr, vc) = gains.shapes
     w = ca.reshape(weights[: wr * wc], wr, wc)
-    v = ca.reshape(weights[wr * wc:], vr, vc)
+    v = ca.reshape(weights[wr * wc :], vr, vc)
     return w, v
 
 
@@ -151,10 +151,3 @@ def adaptive_law(terms, weights, gains: AdaptiveGains, k2: float, u_prev=None):
     rates = weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains)
     zhat = ca.sqrt(ca.sumsqr(w) + ca.sumsqr(v))
     return u, rates, zhat, nn_accel
-
-
-def lyapunov_v2_measured(terms, zhat_norm):
-    """(|z1|^2 + |z2|^2)/2, the measurable part of V2 (Eq. 71 without the unknown ideal-weight
-    terms); reported next to ||Zhat||_F."""
-    del zhat_norm
-    return 0.5 * (ca.sumsqr(terms.z1) + ca.sumsqr(terms.z2))

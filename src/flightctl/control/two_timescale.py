@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import casadi as ca
 
+from flightctl.analysis.affine import split_terms
 from flightctl.control.backstepping import BacksteppingGains, virtual_control
 from flightctl.control.linalg import solve3
 from flightctl.model.state import X
 
 
 def two_timescale_law(plant, x, thrust, ref, gains: BacksteppingGains, moment_factors=None):
-    """(u [de, da, dr], z1, z2) of the two-timescale controller."""
-    from flightctl.analysis.affine import split_terms
-
+    """(u [de, da, dr], z1, z2, the affine split with the controller's moments)."""
     x1d, x1d_dot, _ = ref
     x2d, _ = virtual_control(plant, x, thrust, x1d, x1d_dot, gains.k1)
     sp = split_terms(plant, x, thrust, moment_factors)
@@ -26,4 +25,4 @@ def two_timescale_law(plant, x, thrust, ref, gains: BacksteppingGains, moment_fa
     z1 = ca.vertcat(x[X.ALPHA], x[X.BETA], x[X.PHI]) - x1d
     z2 = x2 - x2d
     u = solve3(sp.g2, -gains.k2 * z2 - sp.f2 - sp.f2a @ x2)
-    return u, z1, z2
+    return u, z1, z2, sp

@@ -23,12 +23,16 @@ def summary(traj: Trajectory, wall_time_s: float | None = None) -> dict:
         "diverged": bool(traj.diverged),
         "diverged_at_s": traj.diverged_at_s,
         "reason": traj.reason,
-        "max_abs_error_deg": {c: float(np.max(np.abs(err[:, i]))) if good else None
-                              for i, c in enumerate(CHANNELS)},
-        "rms_error_deg": {c: float(np.sqrt(np.mean(err[:, i] ** 2))) if good else None
-                          for i, c in enumerate(CHANNELS)},
-        "max_abs_deflection_deg": {s: float(np.max(np.abs(defl[:, i]))) if good else None
-                                   for i, s in enumerate(SURFACES)},
+        "max_abs_error_deg": {
+            c: float(np.max(np.abs(err[:, i]))) if good else None for i, c in enumerate(CHANNELS)
+        },
+        "rms_error_deg": {
+            c: float(np.sqrt(np.mean(err[:, i] ** 2))) if good else None
+            for i, c in enumerate(CHANNELS)
+        },
+        "max_abs_deflection_deg": {
+            s: float(np.max(np.abs(defl[:, i]))) if good else None for i, s in enumerate(SURFACES)
+        },
         "steps": int(max(len(traj.time_s) - 1, 0)),
         "final_time_s": float(traj.time_s[-1]) if good else 0.0,
         "max_weight_norm": float(np.max(traj.weight_norm)) if good else None,

@@ -31,8 +31,11 @@ class Actuators:
 
     time_constant_s: float = field(default_factory=lambda: 1.0 / _data()["bandwidth_rad_s"])
     """tau [s] (default 1/20.2 s)"""
-    rate_limits_rps: tuple[float, float, float] = field(default_factory=lambda: tuple(
-        math.radians(_data()["rate_limits_deg_s"][k]) for k in ("elevator", "aileron", "rudder")))
+    rate_limits_rps: tuple[float, float, float] = field(
+        default_factory=lambda: tuple(
+            math.radians(_data()["rate_limits_deg_s"][k]) for k in ("elevator", "aileron", "rudder")
+        )
+    )
     """rate limits of (elevator, aileron, rudder) [rad/s] (default 60, 80, 120 deg/s)"""
 
     def __post_init__(self) -> None:

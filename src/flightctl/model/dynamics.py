@@ -50,7 +50,9 @@ class F16:
     def air_data(self, vt, alt) -> AirData:
         """Density, Mach number and dynamic pressure at airspeed ``vt`` [ft/s] and ``alt`` [ft]."""
         rho = self.atmosphere.density(alt)
-        return AirData(rho=rho, mach=vt / self.atmosphere.speed_of_sound(alt), qbar=0.5 * rho * vt**2)
+        return AirData(
+            rho=rho, mach=vt / self.atmosphere.speed_of_sound(alt), qbar=0.5 * rho * vt**2
+        )
 
     def thrust(self, x):
         """Engine thrust [lbf] at state ``x``."""
@@ -126,8 +128,21 @@ def state_derivative(x, u, plant: F16):
     east_dot = uu * cth * spsi + vv * (t3 * sth + cph * cpsi) + ww * (t2 * spsi - sph * cpsi)
     alt_dot = uu * sth - vv * t1 - ww * cph * cth
 
-    out = [vt_dot, alpha_dot, beta_dot, phi_dot, theta_dot, psi_dot, p_dot, q_dot, r_dot,
-           north_dot, east_dot, alt_dot, power_dot]
+    out = [
+        vt_dot,
+        alpha_dot,
+        beta_dot,
+        phi_dot,
+        theta_dot,
+        psi_dot,
+        p_dot,
+        q_dot,
+        r_dot,
+        north_dot,
+        east_dot,
+        alt_dot,
+        power_dot,
+    ]
     if isinstance(x, (ca.SX, ca.MX)) or isinstance(u, (ca.SX, ca.MX)):
         return ca.vertcat(*out)
     return np.array([float(v) for v in out])

@@ -62,7 +62,12 @@ class F16Params:
         """Stevens & Lewis inertia constants (c1, ..., c9); the paper calls them I1..I9."""
         if self.inertia_constants == "rounded":
             return tuple(_book()["inertia_constants_c1_c9"]["values"])
-        ixx, iyy, izz, ixz = self.ixx_slug_ft2, self.iyy_slug_ft2, self.izz_slug_ft2, self.ixz_slug_ft2
+        ixx, iyy, izz, ixz = (
+            self.ixx_slug_ft2,
+            self.iyy_slug_ft2,
+            self.izz_slug_ft2,
+            self.ixz_slug_ft2,
+        )
         gam = ixx * izz - ixz**2
         return (
             ((iyy - izz) * izz - ixz**2) / gam,

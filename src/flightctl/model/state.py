@@ -32,10 +32,36 @@ class U(IntEnum):
     RUDDER = 3
 
 
-STATE_NAMES = ("vt", "alpha", "beta", "phi", "theta", "psi", "p", "q", "r",
-               "north", "east", "alt", "power")
-STATE_UNITS = ("ft/s", "rad", "rad", "rad", "rad", "rad", "rad/s", "rad/s", "rad/s",
-               "ft", "ft", "ft", "percent")
+STATE_NAMES = (
+    "vt",
+    "alpha",
+    "beta",
+    "phi",
+    "theta",
+    "psi",
+    "p",
+    "q",
+    "r",
+    "north",
+    "east",
+    "alt",
+    "power",
+)
+STATE_UNITS = (
+    "ft/s",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "ft",
+    "ft",
+    "ft",
+    "percent",
+)
 INPUT_NAMES = ("throttle", "elevator", "aileron", "rudder")
 INPUT_UNITS = ("1", "rad", "rad", "rad")
 NX = len(STATE_NAMES)

@@ -48,8 +48,7 @@ def error_cdfs(df, axes=None):
         n_div = int(((df["controller"] == c) & df["diverged"].astype(bool)).sum())
         for j, ch in enumerate(CHANNELS):
             x, y = _ecdf(d[f"max_abs_error_{ch}_deg"].to_numpy(float))
-            axes[0, j].step(x, y, where="post",
-                            label=f"{c} ({n_div} of {n_div + len(d)} diverged)")
+            axes[0, j].step(x, y, where="post", label=f"{c} ({n_div} of {n_div + len(d)} diverged)")
         for j, s in enumerate(SURFACES):
             x, y = _ecdf(d[f"max_abs_deflection_{s}_deg"].to_numpy(float))
             axes[1, j].step(x, y, where="post", label=c)
@@ -101,8 +100,13 @@ def error_vs_factor(df, summary: dict | None = None, axes=None):
         for c in ctrls:
             d = good[good["controller"] == c]
             _, rho = most_influential(d, metric, [best]) if len(d) >= 3 else (None, np.nan)
-            ax.scatter(d[best], d[metric], s=6, alpha=0.5,
-                       label=f"{c} (rho = {rho:+.2f})" if np.isfinite(rho) else c)
+            ax.scatter(
+                d[best],
+                d[metric],
+                s=6,
+                alpha=0.5,
+                label=f"{c} (rho = {rho:+.2f})" if np.isfinite(rho) else c,
+            )
         ax.set_yscale("log")
         ax.set_xlabel(best)
         ax.set_ylabel(f"max |{_LABEL[ch]} - {_LABEL[ch]}$_d$| [deg]")
@@ -121,8 +125,10 @@ def save_figures(df, summary: dict | None, folder: str | Path) -> list[Path]:
     plt = _pyplot()
     folder = Path(folder)
     paths = []
-    for name, make in (("error_cdf.png", lambda: error_cdfs(df)),
-                       ("error_vs_factor.png", lambda: error_vs_factor(df, summary))):
+    for name, make in (
+        ("error_cdf.png", lambda: error_cdfs(df)),
+        ("error_vs_factor.png", lambda: error_vs_factor(df, summary)),
+    ):
         fig = make()
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110)

@@ -10,9 +10,14 @@ import numpy as np
 from flightctl.sim.trajectory import Trajectory
 
 DEG = 180.0 / math.pi
-PANELS = (("alpha", "x1", 0, r"$\alpha$ [deg]"), ("beta", "x1", 1, r"$\beta$ [deg]"),
-          ("phi", "x1", 2, r"$\phi$ [deg]"), ("elevator", "u", 0, r"$\delta_e$ [deg]"),
-          ("aileron", "u", 1, r"$\delta_a$ [deg]"), ("rudder", "u", 2, r"$\delta_r$ [deg]"))
+PANELS = (
+    ("alpha", "x1", 0, r"$\alpha$ [deg]"),
+    ("beta", "x1", 1, r"$\beta$ [deg]"),
+    ("phi", "x1", 2, r"$\phi$ [deg]"),
+    ("elevator", "u", 0, r"$\delta_e$ [deg]"),
+    ("aileron", "u", 1, r"$\delta_a$ [deg]"),
+    ("rudder", "u", 2, r"$\delta_r$ [deg]"),
+)
 
 
 def _figure():
@@ -25,7 +30,9 @@ def _figure():
     return fig, axes
 
 
-def plot_response(runs, axes=None, title: str | None = None, command_from: Trajectory | None = None):
+def plot_response(
+    runs, axes=None, title: str | None = None, command_from: Trajectory | None = None
+):
     """Plot alpha, beta, phi (left) and de, da, dr (right) against time.
 
     ``runs``: sequence of (Trajectory, label, matplotlib line style). The filtered command x1d
@@ -35,15 +42,21 @@ def plot_response(runs, axes=None, title: str | None = None, command_from: Traje
     if axes is None:
         fig, axes = _figure()
     ref = command_from or runs[0][0]
-    for (name, kind, j, ylabel), ax in zip(PANELS, axes.T.ravel()):
+    for (_name, kind, j, ylabel), ax in zip(PANELS, axes.T.ravel()):
         for traj, label, style in runs:
             y = traj.x1[:, j] if kind == "x1" else traj.surfaces[:, j]
             ax.plot(traj.time_s, y * DEG, style, label=label, linewidth=1.4)
             if traj.diverged and len(traj.time_s):
                 ax.plot(traj.time_s[-1], y[-1] * DEG, "rx")
         if kind == "x1":
-            ax.plot(ref.time_s, ref.references[:, j] * DEG, ":", color="k", label="command",
-                    linewidth=1.4)
+            ax.plot(
+                ref.time_s,
+                ref.references[:, j] * DEG,
+                ":",
+                color="k",
+                label="command (filtered)",
+                linewidth=1.4,
+            )
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     for ax in axes[-1, :]:

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from flightctl.analysis.trim import TrimCondition, trim
-from flightctl.io import write_atomic
 from flightctl.control.neural import AdaptiveGains
 from flightctl.data import load
+from flightctl.io import write_atomic
 from flightctl.metrics.tracking import summary
 from flightctl.plots.response import figure_png, plot_response
 from flightctl.sim.closed_loop import ClosedLoopConfig
@@ -48,8 +48,13 @@ RUNS = (
     Run("backstepping_table1", "backstepping, Table 1 error", "backstepping", True),
     Run("adaptive_table1", "adaptive (R1), Table 1 error", "adaptive", True),
     Run("two_timescale_table1", "two-timescale, Table 1 error", "two-timescale", True),
-    Run("adaptive_literal_table1", "adaptive as printed (literal), Table 1 error", "adaptive",
-        True, "literal"),
+    Run(
+        "adaptive_literal_table1",
+        "adaptive as printed (literal), Table 1 error",
+        "adaptive",
+        True,
+        "literal",
+    ),
 )
 
 
@@ -67,29 +72,44 @@ def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
     for run in RUNS:
         if progress:
             progress(f"flying {run.label}")
-        cfg = ClosedLoopConfig(controller=run.controller, dt_s=dt_s,
-                               adaptive=AdaptiveGains(form=run.form))
+        cfg = ClosedLoopConfig(
+            controller=run.controller, dt_s=dt_s, adaptive=AdaptiveGains(form=run.form)
+        )
         traj = simulate(cfg, scen, err.as_array() if run.error else (0.0,) * 13)
         trajs[run.key] = traj
-        sums[run.key] = {"label": run.label, "modeling_error": "paper" if run.error else "none",
-                         "adaptive_form": run.form if run.controller == "adaptive" else None,
-                         **summary(traj, traj.meta.get("wall_time_s"))}
+        sums[run.key] = {
+            "label": run.label,
+            "modeling_error": "paper" if run.error else "none",
+            "adaptive_form": run.form if run.controller == "adaptive" else None,
+            **summary(traj, traj.meta.get("wall_time_s")),
+        }
 
-    fig3 = plot_response([(trajs["backstepping_exact"], "backstepping (Sec. III)", "-")],
-                         title="Fig. 3: exact model, backstepping controller")
-    fig4 = plot_response([(trajs["adaptive_table1"], "adaptive (Sec. IV)", "-"),
-                          (trajs["backstepping_table1"], "backstepping (Sec. III)", "--")],
-                         title="Fig. 4: Table 1 modeling error, adaptive vs backstepping")
+    fig3 = plot_response(
+        [(trajs["backstepping_exact"], "backstepping (Sec. III)", "-")],
+        title="Fig. 3: exact model, backstepping controller",
+    )
+    fig4 = plot_response(
+        [
+            (trajs["adaptive_table1"], "adaptive (Sec. IV)", "-"),
+            (trajs["backstepping_table1"], "backstepping (Sec. III)", "--"),
+        ],
+        title="Fig. 4: Table 1 modeling error, adaptive vs backstepping",
+    )
     rows = table1_comparison(err)
-    table1 = [{"coefficient": r[0], "paper_percent": r[1], "ours_percent": r[2],
-               "difference": r[3]} for r in rows]
+    table1 = [
+        {"coefficient": r[0], "paper_percent": r[1], "ours_percent": r[2], "difference": r[3]}
+        for r in rows
+    ]
     alpha_trim = float(tr.state[1] * DEG)
     claims = _claims(alpha_trim, sums, table1)
     result = {
         "paper": "Lee & Kim, JGCD 24(4), 2001, Sec. V",
-        "alpha_trim_deg": alpha_trim, "paper_alpha_trim_deg": PAPER_ALPHA_TRIM_DEG,
+        "alpha_trim_deg": alpha_trim,
+        "paper_alpha_trim_deg": PAPER_ALPHA_TRIM_DEG,
         "trim": {"state": tr.state_dict(), "input": tr.input_dict(), "residual": tr.residual},
-        "dt_s": dt_s, "runs": sums, "claims": claims,
+        "dt_s": dt_s,
+        "runs": sums,
+        "claims": claims,
         "wall_time_s": time.perf_counter() - t_start,
     }
     # Everything is computed before anything is written; each file is replaced atomically.
@@ -111,40 +131,66 @@ def _claims(alpha_trim: float, sums: dict, table1: list) -> list[dict]:
     bs_e, lit = sums["backstepping_table1"], sums["adaptive_literal_table1"]
     worst_t1 = max(abs(r["difference"]) for r in table1)
     return [
-        {"claim": "trim alpha = 2.659 deg at 500 ft/s, 10,000 ft",
-         "ours": f"{alpha_trim:.4f} deg", "holds": abs(alpha_trim - PAPER_ALPHA_TRIM_DEG) < 2e-3},
-        {"claim": "Fig. 3: with the exact model the backstepping controller makes alpha, beta, "
-                  "phi follow the commands in a satisfactory way",
-         "ours": f"max |error| {_max_err(bs):.3f} deg (alpha {bs['max_abs_error_deg']['alpha']:.3f},"
-                 f" beta {bs['max_abs_error_deg']['beta']:.3f}, phi "
-                 f"{bs['max_abs_error_deg']['phi']:.3f})",
-         "holds": not bs["diverged"] and _max_err(bs) < TRACKING_OK_DEG},
-        {"claim": "Fig. 4: with the Table 1 error the adaptive controller tracks the command "
-                  "quite well; its bank-angle error is clearly below the backstepping one",
-         "ours": f"max |phi error| adaptive {ad['max_abs_error_deg']['phi']:.2f} deg vs "
-                 f"backstepping {bs_e['max_abs_error_deg']['phi']:.2f} deg",
-         "holds": not ad["diverged"] and ad["max_abs_error_deg"]["phi"]
-         < 0.7 * bs_e["max_abs_error_deg"]["phi"]},
-        {"claim": "Fig. 4: 'the performance of the system is not degraded' with the adaptive "
-                  "controller",
-         "ours": f"max |error| {_max_err(ad):.2f} deg with the error vs {_max_err(bs):.2f} deg "
-                 "exact: reduced, not removed",
-         "holds": _max_err(ad) < TRACKING_OK_DEG},
-        {"claim": "Table 1 average errors", "ours": f"largest difference {worst_t1:.2g} points",
-         "holds": worst_t1 < 0.05},
-        {"claim": "(theory note) the literal printed Theorem 2 diverges with the Table 1 error",
-         "ours": lit["reason"] or "did not diverge", "holds": bool(lit["diverged"])},
+        {
+            "claim": "trim alpha = 2.659 deg at 500 ft/s, 10,000 ft",
+            "ours": f"{alpha_trim:.4f} deg",
+            "holds": abs(alpha_trim - PAPER_ALPHA_TRIM_DEG) < 2e-3,
+        },
+        {
+            "claim": "Fig. 3: with the exact model the backstepping controller makes alpha, beta, "
+            "phi follow the commands in a satisfactory way",
+            "ours": f"max |error| {_max_err(bs):.3f} deg "
+            f"(alpha {bs['max_abs_error_deg']['alpha']:.3f},"
+            f" beta {bs['max_abs_error_deg']['beta']:.3f}, phi "
+            f"{bs['max_abs_error_deg']['phi']:.3f})",
+            "holds": not bs["diverged"] and _max_err(bs) < TRACKING_OK_DEG,
+        },
+        {
+            "claim": "Fig. 4: with the Table 1 error the adaptive controller tracks the command "
+            "quite well; its bank-angle error is clearly below the backstepping one",
+            "ours": f"max |phi error| adaptive {ad['max_abs_error_deg']['phi']:.2f} deg vs "
+            f"backstepping {bs_e['max_abs_error_deg']['phi']:.2f} deg",
+            "holds": not ad["diverged"]
+            and ad["max_abs_error_deg"]["phi"] < 0.7 * bs_e["max_abs_error_deg"]["phi"],
+        },
+        {
+            "claim": "Fig. 4: 'the performance of the system is not degraded' with the adaptive "
+            "controller",
+            "ours": f"max |error| {_max_err(ad):.2f} deg with the error vs {_max_err(bs):.2f} deg "
+            f"exact ({_max_err(bs_e):.2f} deg for backstepping with the error)",
+            "holds": _max_err(ad) < TRACKING_OK_DEG,
+        },
+        {
+            "claim": "Table 1 average errors",
+            "ours": f"largest difference {worst_t1:.2g} points",
+            "holds": worst_t1 < 0.05,
+        },
+        {
+            "claim": "(theory note) the literal printed Theorem 2 diverges with the Table 1 error",
+            "ours": lit["reason"] or "did not diverge",
+            "holds": bool(lit["diverged"]),
+        },
     ]
 
 
 def _table1_md(table1: list) -> str:
-    lines = ["# Table 1: average modeling errors of the aerodynamic coefficients, %", "",
-             "| coefficient | paper | ours | difference |", "|---|---:|---:|---:|"]
+    lines = [
+        "# Table 1: average modeling errors of the aerodynamic coefficients, %",
+        "",
+        "| coefficient | paper | ours | difference |",
+        "|---|---:|---:|---:|",
+    ]
     for r in table1:
-        lines.append(f"| {r['coefficient']} | {r['paper_percent']:.1f} | "
-                     f"{r['ours_percent']:.4f} | {r['difference']:+.2g} |")
-    lines += ["", "Ours: E_j = 100 sum|Chat_j - C_j| / sum|C_j| over the Morelli fit grid "
-              "(alpha -10..45 deg, beta -30..30 deg, 1-deg steps) with Chat_j = (1 + e_j) C_j.", ""]
+        lines.append(
+            f"| {r['coefficient']} | {r['paper_percent']:.1f} | "
+            f"{r['ours_percent']:.4f} | {r['difference']:+.2g} |"
+        )
+    lines += [
+        "",
+        "Ours: E_j = 100 sum|Chat_j - C_j| / sum|C_j| over the Morelli fit grid "
+        "(alpha -10..45 deg, beta -30..30 deg, 1-deg steps) with Chat_j = (1 + e_j) C_j.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -152,26 +198,39 @@ def _report_md(result: dict, table1: list) -> str:
     runs = result["runs"]
     src = load("lee_kim_2001_table1").get("sources", [])
     lines = [
-        "# Lee & Kim (2001), Sec. V, reproduced by flightctl", "",
+        "# Lee & Kim (2001), Sec. V, reproduced by flightctl",
+        "",
         f"Trim: alpha = {result['alpha_trim_deg']:.4f} deg (paper: 2.659 deg), Morelli aero, "
         "xcg 0.35, US-1976 atmosphere, 500 ft/s, 10,000 ft. Step "
-        f"{result['dt_s'] * 1e3:g} ms RK4, controller sampled every step, autothrottle on.", "",
-        "## The paper's claims, checked", "",
-        "| claim | ours | holds |", "|---|---|---|",
+        f"{result['dt_s'] * 1e3:g} ms RK4, controller sampled every step, autothrottle on.",
+        "",
+        "## The paper's claims, checked",
+        "",
+        "| claim | ours | holds |",
+        "|---|---|---|",
     ]
     for c in result["claims"]:
         lines.append(f"| {c['claim']} | {c['ours']} | {'yes' if c['holds'] else 'NO'} |")
-    lines += ["", "## Runs", "",
-              "| run | diverged | max abs error alpha / beta / phi [deg] | rms phi [deg] | "
-              "max abs de / da / dr [deg] | min V [ft/s] |", "|---|---|---|---:|---|---:|"]
+    lines += [
+        "",
+        "## Runs",
+        "",
+        "| run | diverged | max abs error alpha / beta / phi [deg] | rms phi [deg] | "
+        "max abs de / da / dr [deg] | min V [ft/s] |",
+        "|---|---|---|---:|---|---:|",
+    ]
     for s in runs.values():
         e, d = s["max_abs_error_deg"], s["max_abs_deflection_deg"]
         div = f"yes, {s['reason']}" if s["diverged"] else "no"
-        lines.append(f"| {s['label']} | {div} | {e['alpha']:.3f} / {e['beta']:.3f} / "
-                     f"{e['phi']:.3f} | {s['rms_error_deg']['phi']:.3f} | {d['elevator']:.2f} / "
-                     f"{d['aileron']:.2f} / {d['rudder']:.2f} | {s['min_speed_fps']:.1f} |")
+        lines.append(
+            f"| {s['label']} | {div} | {e['alpha']:.3f} / {e['beta']:.3f} / "
+            f"{e['phi']:.3f} | {s['rms_error_deg']['phi']:.3f} | {d['elevator']:.2f} / "
+            f"{d['aileron']:.2f} / {d['rudder']:.2f} | {s['min_speed_fps']:.1f} |"
+        )
     lines += [
-        "", "## What differs from the paper, in plain words", "",
+        "",
+        "## What differs from the paper, in plain words",
+        "",
         "- The paper's figures are missing from our copy of the text, so `fig3.png` and "
         "`fig4.png` are compared with what the text says of them (the claims above), not with "
         "digitised curves. They use the paper's layout: alpha, beta, phi and the three "
@@ -187,12 +246,18 @@ def _report_md(result: dict, table1: list) -> str:
         "zeta = 1, and 5 ms steps.",
         "- The paper assumes constant V (Assumption 2) while flying a 6-DOF model; we keep the "
         "full V dynamics with a PI autothrottle, so V dips during the 50-deg bank "
-        "(see min V above) and the controller neglects (dx2d/dV) V_dot as the paper does.",
+        f"(lowest {min(r['min_speed_fps'] for r in runs.values() if not r['diverged']):.0f} "
+        "ft/s in the runs that did not diverge) "
+        "and the controller neglects (dx2d/dV) V_dot as the paper does.",
         "- The paper says the modeling error was 'made arbitrarily'; we scale the controller's "
         "13 moment functions by (1 + Table1/100), which reproduces Table 1 exactly but is one "
         "choice among many with the same averages. With the exact model the adaptive "
-        "controller's tracking equals the backstepping one's to within a few hundredths of a "
-        "degree; with the error it removes most, not all, of the bank-angle error.",
-        "", f"Table 1 source: {src[0]['document'] if src else 'the paper'}.", "",
+        f"controller's largest error is {_max_err(runs['adaptive_exact']):.3f} deg against "
+        f"{_max_err(runs['backstepping_exact']):.3f} deg for backstepping; with the error its "
+        f"largest bank-angle error is {runs['adaptive_table1']['max_abs_error_deg']['phi']:.2f} "
+        f"deg against {runs['backstepping_table1']['max_abs_error_deg']['phi']:.2f} deg.",
+        "",
+        f"Table 1 source: {src[0]['document'] if src else 'the paper'}.",
+        "",
     ]
     return "\n".join(lines)

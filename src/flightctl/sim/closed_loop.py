@@ -66,26 +66,47 @@ class ClosedLoopConfig:
     dt_s: float = 0.005
     """RK4 step [s]"""
     control_mode: str = "sampled"
+    control_period_steps: int = 1
+    """sampled mode: the controller runs every this many RK4 steps (zero-order hold between)"""
     """"sampled": controller at every step, held (ZOH); "continuous": inside every RK4 stage"""
     clip_surfaces: bool = True
     """saturate surface commands at the position limits (a safety net)"""
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
-            raise ValueError(f"unknown controller {self.controller!r}: use one of "
-                             f"{', '.join(CONTROLLERS)}")
+            raise ValueError(
+                f"unknown controller {self.controller!r}: use one of {', '.join(CONTROLLERS)}"
+            )
         if self.speed_mode not in SPEED_MODES:
-            raise ValueError(f"unknown speed mode {self.speed_mode!r}: use one of "
-                             f"{', '.join(SPEED_MODES)}")
+            raise ValueError(
+                f"unknown speed mode {self.speed_mode!r}: use one of {', '.join(SPEED_MODES)}"
+            )
         if self.control_mode not in CONTROL_MODES:
-            raise ValueError(f"unknown control mode {self.control_mode!r}: use one of "
-                             f"{', '.join(CONTROL_MODES)}")
+            raise ValueError(
+                f"unknown control mode {self.control_mode!r}: use one of {', '.join(CONTROL_MODES)}"
+            )
+        if (
+            int(self.control_period_steps) != self.control_period_steps
+            or self.control_period_steps < 1
+        ):
+            raise ValueError("control_period_steps must be a whole number >= 1")
+        if self.control_mode == "continuous" and self.control_period_steps != 1:
+            raise ValueError(
+                "continuous control has no control period: use control_mode "
+                "'sampled' for a slower controller"
+            )
         if not (self.dt_s > 0 and np.isfinite(self.dt_s)):
             raise ValueError(f"dt_s = {self.dt_s} must be a positive number of seconds")
 
 
-PLANT_PARAM_NAMES = ("mass_slug", "ixx_slug_ft2", "iyy_slug_ft2", "izz_slug_ft2",
-                     "ixz_slug_ft2", "xcg")
+PLANT_PARAM_NAMES = (
+    "mass_slug",
+    "ixx_slug_ft2",
+    "iyy_slug_ft2",
+    "izz_slug_ft2",
+    "ixz_slug_ft2",
+    "xcg",
+)
 
 
 @dataclass(frozen=True)
@@ -98,17 +119,57 @@ class RunParams:
     """13 relative errors of the controller's moment model (Table 1 order)"""
     plant_params: tuple = ()
     """(mass, Ixx, Iyy, Izz, Ixz, xcg) of the truth; empty: nominal"""
-    actuator_tau_s: float = 1.0 / 20.2
+    actuator_tau_s: float = field(default_factory=lambda: Actuators().time_constant_s)
+    """actuator time constant [s] (used with actuators only)"""
     effectiveness: tuple = (1.0, 1.0, 1.0)
     """multipliers of the truth's (elevator, aileron, rudder) effectiveness"""
 
+    def __post_init__(self) -> None:
+        for name, want in (
+            ("moment_factors", (13,)),
+            ("plant_params", (0, 6)),
+            ("effectiveness", (3,)),
+        ):
+            got = len(getattr(self, name))
+            if got not in want:
+                raise ValueError(
+                    f"RunParams.{name} needs {' or '.join(map(str, want))} values, got {got}"
+                )
+
     def vector(self) -> np.ndarray:
+        """The params input of the compiled run (layout ``PARAM_SLICES``)."""
         plant = self.plant_params or nominal_plant_params()
-        return np.concatenate([[self.v_ref_fps, self.throttle_trim], self.moment_factors, plant,
-                               [self.actuator_tau_s], self.effectiveness]).astype(float)
+        vec = np.concatenate(
+            [
+                [self.v_ref_fps, self.throttle_trim],
+                self.moment_factors,
+                plant,
+                [self.actuator_tau_s],
+                self.effectiveness,
+            ]
+        ).astype(float)
+        assert vec.size == N_RUN_PARAMS
+        return vec
 
 
-N_RUN_PARAMS = 2 + 13 + 6 + 1 + 3
+def _param_slices() -> dict[str, slice]:
+    out, i = {}, 0
+    for name, n in (
+        ("v_ref", 1),
+        ("throttle_trim", 1),
+        ("moment_factors", 13),
+        ("plant_params", len(PLANT_PARAM_NAMES)),
+        ("actuator_tau", 1),
+        ("effectiveness", 3),
+    ):
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+PARAM_SLICES = _param_slices()
+"""where each run parameter sits in the params input of the compiled run"""
+N_RUN_PARAMS = max(sl.stop for sl in PARAM_SLICES.values())
 
 
 def nominal_plant_params() -> tuple:
@@ -126,14 +187,25 @@ class Layout:
     weights: slice
     integral: slice
     u_last: slice
+    throttle_held: slice
+    phase: slice
+    """steps since the last control sample (sampled-data control)"""
     size: int
 
     @staticmethod
     def of(cfg: ClosedLoopConfig) -> Layout:
         n_act = 3 if cfg.actuators is not None else 0
         n_w = cfg.adaptive.n_weights if cfg.controller == "adaptive" else 0
-        sizes = [("plant", NX), ("actuators", n_act), ("filter", 9), ("weights", n_w),
-                 ("integral", 1), ("u_last", 3)]
+        sizes = [
+            ("plant", NX),
+            ("actuators", n_act),
+            ("filter", 9),
+            ("weights", n_w),
+            ("integral", 1),
+            ("u_last", 3),
+            ("throttle_held", 1),
+            ("phase", 1),
+        ]
         out, i = {}, 0
         for name, n in sizes:
             out[name] = slice(i, i + n)
@@ -141,8 +213,19 @@ class Layout:
         return Layout(size=i, **out)
 
 
-OUTPUT_NAMES = ("de_cmd", "da_cmd", "dr_cmd", "throttle", "lyapunov", "weight_norm",
-                "det_g1", "g2_ratio", "alpha_dot", "beta_dot", "phi_dot")
+OUTPUT_NAMES = (
+    "de_cmd",
+    "da_cmd",
+    "dr_cmd",
+    "throttle",
+    "lyapunov",
+    "weight_norm",
+    "det_g1",
+    "g2_ratio",
+    "alpha_dot",
+    "beta_dot",
+    "phi_dot",
+)
 """per-step outputs of the compiled step, in order"""
 
 
@@ -159,13 +242,16 @@ class _Model:
         self.cfg = cfg
         base = f16_params(inertia_constants="exact")
         self.model = F16(aero=cfg.model_aero, atmosphere=cfg.atmosphere, params=base)
-        truth_params = replace(base, **{n: params[15 + i] for i, n in
-                                        enumerate(PLANT_PARAM_NAMES)})
+        plant_params = params[PARAM_SLICES["plant_params"]]
+        truth_params = replace(
+            base, **{n: plant_params[i] for i, n in enumerate(PLANT_PARAM_NAMES)}
+        )
         self.truth = F16(aero=cfg.plant_aero, atmosphere=cfg.atmosphere, params=truth_params)
-        self.v_ref, self.throttle_trim = params[0], params[1]
-        self.factors = params[2:15]
-        self.tau = params[21]
-        self.eff = params[22:25]
+        self.v_ref = params[PARAM_SLICES["v_ref"]]
+        self.throttle_trim = params[PARAM_SLICES["throttle_trim"]]
+        self.factors = params[PARAM_SLICES["moment_factors"]]
+        self.tau = params[PARAM_SLICES["actuator_tau"]]
+        self.eff = params[PARAM_SLICES["effectiveness"]]
 
 
 def _control(m: _Model, x, ref, weights, integral, u_last):
@@ -176,21 +262,18 @@ def _control(m: _Model, x, ref, weights, integral, u_last):
     factors = m.factors
     w_dot = ca.SX(0, 1)
     if cfg.controller == "two-timescale":
-        u, z1, z2 = two_timescale_law(m.model, x, thrust, ref, cfg.gains, factors)
+        u, z1, z2, split = two_timescale_law(m.model, x, thrust, ref, cfg.gains, factors)
         lyap = 0.5 * (ca.sumsqr(z1) + ca.sumsqr(z2))
         zhat = ca.SX(0.0)
-        split_g1 = None
     else:
         terms = backstepping_terms(m.model, x, thrust, ref, cfg.gains, factors)
-        split_g1 = terms.split
+        split = terms.split
         lyap = lyapunov_v1(terms)
         if cfg.controller == "backstepping":
             u = backstepping_law(terms, cfg.gains)
             zhat = ca.SX(0.0)
         else:
             u, w_dot, zhat, _ = adaptive_law(terms, weights, cfg.adaptive, cfg.gains.k2, u_last)
-            if cfg.adaptive.form == "R1":
-                pass
     if cfg.clip_surfaces:
         lim = surface_limits_rad()
         u = ca.vertcat(*[ca.fmin(ca.fmax(u[i], -lim[i]), lim[i]) for i in range(3)])
@@ -198,11 +281,7 @@ def _control(m: _Model, x, ref, weights, integral, u_last):
         throttle, int_dot = cfg.autothrottle.law(m.v_ref, x[X.VT], integral, m.throttle_trim)
     else:
         throttle, int_dot = m.throttle_trim, ca.SX(0.0)
-    if split_g1 is None:
-        from flightctl.analysis.affine import split_terms
-
-        split_g1 = split_terms(m.model, x, thrust, factors)
-    diag = ca.vertcat(lyap, zhat, ca.det(split_g1.g1), _hadamard_ratio(split_g1.g2))
+    diag = ca.vertcat(lyap, zhat, ca.det(split.g1), _hadamard_ratio(split.g2))
     return u, throttle, w_dot, int_dot, diag
 
 
@@ -249,12 +328,13 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
         x = zz[lay.plant]
         act = zz[lay.actuators]
         if held is None:
-            u, thr, w_dot, int_dot, diag = _control(m, x, ref_of(filt[stage]), zz[lay.weights],
-                                                    zz[lay.integral], u_last)
+            u, thr, w_dot, int_dot, diag = _control(
+                m, x, ref_of(filt[stage]), zz[lay.weights], zz[lay.integral], u_last
+            )
         else:
             u, thr, w_dot, int_dot, diag = held
         xdot, act_dot = _plant_rates(m, x, act, u, thr)
-        parts = [xdot, act_dot, ca.DM.zeros(9), w_dot, int_dot, ca.DM.zeros(3)]
+        parts = [xdot, act_dot, ca.DM.zeros(9), w_dot, int_dot, ca.DM.zeros(5)]
         return ca.vertcat(*parts), (u, thr, diag, xdot)
 
     if cfg.control_mode == "continuous":
@@ -264,29 +344,50 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
         k4, _ = rates(z + dt * k3, 2)
         z_next = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     else:
-        held = _control(m, z[lay.plant], ref_of(filt[0]), z[lay.weights], z[lay.integral], u_last)
-        u_h, thr_h, w_dot_h, int_dot_h, _ = held
+        # Sampled data: a new control every ``control_period_steps`` steps, held in between.
+        n_hold = cfg.control_period_steps
+        phase = z[lay.phase]
+        sample = phase < 0.5
+        u_new, thr_new, w_dot_h, int_dot_h, diag_h = _control(
+            m, z[lay.plant], ref_of(filt[0]), z[lay.weights], z[lay.integral], u_last
+        )
+        u_h = ca.if_else(sample, u_new, u_last)
+        thr_h = ca.if_else(sample, thr_new, z[lay.throttle_held])
+        held = (u_h, thr_h, w_dot_h, int_dot_h, diag_h)
         k1, info = rates(z, 0, held)
         k2, _ = rates(z + dt / 2 * k1, 1, held)
         k3, _ = rates(z + dt / 2 * k2, 1, held)
         k4, _ = rates(z + dt * k3, 2, held)
         z_next = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        # Weights and the integral: forward Euler at the control rate (theory note Sec. 4).
-        z_next[lay.weights] = z[lay.weights] + dt * w_dot_h
-        z_next[lay.integral] = z[lay.integral] + dt * int_dot_h
+        # Weights and the integral: forward Euler over the control period, at the sample
+        # instants (theory note Sec. 4).
+        period = n_hold * dt
+        z_next[lay.weights] = z[lay.weights] + ca.if_else(
+            sample, period * w_dot_h, ca.DM.zeros(w_dot_h.shape)
+        )
+        z_next[lay.integral] = z[lay.integral] + ca.if_else(sample, period * int_dot_h, 0.0)
+        z_next[lay.phase] = ca.if_else(phase + 1 >= n_hold, 0.0, phase + 1)
     u, thr, diag, xdot = info
     z_next[lay.filter] = ca.vec(filt[2])
     z_next[lay.u_last] = u
+    z_next[lay.throttle_held] = thr
     outputs = ca.vertcat(u, thr, diag, xdot[X.ALPHA], xdot[X.BETA], xdot[X.PHI])
     # Common-subexpression elimination across the controller, the plant and the RK4 stages
     # (the affine split and the plant share the aero polynomials).
     both = ca.cse(ca.vertcat(z_next, outputs))
-    z_next, outputs = both[: lay.size], both[lay.size:]
-    return ca.Function("closed_loop_step", [z, r, params], [z_next, outputs],
-                       ["z", "r", "params"], ["z_next", "outputs"])
+    z_next, outputs = both[: lay.size], both[lay.size :]
+    return ca.Function(
+        "closed_loop_step",
+        [z, r, params],
+        [z_next, outputs],
+        ["z", "r", "params"],
+        ["z_next", "outputs"],
+    )
 
 
-def initial_state(cfg: ClosedLoopConfig, x0: np.ndarray, u0_surfaces: np.ndarray) -> np.ndarray:
+def initial_state(
+    cfg: ClosedLoopConfig, x0: np.ndarray, u0_surfaces: np.ndarray, throttle0: float = 0.0
+) -> np.ndarray:
     """Closed-loop state at t = 0: trimmed plant, filter at rest on x1(0), initial weights."""
     lay = Layout.of(cfg)
     z = np.zeros(lay.size)
@@ -299,4 +400,5 @@ def initial_state(cfg: ClosedLoopConfig, x0: np.ndarray, u0_surfaces: np.ndarray
     if cfg.controller == "adaptive":
         z[lay.weights] = cfg.adaptive.initial_weights()
     z[lay.u_last] = u0_surfaces
+    z[lay.throttle_held] = throttle0
     return z

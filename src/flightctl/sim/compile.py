@@ -54,8 +54,9 @@ class CompileInfo:
 
 def function_key(fun: ca.Function) -> str:
     """A hash identifying the function's structure (its serialised form) and the CasADi version."""
-    h = hashlib.sha256(fun.serialize().encode() if isinstance(fun.serialize(), str)
-                       else bytes(fun.serialize()))
+    h = hashlib.sha256(
+        fun.serialize().encode() if isinstance(fun.serialize(), str) else bytes(fun.serialize())
+    )
     h.update(ca.__version__.encode())
     return h.hexdigest()[:20]
 
@@ -73,9 +74,13 @@ def source_digest() -> str:
     return h.hexdigest()[:20]
 
 
-def compile_cached(name: str, key: str, builder: Callable[[], ca.Function],
-                   flags: tuple[str, ...] = ("-O3", "-march=native"),
-                   allow_vm: bool = True) -> tuple[ca.Function, CompileInfo]:
+def compile_cached(
+    name: str,
+    key: str,
+    builder: Callable[[], ca.Function],
+    flags: tuple[str, ...] = ("-O3", "-march=native"),
+    allow_vm: bool = True,
+) -> tuple[ca.Function, CompileInfo]:
     """Like ``compile_function`` but keyed by ``key`` (a description of the structure) and the
     source digest, so a cached library loads without building the symbolic graph at all."""
     digest = hashlib.sha256(f"{key}|{source_digest()}".encode()).hexdigest()[:20]
@@ -98,8 +103,12 @@ def compile_cached(name: str, key: str, builder: Callable[[], ca.Function],
     if cc is None:
         if not allow_vm:
             raise RuntimeError("no C compiler found (set CC or install gcc)")
-        warnings.warn("flightctl: no C compiler found; using the slower CasADi virtual "
-                      "machine (install gcc to compile)", RuntimeWarning, stacklevel=2)
+        warnings.warn(
+            "flightctl: no C compiler found; using the slower CasADi virtual "
+            "machine (install gcc to compile)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
         return fun, CompileInfo("vm", False)
     _build(fun, tag, lib, cc, flags)
     compiled = ca.external(name, str(lib))
@@ -107,8 +116,9 @@ def compile_cached(name: str, key: str, builder: Callable[[], ca.Function],
     return compiled, CompileInfo("compiled", False, str(lib))
 
 
-def compile_function(fun: ca.Function, flags: tuple[str, ...] = ("-O3", "-march=native"),
-                     allow_vm: bool = True) -> tuple[ca.Function, CompileInfo]:
+def compile_function(
+    fun: ca.Function, flags: tuple[str, ...] = ("-O3", "-march=native"), allow_vm: bool = True
+) -> tuple[ca.Function, CompileInfo]:
     """A compiled, disk-cached equivalent of ``fun`` (or ``fun`` itself on the VM fallback)."""
     key = f"{fun.name()}_{function_key(fun)}"
     if key in _LOADED:
@@ -120,8 +130,12 @@ def compile_function(fun: ca.Function, flags: tuple[str, ...] = ("-O3", "-march=
         if cc is None:
             if not allow_vm:
                 raise RuntimeError("no C compiler found (set CC or install gcc)")
-            warnings.warn("flightctl: no C compiler found; using the slower CasADi virtual "
-                          "machine (install gcc to compile)", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                "flightctl: no C compiler found; using the slower CasADi virtual "
+                "machine (install gcc to compile)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
             return fun, CompileInfo("vm", False)
         _build(fun, key, lib, cc, flags)
     compiled = ca.external(fun.name(), str(lib))
@@ -156,5 +170,12 @@ def _build(fun: ca.Function, key: str, lib: Path, cc: str, flags: tuple[str, ...
         os.replace(tmp_lib, lib)
 
 
-__all__ = ["CompileInfo", "cache_dir", "c_compiler", "compile_cached", "compile_function",
-           "function_key", "source_digest"]
+__all__ = [
+    "CompileInfo",
+    "cache_dir",
+    "c_compiler",
+    "compile_cached",
+    "compile_function",
+    "function_key",
+    "source_digest",
+]

@@ -78,10 +78,12 @@ class Scenario:
         return out
 
     def max_abs_command_deg(self) -> dict:
-        return {k: max(abs(float(getattr(c, k))) for c in self.commands
-                       if getattr(c, k) != "trim") if any(getattr(c, k) != "trim"
-                       for c in self.commands) else 0.0
-                for k in ("alpha_deg", "beta_deg", "phi_deg")}
+        return {
+            k: max(abs(float(getattr(c, k))) for c in self.commands if getattr(c, k) != "trim")
+            if any(getattr(c, k) != "trim" for c in self.commands)
+            else 0.0
+            for k in ("alpha_deg", "beta_deg", "phi_deg")
+        }
 
 
 def _check_number(value, where: str) -> float:
@@ -99,15 +101,19 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
     allowed = set(_TOP_KEYS) | {"command"}
     unknown = set(sc) - allowed
     if unknown:
-        raise ValueError(f"{source}: unknown key(s) {', '.join(sorted(unknown))} in [scenario]; "
-                         f"allowed: {', '.join(sorted(allowed))}")
+        raise ValueError(
+            f"{source}: unknown key(s) {', '.join(sorted(unknown))} in [scenario]; "
+            f"allowed: {', '.join(sorted(allowed))}"
+        )
     missing = [k for k in (*_TOP_KEYS, "command") if k not in sc]
     if missing:
         raise ValueError(f"{source}: missing key(s) {', '.join(missing)} in [scenario]")
     if not isinstance(sc["name"], str):
         raise ValueError(f"{source}: scenario.name must be a string")
-    top = {k: (sc[k] if k == "name" else _check_number(sc[k], f"{source}: scenario.{k}"))
-           for k in _TOP_KEYS}
+    top = {
+        k: (sc[k] if k == "name" else _check_number(sc[k], f"{source}: scenario.{k}"))
+        for k in _TOP_KEYS
+    }
     if not isinstance(sc["command"], list) or not sc["command"]:
         raise ValueError(f"{source}: give at least one [[scenario.command]] table")
     steps = []
@@ -118,17 +124,23 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
         unknown = set(c) - set(_CMD_KEYS)
         missing = [k for k in _CMD_KEYS if k not in c]
         if unknown:
-            raise ValueError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; "
-                             f"allowed: {', '.join(_CMD_KEYS)}")
+            raise ValueError(
+                f"{where}: unknown key(s) {', '.join(sorted(unknown))}; "
+                f"allowed: {', '.join(_CMD_KEYS)}"
+            )
         if missing:
             raise ValueError(f"{where}: missing key(s) {', '.join(missing)}")
         alpha = c["alpha_deg"]
         if alpha != "trim":
-            alpha = _check_number(alpha, f"{where}.alpha_deg (a number or \"trim\")")
-        steps.append(CommandStep(
-            time_s=_check_number(c["time_s"], f"{where}.time_s"), alpha_deg=alpha,
-            beta_deg=_check_number(c["beta_deg"], f"{where}.beta_deg"),
-            phi_deg=_check_number(c["phi_deg"], f"{where}.phi_deg")))
+            alpha = _check_number(alpha, f'{where}.alpha_deg (a number or "trim")')
+        steps.append(
+            CommandStep(
+                time_s=_check_number(c["time_s"], f"{where}.time_s"),
+                alpha_deg=alpha,
+                beta_deg=_check_number(c["beta_deg"], f"{where}.beta_deg"),
+                phi_deg=_check_number(c["phi_deg"], f"{where}.phi_deg"),
+            )
+        )
     return Scenario(commands=tuple(steps), **top)
 
 

@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from flightctl.analysis.trim import TrimCondition, trim
+from flightctl.model.actuators import Actuators
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
 from flightctl.model.state import X
@@ -43,6 +44,8 @@ MIN_ABS_DET_G1 = 1e-3
 MIN_G2_RATIO = 1e-4
 """Assumption 6: g2 is treated as singular below this Hadamard ratio"""
 ENVELOPE_MARGIN_RAD = math.radians(2.0)
+MAX_STEPS = 1_000_000
+"""longest run accepted (memory grows with the steps: about 1 kB per step for the adaptive law)"""
 """how far alpha/beta may leave the aero data before a run counts as diverged"""
 
 
@@ -62,8 +65,9 @@ class RunSetup:
 
 def truth_plant(cfg: ClosedLoopConfig) -> F16:
     """The nominal truth plant of a config (exact inertia constants, as in the closed loop)."""
-    return F16(aero=cfg.plant_aero, atmosphere=cfg.atmosphere,
-               params=f16_params(inertia_constants="exact"))
+    return F16(
+        aero=cfg.plant_aero, atmosphere=cfg.atmosphere, params=f16_params(inertia_constants="exact")
+    )
 
 
 @lru_cache(maxsize=32)
@@ -75,8 +79,12 @@ def _trim_cached(cfg_key, speed, alt):
     return res
 
 
-def setup_run(cfg: ClosedLoopConfig, scenario: Scenario, moment_factors=(0.0,) * 13,
-              duration_s: float | None = None) -> RunSetup:
+def setup_run(
+    cfg: ClosedLoopConfig,
+    scenario: Scenario,
+    moment_factors=(0.0,) * 13,
+    duration_s: float | None = None,
+) -> RunSetup:
     """Trim the truth at the scenario's condition and lay out the inputs of a run."""
     duration = scenario.duration_s if duration_s is None else float(duration_s)
     if not (duration > 0 and math.isfinite(duration)):
@@ -84,19 +92,47 @@ def setup_run(cfg: ClosedLoopConfig, scenario: Scenario, moment_factors=(0.0,) *
     steps = int(round(duration / cfg.dt_s))
     if steps < 1:
         raise ValueError(f"duration {duration} s is shorter than one step of {cfg.dt_s} s")
+    if abs(steps * cfg.dt_s - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(
+            f"duration {duration} s is not a whole number of steps of "
+            f"{cfg.dt_s} s: choose a step that divides it"
+        )
+    if steps > MAX_STEPS:
+        raise ValueError(
+            f"{steps} steps exceed the limit of {MAX_STEPS}: use a larger step "
+            "or a shorter duration"
+        )
+    if steps % cfg.control_period_steps:
+        raise ValueError(
+            f"{steps} steps are not a whole number of control periods of "
+            f"{cfg.control_period_steps} steps"
+        )
     lo, hi = cfg.atmosphere.altitude_range_ft
     if not lo <= scenario.altitude_ft <= hi:
-        raise ValueError(f"scenario altitude {scenario.altitude_ft} ft is outside the "
-                         f"{cfg.atmosphere.name} atmosphere ({lo:g} to {hi:.0f} ft)")
+        raise ValueError(
+            f"scenario altitude {scenario.altitude_ft} ft is outside the "
+            f"{cfg.atmosphere.name} atmosphere ({lo:g} to {hi:.0f} ft)"
+        )
     res = _trim_cached(_trim_key(cfg), scenario.speed_fps, scenario.altitude_ft)
     cmds = scenario.command_history(cfg.dt_s, steps, float(res.state[X.ALPHA]))
     _check_commands(cfg, cmds)
-    z0 = initial_state(cfg, res.state, res.input[1:])
-    params = RunParams(v_ref_fps=scenario.speed_fps, throttle_trim=float(res.input[0]),
-                       moment_factors=tuple(float(v) for v in moment_factors))
-    return RunSetup(z0=z0, commands=cmds, params=params, trim_state=res.state,
-                    trim_input=res.input, steps=steps,
-                    meta={"alpha_trim_deg": float(res.state[X.ALPHA] * DEG)})
+    z0 = initial_state(cfg, res.state, res.input[1:], float(res.input[0]))
+    tau = (cfg.actuators or Actuators()).time_constant_s
+    params = RunParams(
+        v_ref_fps=scenario.speed_fps,
+        throttle_trim=float(res.input[0]),
+        moment_factors=tuple(float(v) for v in moment_factors),
+        actuator_tau_s=tau,
+    )
+    return RunSetup(
+        z0=z0,
+        commands=cmds,
+        params=params,
+        trim_state=res.state,
+        trim_input=res.input,
+        steps=steps,
+        meta={"alpha_trim_deg": float(res.state[X.ALPHA] * DEG)},
+    )
 
 
 def _trim_key(cfg: ClosedLoopConfig) -> ClosedLoopConfig:
@@ -109,11 +145,14 @@ def _check_commands(cfg: ClosedLoopConfig, cmds: np.ndarray) -> None:
     b_lo, b_hi = cfg.plant_aero.beta_range_rad
     amin, amax = cmds[0].min(), cmds[0].max()
     if amin < a_lo or amax > a_hi:
-        raise ValueError(f"alpha command {amin * DEG:.1f}..{amax * DEG:.1f} deg leaves the "
-                         f"model's envelope ({a_lo * DEG:.0f} to {a_hi * DEG:.0f} deg)")
+        raise ValueError(
+            f"alpha command {amin * DEG:.1f}..{amax * DEG:.1f} deg leaves the "
+            f"model's envelope ({a_lo * DEG:.0f} to {a_hi * DEG:.0f} deg)"
+        )
     if cmds[1].min() < b_lo or cmds[1].max() > b_hi:
-        raise ValueError(f"beta command leaves the model's envelope ({b_lo * DEG:.0f} to "
-                         f"{b_hi * DEG:.0f} deg)")
+        raise ValueError(
+            f"beta command leaves the model's envelope ({b_lo * DEG:.0f} to {b_hi * DEG:.0f} deg)"
+        )
     if np.max(np.abs(cmds[2])) >= math.radians(90.0):
         raise ValueError("bank-angle command must stay within +-90 deg")
 
@@ -121,13 +160,15 @@ def _check_commands(cfg: ClosedLoopConfig, cmds: np.ndarray) -> None:
 _RUNS: dict = {}
 
 
-def run_function(cfg: ClosedLoopConfig, steps: int, compiled: bool = True
-                 ) -> tuple[ca.Function, CompileInfo]:
+def run_function(
+    cfg: ClosedLoopConfig, steps: int, compiled: bool = True
+) -> tuple[ca.Function, CompileInfo]:
     """``run(z0, R[3 x steps], params) -> (Z[nz x steps], OUT[nout x steps])``, built once."""
     key = (cfg, steps, compiled)
     if key in _RUNS:
         fun, info = _RUNS[key]
         return fun, CompileInfo(info.backend, True, info.path)
+
     def build() -> ca.Function:
         step = build_step(cfg)
         rolled = step.mapaccum("closed_loop_steps", steps)
@@ -135,8 +176,13 @@ def run_function(cfg: ClosedLoopConfig, steps: int, compiled: bool = True
         cmds = ca.MX.sym("r", 3, steps)
         params = ca.MX.sym("params", step.size1_in(2))
         zs, outs = rolled(z0, cmds, ca.repmat(params, 1, steps))
-        return ca.Function("closed_loop_run", [z0, cmds, params], [zs, outs],
-                           ["z0", "r", "params"], ["z", "outputs"])
+        return ca.Function(
+            "closed_loop_run",
+            [z0, cmds, params],
+            [zs, outs],
+            ["z0", "r", "params"],
+            ["z", "outputs"],
+        )
 
     if compiled:
         run, info = compile_cached("closed_loop_run", f"{cfg!r}|steps={steps}", build)
@@ -168,8 +214,9 @@ def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tu
     return zs.T, outs.T, wall
 
 
-def to_trajectory(cfg: ClosedLoopConfig, setup: RunSetup, zs: np.ndarray, outs: np.ndarray
-                  ) -> Trajectory:
+def to_trajectory(
+    cfg: ClosedLoopConfig, setup: RunSetup, zs: np.ndarray, outs: np.ndarray
+) -> Trajectory:
     """Wrap raw arrays, find the first sample where the run stops meaning anything."""
     lay = Layout.of(cfg)
     n = setup.steps
@@ -179,25 +226,38 @@ def to_trajectory(cfg: ClosedLoopConfig, setup: RunSetup, zs: np.ndarray, outs: 
     o = {name: out[:, i] for i, name in enumerate(OUTPUT_NAMES)}
     states = z_all[:, lay.plant]
     filt = z_all[:, lay.filter].reshape(n + 1, 3, 3, order="F")  # [k, derivative, channel]
-    surfaces = z_all[:, lay.actuators] if cfg.actuators is not None else \
-        np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])
+    surfaces = (
+        z_all[:, lay.actuators]
+        if cfg.actuators is not None
+        else np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])
+    )
     cmds = np.column_stack([setup.commands, setup.commands[:, -1:]]).T
     time_s = np.arange(n + 1) * cfg.dt_s
     bad_k, reason = _first_failure(cfg, states, out, o)
-    stop = n + 1 if bad_k is None else max(bad_k, 1)
+    # A failure at sample 0 (e.g. a NaN control at t = 0) leaves no sample worth keeping.
+    stop = n + 1 if bad_k is None else bad_k
 
     def cut(a):
         return a[:stop]
 
     return Trajectory(
-        time_s=cut(time_s), states=cut(states), commands=cut(cmds),
-        references=cut(filt[:, 0, :]), reference_rates=cut(filt[:, 1, :]),
+        time_s=cut(time_s),
+        states=cut(states),
+        commands=cut(cmds),
+        references=cut(filt[:, 0, :]),
+        reference_rates=cut(filt[:, 1, :]),
         deflections=cut(np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])),
-        surfaces=cut(surfaces), throttle=cut(o["throttle"]), lyapunov=cut(o["lyapunov"]),
-        weight_norm=cut(o["weight_norm"]), det_g1=cut(o["det_g1"]), g2_ratio=cut(o["g2_ratio"]),
+        surfaces=cut(surfaces),
+        throttle=cut(o["throttle"]),
+        lyapunov=cut(o["lyapunov"]),
+        weight_norm=cut(o["weight_norm"]),
+        det_g1=cut(o["det_g1"]),
+        g2_ratio=cut(o["g2_ratio"]),
         x1_dot=cut(np.column_stack([o["alpha_dot"], o["beta_dot"], o["phi_dot"]])),
-        controller=cfg.controller, diverged=bad_k is not None,
-        diverged_at_s=None if bad_k is None else float(time_s[bad_k]), reason=reason,
+        controller=cfg.controller,
+        diverged=bad_k is not None,
+        diverged_at_s=None if bad_k is None else float(time_s[bad_k]),
+        reason=reason,
         meta=dict(setup.meta),
     )
 
@@ -207,27 +267,46 @@ def _first_failure(cfg: ClosedLoopConfig, states, out, o) -> tuple[int | None, s
     b_lo, b_hi = cfg.plant_aero.beta_range_rad
     m = ENVELOPE_MARGIN_RAD
     checks = [
-        (~np.all(np.isfinite(states), axis=1) | ~np.all(np.isfinite(out), axis=1),
-         lambda k: "NaN or Inf in the state or the control"),
-        ((states[:, X.ALPHA] < a_lo - m) | (states[:, X.ALPHA] > a_hi + m),
-         lambda k: f"alpha = {states[k, X.ALPHA] * DEG:.1f} deg left the {cfg.plant_aero.name} "
-                   f"envelope ({a_lo * DEG:.0f} to {a_hi * DEG:.0f} deg)"),
-        ((states[:, X.BETA] < b_lo - m) | (states[:, X.BETA] > b_hi + m),
-         lambda k: f"beta = {states[k, X.BETA] * DEG:.1f} deg left the {cfg.plant_aero.name} "
-                   f"envelope ({b_lo * DEG:.0f} to {b_hi * DEG:.0f} deg)"),
-        (states[:, X.VT] < MIN_SPEED_FPS,
-         lambda k: f"airspeed fell to {states[k, X.VT]:.0f} ft/s (< {MIN_SPEED_FPS:.0f})"),
-        (np.abs(states[:, X.THETA]) > MAX_ABS_THETA_RAD,
-         lambda k: f"pitch angle {states[k, X.THETA] * DEG:.1f} deg near +-90 deg (Assumption 4)"),
+        (
+            ~np.all(np.isfinite(states), axis=1) | ~np.all(np.isfinite(out), axis=1),
+            lambda k: "NaN or Inf in the state or the control",
+        ),
+        (
+            (states[:, X.ALPHA] < a_lo - m) | (states[:, X.ALPHA] > a_hi + m),
+            lambda k: (
+                f"alpha = {states[k, X.ALPHA] * DEG:.1f} deg left the {cfg.plant_aero.name} "
+                f"envelope ({a_lo * DEG:.0f} to {a_hi * DEG:.0f} deg)"
+            ),
+        ),
+        (
+            (states[:, X.BETA] < b_lo - m) | (states[:, X.BETA] > b_hi + m),
+            lambda k: (
+                f"beta = {states[k, X.BETA] * DEG:.1f} deg left the {cfg.plant_aero.name} "
+                f"envelope ({b_lo * DEG:.0f} to {b_hi * DEG:.0f} deg)"
+            ),
+        ),
+        (
+            states[:, X.VT] < MIN_SPEED_FPS,
+            lambda k: f"airspeed fell to {states[k, X.VT]:.0f} ft/s (< {MIN_SPEED_FPS:.0f})",
+        ),
+        (
+            np.abs(states[:, X.THETA]) > MAX_ABS_THETA_RAD,
+            lambda k: (
+                f"pitch angle {states[k, X.THETA] * DEG:.1f} deg near +-90 deg (Assumption 4)"
+            ),
+        ),
         (states[:, X.ALT] < 0.0, lambda k: "altitude below zero"),
-        (np.abs(o["det_g1"]) < MIN_ABS_DET_G1,
-         lambda k: f"g1 near-singular (det g1 = {o['det_g1'][k]:.2e}, Lemma 1)"),
-        (o["g2_ratio"] < MIN_G2_RATIO,
-         lambda k: f"g2 near-singular (ratio {o['g2_ratio'][k]:.2e}, Assumption 6)"),
+        (
+            np.abs(o["det_g1"]) < MIN_ABS_DET_G1,
+            lambda k: f"g1 near-singular (det g1 = {o['det_g1'][k]:.2e}, Lemma 1)",
+        ),
+        (
+            o["g2_ratio"] < MIN_G2_RATIO,
+            lambda k: f"g2 near-singular (ratio {o['g2_ratio'][k]:.2e}, Assumption 6)",
+        ),
     ]
     first, why = None, ""
     for mask, msg in checks:
-        mask = np.where(np.isnan(mask.astype(float)), True, mask)
         idx = np.flatnonzero(mask)
         if idx.size and (first is None or idx[0] < first):
             first, why = int(idx[0]), msg(int(idx[0]))
@@ -236,9 +315,13 @@ def _first_failure(cfg: ClosedLoopConfig, states, out, o) -> tuple[int | None, s
     return first, why
 
 
-def simulate(cfg: ClosedLoopConfig | None = None, scenario: Scenario | None = None,
-             moment_factors=(0.0,) * 13, duration_s: float | None = None,
-             compiled: bool = True) -> Trajectory:
+def simulate(
+    cfg: ClosedLoopConfig | None = None,
+    scenario: Scenario | None = None,
+    moment_factors=(0.0,) * 13,
+    duration_s: float | None = None,
+    compiled: bool = True,
+) -> Trajectory:
     """Fly ``scenario`` (default: the paper's) with ``cfg``; returns a ``Trajectory``."""
     cfg = cfg or ClosedLoopConfig()
     scenario = scenario or paper_scenario()

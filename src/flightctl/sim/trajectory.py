@@ -15,7 +15,7 @@ DEG = 180.0 / math.pi
 
 @dataclass(frozen=True)
 class Trajectory:
-    """Time histories of one run (SI-free Stevens & Lewis units, angles in rad).
+    """Time histories of one run (Stevens & Lewis units: ft, slug, lbf, s; angles in rad).
 
     Arrays have one row per sample time ``time_s`` (k dt, k = 0..n). When the run diverged, they
     stop at the last good sample and ``diverged_at_s``/``reason`` say when and why.

@@ -55,11 +55,13 @@ _NAMES = ", ".join(MOMENT_COEFFICIENTS)
 def _check_number(name: str, value) -> None:
     """Raise ``ValueError`` unless ``value`` is a finite real number (not a bool)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"factor for {name} must be a number, got {type(value).__name__} "
-                         f"{value!r}")
+        raise ValueError(
+            f"factor for {name} must be a number, got {type(value).__name__} {value!r}"
+        )
     if not math.isfinite(value):
-        raise ValueError(f"factor for {name} is {value}; give a finite relative error "
-                         "(e.g. 0.5 for +50 %)")
+        raise ValueError(
+            f"factor for {name} is {value}; give a finite relative error (e.g. 0.5 for +50 %)"
+        )
 
 
 def check_factor(name: str, value: float) -> None:
@@ -68,13 +70,17 @@ def check_factor(name: str, value: float) -> None:
         raise ValueError(f"unknown moment coefficient {name!r}; accepted names: {_NAMES}")
     _check_number(name, value)
     if value <= -1.0:
-        raise ValueError(f"factor for {name} is {value} <= -1: (1 + e) <= 0 zeroes or flips the "
-                         "coefficient; use e > -1 (e.g. -0.5 halves it)")
+        raise ValueError(
+            f"factor for {name} is {value} <= -1: (1 + e) <= 0 zeroes or flips the "
+            "coefficient; use e > -1 (e.g. -0.5 halves it)"
+        )
     if name in CONTROL_DERIVATIVES and value <= CONTROL_FACTOR_MIN:
-        raise ValueError(f"factor for control derivative {name} is {value} <= "
-                         f"{CONTROL_FACTOR_MIN}: then rho(I - ghat2^-1 g2) >= 1 and the "
-                         "adaptive scheme loses its guarantee (theory Sec. 6); use "
-                         f"e > {CONTROL_FACTOR_MIN}, or a positive factor of any size")
+        raise ValueError(
+            f"factor for control derivative {name} is {value} <= "
+            f"{CONTROL_FACTOR_MIN}: then rho(I - ghat2^-1 g2) >= 1 and the "
+            "adaptive scheme loses its guarantee (theory Sec. 6); use "
+            f"e > {CONTROL_FACTOR_MIN}, or a positive factor of any size"
+        )
 
 
 @dataclass(frozen=True)
@@ -87,8 +93,10 @@ class ModelingError:
     def __post_init__(self) -> None:
         values = tuple(self.e)
         if len(values) != len(MOMENT_COEFFICIENTS):
-            raise ValueError(f"a modeling error needs exactly {len(MOMENT_COEFFICIENTS)} factors "
-                             f"in the order {_NAMES}; got {len(values)}")
+            raise ValueError(
+                f"a modeling error needs exactly {len(MOMENT_COEFFICIENTS)} factors "
+                f"in the order {_NAMES}; got {len(values)}"
+            )
         for n, v in zip(MOMENT_COEFFICIENTS, values, strict=True):
             check_factor(n, v)
         object.__setattr__(self, "e", tuple(float(v) for v in values))
@@ -110,15 +118,18 @@ class ModelingError:
         return {"name": self.name, "factors": dict(zip(MOMENT_COEFFICIENTS, self.e, strict=True))}
 
     @classmethod
-    def from_mapping(cls, factors: Mapping[str, float], name: str = "custom",
-                     unit: str = "relative") -> ModelingError:
+    def from_mapping(
+        cls, factors: Mapping[str, float], name: str = "custom", unit: str = "relative"
+    ) -> ModelingError:
         """From ``{coefficient: value}``, ``unit`` "relative" or "percent"; missing names -> 0."""
         if unit not in ("relative", "percent"):
             raise ValueError(f"unit must be 'relative' or 'percent', got {unit!r}")
         unknown = [k for k in factors if k not in MOMENT_COEFFICIENTS]
         if unknown:
-            raise ValueError(f"unknown coefficient name(s) {', '.join(map(repr, unknown))}; "
-                             f"accepted names: {_NAMES}")
+            raise ValueError(
+                f"unknown coefficient name(s) {', '.join(map(repr, unknown))}; "
+                f"accepted names: {_NAMES}"
+            )
         values = []
         for n in MOMENT_COEFFICIENTS:
             v = factors.get(n, 0.0)
@@ -147,35 +158,45 @@ def from_toml(path: str | Path) -> ModelingError:
             doc = tomllib.load(f)
     except FileNotFoundError:
         raise ValueError(f"{path}: modeling-error file not found") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the modeling-error file ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML ({exc})") from None
     where = f"{path}: "
     extra = [k for k in doc if k != "modeling_error"]
     if "modeling_error" not in doc or extra:
-        raise ValueError(f"{where}expected exactly one table [modeling_error]"
-                         + (f", found unknown key(s) {', '.join(map(repr, extra))}" if extra
-                            else ""))
+        raise ValueError(
+            f"{where}expected exactly one table [modeling_error]"
+            + (f", found unknown key(s) {', '.join(map(repr, extra))}" if extra else "")
+        )
     table = doc["modeling_error"]
     if not isinstance(table, dict):
         raise ValueError(f"{where}modeling_error must be a table")
     unknown = [k for k in table if k not in ("name", "factors", "percent")]
     if unknown:
-        raise ValueError(f"{where}unknown key(s) {', '.join(map(repr, unknown))} in "
-                         "[modeling_error]; accepted: name, factors, percent")
+        raise ValueError(
+            f"{where}unknown key(s) {', '.join(map(repr, unknown))} in "
+            "[modeling_error]; accepted: name, factors, percent"
+        )
     given = [k for k in ("factors", "percent") if k in table]
     if len(given) != 1:
-        raise ValueError(f"{where}give exactly one of 'factors' (relative, 0.5 = +50 %) or "
-                         f"'percent' (50 = +50 %) in [modeling_error]; got {len(given)}")
+        raise ValueError(
+            f"{where}give exactly one of 'factors' (relative, 0.5 = +50 %) or "
+            f"'percent' (50 = +50 %) in [modeling_error]; got {len(given)}"
+        )
     key = given[0]
     if not isinstance(table[key], dict):
-        raise ValueError(f"{where}modeling_error.{key} must be an inline table such as "
-                         f"{key} = {{ Cm = {0.5 if key == 'factors' else 50} }}")
+        raise ValueError(
+            f"{where}modeling_error.{key} must be an inline table such as "
+            f"{key} = {{ Cm = {0.5 if key == 'factors' else 50} }}"
+        )
     name = table.get("name", path.stem)
     if not isinstance(name, str):
         raise ValueError(f"{where}modeling_error.name must be a string, got {name!r}")
     try:
-        return ModelingError.from_mapping(table[key], name,
-                                          "relative" if key == "factors" else "percent")
+        return ModelingError.from_mapping(
+            table[key], name, "relative" if key == "factors" else "percent"
+        )
     except ValueError as exc:
         raise ValueError(f"{where}modeling_error.{key}: {exc}") from None
 
@@ -186,8 +207,10 @@ def preset(name_or_path: str | Path) -> ModelingError:
         return none() if name_or_path.lower() == "none" else paper()
     if isinstance(name_or_path, Path) or str(name_or_path).lower().endswith(".toml"):
         return from_toml(name_or_path)
-    raise ValueError(f"unknown modeling-error preset {name_or_path!r}; choose one of "
-                     f"{', '.join(PRESETS)} or the path of a .toml file")
+    raise ValueError(
+        f"unknown modeling-error preset {name_or_path!r}; choose one of "
+        f"{', '.join(PRESETS)} or the path of a .toml file"
+    )
 
 
 def perturbed_components(components: Mapping, error: ModelingError) -> dict:
@@ -203,8 +226,10 @@ def fit_grid(grid_step_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = ranges[key]
         count = (hi - lo) / grid_step_deg
         if grid_step_deg <= 0 or abs(count - round(count)) > 1e-9:
-            raise ValueError(f"grid_step_deg = {grid_step_deg} must be > 0 and divide the "
-                             f"{key[:-4]} range {lo}..{hi} deg")
+            raise ValueError(
+                f"grid_step_deg = {grid_step_deg} must be > 0 and divide the "
+                f"{key[:-4]} range {lo}..{hi} deg"
+            )
         axes.append(np.linspace(lo, hi, int(round(count)) + 1))
     return axes[0], axes[1]
 
@@ -218,29 +243,39 @@ def evaluation_points(name: str, grid_step_deg: float = 1.0) -> tuple[np.ndarray
     return a.ravel(), b.ravel()
 
 
-def average_errors(error: ModelingError, aero=None, b: float | None = None,
-                   cbar: float | None = None, xcg: float | None = None,
-                   grid_step_deg: float = 1.0) -> dict[str, float]:
+def average_errors(
+    error: ModelingError,
+    aero=None,
+    b: float | None = None,
+    cbar: float | None = None,
+    xcg: float | None = None,
+    grid_step_deg: float = 1.0,
+) -> dict[str, float]:
     """E_j = 100 sum|Chat_j - C_j| / sum|C_j| [percent] on G_j, for the 13 moment functions.
 
     Defaults: Morelli aero, the F-16 b [ft], cbar [ft] and reference xcg [fraction of cbar].
     """
     if aero is None:
         from flightctl.model.aero.morelli import MorelliAero
+
         aero = MorelliAero()
     if b is None or cbar is None or xcg is None:
         from flightctl.model.params import f16_params
+
         par = f16_params()
         b = par.b_ft if b is None else b
         cbar = par.cbar_ft if cbar is None else cbar
         xcg = par.xcg if xcg is None else xcg
     fun = component_function(aero, float(b), float(cbar), float(xcg))
     out = {}
-    for group in (tuple(n for n in MOMENT_COEFFICIENTS if n in ALPHA_ONLY),
-                  tuple(n for n in MOMENT_COEFFICIENTS if n not in ALPHA_ONLY)):
+    for group in (
+        tuple(n for n in MOMENT_COEFFICIENTS if n in ALPHA_ONLY),
+        tuple(n for n in MOMENT_COEFFICIENTS if n not in ALPHA_ONLY),
+    ):
         a_deg, b_deg = evaluation_points(group[0], grid_step_deg)
-        vals = fun.map(a_deg.size).call({"alpha": np.radians(a_deg)[None, :],
-                                         "beta": np.radians(b_deg)[None, :]})
+        vals = fun.map(a_deg.size).call(
+            {"alpha": np.radians(a_deg)[None, :], "beta": np.radians(b_deg)[None, :]}
+        )
         hat = perturbed_components(vals, error)
         for n in group:
             c, chat = np.asarray(vals[n]).ravel(), np.asarray(hat[n]).ravel()
@@ -249,8 +284,9 @@ def average_errors(error: ModelingError, aero=None, b: float | None = None,
     return {n: out[n] for n in MOMENT_COEFFICIENTS}
 
 
-def table1_comparison(error: ModelingError | None = None,
-                      **kwargs) -> list[tuple[str, float, float, float]]:
+def table1_comparison(
+    error: ModelingError | None = None, **kwargs
+) -> list[tuple[str, float, float, float]]:
     """Rows (name, paper [%], ours [%], ours - paper [percentage points]) in Table 1 order.
 
     ``error`` defaults to the ``paper`` preset; ``kwargs`` go to ``average_errors``.
