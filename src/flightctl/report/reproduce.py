@@ -173,6 +173,11 @@ def _claims(alpha_trim: float, sums: dict, table1: list) -> list[dict]:
     ]
 
 
+def _cell(text: str) -> str:
+    """Markdown table cell: a literal | would end the cell."""
+    return str(text).replace("|", "\\|")
+
+
 def _table1_md(table1: list) -> str:
     lines = [
         "# Table 1: average modeling errors of the aerodynamic coefficients, %",
@@ -210,7 +215,8 @@ def _report_md(result: dict, table1: list) -> str:
         "|---|---|---|",
     ]
     for c in result["claims"]:
-        lines.append(f"| {c['claim']} | {c['ours']} | {'yes' if c['holds'] else 'NO'} |")
+        cells = (c["claim"], c["ours"], "yes" if c["holds"] else "NO")
+        lines.append("| " + " | ".join(_cell(v) for v in cells) + " |")
     lines += [
         "",
         "## Runs",
@@ -221,7 +227,7 @@ def _report_md(result: dict, table1: list) -> str:
     ]
     for s in runs.values():
         e, d = s["max_abs_error_deg"], s["max_abs_deflection_deg"]
-        div = f"yes, {s['reason']}" if s["diverged"] else "no"
+        div = _cell(f"yes, {s['reason']}") if s["diverged"] else "no"
         lines.append(
             f"| {s['label']} | {div} | {e['alpha']:.3f} / {e['beta']:.3f} / "
             f"{e['phi']:.3f} | {s['rms_error_deg']['phi']:.3f} | {d['elevator']:.2f} / "
