@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 
 from flightctl.model.dynamics import F16
-from flightctl.model.state import INPUT_NAMES, INPUT_UNITS, NU, NX, STATE_NAMES, STATE_UNITS, U, X
+from flightctl.model.state import INPUT_NAMES, INPUT_UNITS, NU, NX, STATE_NAMES, STATE_UNITS, X
 
 DERIVED_OUTPUTS = {
     "nz": "g",  # normal load factor, positive up (pilot's g)
@@ -32,20 +32,7 @@ def outputs(plant: F16, x, u, names) -> list:
                 f"unknown output {name!r}: use a state name or one of {', '.join(DERIVED_OUTPUTS)}"
             )
         p = plant.params
-        co = plant.aero.coefficients(
-            x[X.ALPHA],
-            x[X.BETA],
-            x[X.P],
-            x[X.Q],
-            x[X.R],
-            x[X.VT],
-            u[U.ELEVATOR],
-            u[U.AILERON],
-            u[U.RUDDER],
-            p.xcg,
-            p.b_ft,
-            p.cbar_ft,
-        )
+        co = plant.coefficients(x, u)
         qbar = plant.air_data(x[X.VT], x[X.ALT]).qbar
         weight = p.mass_slug * p.g_ft_s2
         force = co.cz if name == "nz" else co.cy

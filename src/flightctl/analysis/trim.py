@@ -134,21 +134,7 @@ def _equations(plant: F16, cond: TrimCondition):
     names.append("flight_path")
     if cond.kind == "turn":
         # Coordination: no aerodynamic side force (the ball is centred).
-        p_ = plant.params
-        co = plant.aero.coefficients(
-            x[X.ALPHA],
-            x[X.BETA],
-            x[X.P],
-            x[X.Q],
-            x[X.R],
-            x[X.VT],
-            u[U.ELEVATOR],
-            u[U.AILERON],
-            u[U.RUDDER],
-            p_.xcg,
-            p_.b_ft,
-            p_.cbar_ft,
-        )
+        co = plant.coefficients(x, u)
         eqs.append(co.cy)
         names.append("coordination")
     else:

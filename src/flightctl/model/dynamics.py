@@ -54,6 +54,14 @@ class F16:
             rho=rho, mach=vt / self.atmosphere.speed_of_sound(alt), qbar=0.5 * rho * vt**2
         )
 
+    def coefficients(self, x, u):
+        """Aerodynamic coefficients (``AeroCoefficients``) at state ``x`` and input ``u``."""
+        p = self.params
+        return self.aero.coefficients(
+            x[X.ALPHA], x[X.BETA], x[X.P], x[X.Q], x[X.R], x[X.VT],
+            u[U.ELEVATOR], u[U.AILERON], u[U.RUDDER], p.xcg, p.b_ft, p.cbar_ft,
+        )  # fmt: skip
+
     def thrust(self, x):
         """Engine thrust [lbf] at state ``x``."""
         air = self.air_data(x[X.VT], x[X.ALT])
@@ -80,12 +88,12 @@ def state_derivative(x, u, plant: F16):
     phi, theta, psi = x[X.PHI], x[X.THETA], x[X.PSI]
     p, q, r = x[X.P], x[X.Q], x[X.R]
     alt, power = x[X.ALT], x[X.POWER]
-    throttle, de, da, dr = u[U.THROTTLE], u[U.ELEVATOR], u[U.AILERON], u[U.RUDDER]
+    throttle = u[U.THROTTLE]
 
     air = plant.air_data(vt, alt)
     power_dot = power_rate(power, tgear(throttle))
     thrust = plant.engine.thrust(power, alt, air.mach)
-    co = plant.aero.coefficients(alpha, beta, p, q, r, vt, de, da, dr, p_.xcg, p_.b_ft, p_.cbar_ft)
+    co = plant.coefficients(x, u)
 
     cbta = ca.cos(beta)
     uu = vt * ca.cos(alpha) * cbta

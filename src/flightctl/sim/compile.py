@@ -119,28 +119,9 @@ def compile_cached(
 def compile_function(
     fun: ca.Function, flags: tuple[str, ...] = ("-O3", "-march=native"), allow_vm: bool = True
 ) -> tuple[ca.Function, CompileInfo]:
-    """A compiled, disk-cached equivalent of ``fun`` (or ``fun`` itself on the VM fallback)."""
-    key = f"{fun.name()}_{function_key(fun)}"
-    if key in _LOADED:
-        return _LOADED[key], CompileInfo("compiled", True, str(cache_dir() / f"{key}.so"))
-    lib = cache_dir() / f"{key}.so"
-    cached = lib.exists()
-    if not cached:
-        cc = c_compiler()
-        if cc is None:
-            if not allow_vm:
-                raise RuntimeError("no C compiler found (set CC or install gcc)")
-            warnings.warn(
-                "flightctl: no C compiler found; using the slower CasADi virtual "
-                "machine (install gcc to compile)",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-            return fun, CompileInfo("vm", False)
-        _build(fun, key, lib, cc, flags)
-    compiled = ca.external(fun.name(), str(lib))
-    _LOADED[key] = compiled
-    return compiled, CompileInfo("compiled", cached, str(lib))
+    """A compiled, disk-cached equivalent of ``fun`` (or ``fun`` itself on the VM fallback),
+    keyed by a hash of the function's serialised form."""
+    return compile_cached(fun.name(), function_key(fun), lambda: fun, flags, allow_vm)
 
 
 def _build(fun: ca.Function, key: str, lib: Path, cc: str, flags: tuple[str, ...]) -> None:
