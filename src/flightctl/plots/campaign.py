@@ -28,6 +28,16 @@ def _pyplot():
     return plt
 
 
+def _readable_log(axis) -> None:
+    """Log-axis ticks at 1, 2, 5 x 10^k labelled as plain numbers: the default minor labels
+    overlap when the data span less than a decade."""
+    from matplotlib import ticker
+
+    axis.set_major_locator(ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(ticker.FormatStrFormatter("%g"))
+    axis.set_minor_formatter(ticker.NullFormatter())
+
+
 def _ecdf(v: np.ndarray):
     v = np.sort(v[np.isfinite(v)])
     return v, np.arange(1, v.size + 1) / max(v.size, 1)
@@ -55,6 +65,7 @@ def error_cdfs(df, axes=None):
     for j, ch in enumerate(CHANNELS):
         ax = axes[0, j]
         ax.set_xscale("log")
+        _readable_log(ax.xaxis)
         ax.set_xlabel(f"max |{_LABEL[ch]} - {_LABEL[ch]}$_d$| [deg]")
         ax.set_ylabel("fraction of runs")
         ax.grid(True, which="both", alpha=0.3)
@@ -108,6 +119,7 @@ def error_vs_factor(df, summary: dict | None = None, axes=None):
                 label=f"{c} (rho = {rho:+.2f})" if np.isfinite(rho) else c,
             )
         ax.set_yscale("log")
+        _readable_log(ax.yaxis)
         ax.set_xlabel(best)
         ax.set_ylabel(f"max |{_LABEL[ch]} - {_LABEL[ch]}$_d$| [deg]")
         ax.grid(True, which="both", alpha=0.3)
