@@ -146,6 +146,8 @@ def test_reproduce_writes_every_file(tmp_path):
     assert claims["trim alpha = 2.659 deg at 500 ft/s, 10,000 ft"]
     assert claims["Fig. 3"]
     assert claims["Table 1 average errors"]
+    assert claims["Sec. III"]  # c1 < 0.13 along the manoeuvre
+    assert s["assumptions_along_fig3"]["max_c1"] < 0.13
     assert claims["(theory note) the literal printed Theorem 2 diverges with the Table 1 error"]
     fig4 = [c for c in s["claims"] if "bank-angle error is clearly below" in c["claim"]]
     assert len(fig4) == 1 and fig4[0]["holds"]

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from flightctl.analysis.assumptions import check_trajectory, manoeuvre_plant
 from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.control.neural import AdaptiveGains
 from flightctl.data import load
@@ -28,6 +29,8 @@ from flightctl.uncertainty.modeling_error import paper, table1_comparison
 DEG = 180.0 / math.pi
 PAPER_ALPHA_TRIM_DEG = 2.659
 """the paper's quoted trim angle of attack (Sec. V)"""
+PAPER_C1 = 0.13
+"""the paper's bound on c1 = c_g1a c_g1^-1 (Sec. III, after Assumption 5)"""
 TRACKING_OK_DEG = 0.5
 """what we call 'tracks the command': every |alpha, beta, phi error| below this"""
 
@@ -101,7 +104,8 @@ def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
         for r in rows
     ]
     alpha_trim = float(tr.state[1] * DEG)
-    claims = _claims(alpha_trim, sums, table1)
+    checks = check_trajectory(manoeuvre_plant(cfg0), trajs["backstepping_exact"])
+    claims = _claims(alpha_trim, sums, table1, checks)
     result = {
         "paper": "Lee & Kim, JGCD 24(4), 2001, Sec. V",
         "alpha_trim_deg": alpha_trim,
@@ -110,6 +114,7 @@ def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
         "dt_s": dt_s,
         "runs": sums,
         "claims": claims,
+        "assumptions_along_fig3": checks.to_dict(),
         "wall_time_s": time.perf_counter() - t_start,
     }
     # Everything is computed before anything is written; each file is replaced atomically.
@@ -126,7 +131,7 @@ def _max_err(s: dict) -> float:
     return max(s["max_abs_error_deg"].values())
 
 
-def _claims(alpha_trim: float, sums: dict, table1: list) -> list[dict]:
+def _claims(alpha_trim: float, sums: dict, table1: list, checks) -> list[dict]:
     bs, ad = sums["backstepping_exact"], sums["adaptive_table1"]
     bs_e, lit = sums["backstepping_table1"], sums["adaptive_literal_table1"]
     worst_t1 = max(abs(r["difference"]) for r in table1)
@@ -159,6 +164,13 @@ def _claims(alpha_trim: float, sums: dict, table1: list) -> list[dict]:
             "ours": f"max |error| {_max_err(ad):.2f} deg with the error vs {_max_err(bs):.2f} deg "
             f"exact ({_max_err(bs_e):.2f} deg for backstepping with the error)",
             "holds": _max_err(ad) < TRACKING_OK_DEG,
+        },
+        {
+            "claim": "Sec. III: c1 = c_g1a c_g1^-1 stays below 0.13 (Assumption 5) along the "
+            "manoeuvre",
+            "ours": f"{checks.max_c1:.3f} (sup|g1a| sup|g1^-1| along the Fig. 3 run; pointwise "
+            f"max {checks.max_c1_pointwise:.3f})",
+            "holds": checks.max_c1 < PAPER_C1,
         },
         {
             "claim": "Table 1 average errors",
