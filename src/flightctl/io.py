@@ -16,6 +16,8 @@ def write_atomic(path: Path | str, data: bytes | str) -> None:
     try:
         with os.fdopen(fd, mode) as fh:
             fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())  # the bytes are on disk before the name points at them
         # mkstemp creates the file 0600; give it the permissions an ordinary open() would.
         umask = os.umask(0)
         os.umask(umask)

@@ -218,3 +218,41 @@ def test_wilson_known_values():
     lo, hi = wilson_interval(10, 10)
     assert hi == pytest.approx(1.0, rel=1e-15)
     assert lo == pytest.approx(10 / (10 + z * z), rel=1e-12)
+
+
+def test_paired_statistics_use_only_samples_every_controller_completed(ref):
+    from flightctl.campaigns.results import compute_summary
+
+    _, _, _, df = ref
+    df = df.copy()
+    ctrls = list(dict.fromkeys(df["controller"]))
+    # One controller "diverges" on one sample: that sample leaves the paired set for all.
+    first = df.index[df["controller"] == ctrls[0]][0]
+    dropped = int(df.loc[first, "sample"])
+    df.loc[first, "diverged"] = True
+    paired = compute_summary(df)["paired"]
+    samples = sorted(set(df["sample"]) - {dropped})
+    assert paired["samples_all_completed"] == len(samples)
+    m = "max_abs_error_phi_deg"
+    by = {
+        c: df[(df["controller"] == c) & df["sample"].isin(samples)].set_index("sample")[m]
+        for c in ctrls
+    }
+    for c in ctrls:
+        assert paired["median"][m][c] == pytest.approx(float(np.median(by[c].to_numpy())))
+    if len(ctrls) == 2:
+        a, b = ctrls
+        lower = sum(by[a][s] < by[b][s] for s in samples) / len(samples)
+        assert paired["fraction_lower"][f"{a} < {b}"][m] == pytest.approx(lower)
+
+
+def test_resume_after_a_code_change_refused(ref, monkeypatch):
+    """Chunks made by other flightctl code (or other numerical libraries) are never mixed in."""
+    import flightctl.sim.compile as compile_mod
+
+    spec, out, _, _ = ref
+    before = _snapshot(out)
+    monkeypatch.setattr(compile_mod, "source_digest", lambda: "another-version")
+    with pytest.raises(ValueError):
+        _run(spec, out, resume=True)
+    assert _snapshot(out) == before

@@ -64,6 +64,8 @@ MAX_H1U_TERM_RATIO = 0.1
 """Assumption 7: ||h1 u|| up to this fraction of the other terms' sizes counts as negligible"""
 DEFAULT_PHI_DEG = (-135.0, -90.0, -45.0, 0.0, 45.0, 90.0, 135.0, 180.0)
 MAX_GRID_POINTS = 2_000_000
+MIN_GRID_STEP_DEG = 0.01
+"""finest envelope grid spacing accepted [deg]"""
 
 
 # ----------------------------------------------------------------------------- the function
@@ -387,6 +389,8 @@ def manoeuvre_plant(cfg=None) -> F16:
 
 def check_trajectory(plant: F16, traj) -> ManoeuvreCheck:
     """The assumptions at every sample of a ``Trajectory`` (actual surface positions for h1 u)."""
+    if len(traj.time_s) == 0:
+        raise RuntimeError(f"the run has no sample to check ({traj.reason or 'empty'})")
     states = np.asarray(traj.states, dtype=float)
     thrust = np.asarray(_thrust_function(plant).map(states.shape[0])(states.T)).ravel()
     v = evaluate_points(plant, states, thrust, np.asarray(traj.surfaces, dtype=float))

@@ -55,42 +55,55 @@ def _worker_plan(spec, scenario, fingerprint):
 def _task(spec, scenario, fingerprint, k, workers):
     """A Dask task: chunk ``k``'s columns."""
     from flightctl.campaigns.runner import compute_chunk
+    from flightctl.sim.compile import source_digest
 
     plan = _worker_plan(spec, scenario, fingerprint)
-    return k, compute_chunk(plan, k, workers)
+    return k, compute_chunk(plan, k, workers), source_digest()
+
+
+def open_cluster(
+    dask_local: int | None = None, scheduler: str | None = None, processes: bool = True
+):
+    """(client, cluster or None), connected before anything is written; one-line errors."""
+    import logging
+
+    from dask.distributed import Client, LocalCluster
+
+    check_dask_args(dask_local, scheduler)
+    if dask_local is not None:
+        try:
+            cluster = LocalCluster(
+                n_workers=dask_local,
+                threads_per_worker=1,
+                processes=processes,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+        except Exception as exc:  # dask raises many kinds here; all mean "no cluster"
+            raise RuntimeError(
+                f"--dask-local {dask_local}: cannot start a cluster ({exc})"
+            ) from None
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout="10s"), None
+    except (OSError, ValueError, TypeError) as exc:
+        raise ValueError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
 
 
 def dask_chunks(
-    plan,
-    pending: Iterable[int],
-    workers: int = 1,
-    dask_local: int | None = None,
-    scheduler: str | None = None,
-    processes: bool = True,
+    plan, pending: Iterable[int], workers: int, client, cluster=None
 ) -> Iterator[tuple[int, dict]]:
-    """Yield ``(k, columns)`` as the chunks finish on the cluster (any order)."""
-    import logging
+    """Yield ``(k, columns)`` as the chunks finish on the cluster (any order); closes the
+    client (and the cluster) at the end."""
+    import uuid
 
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
-    check_dask_args(dask_local, scheduler)
+    from flightctl.sim.compile import source_digest
+
     pending = list(pending)
-    cluster = None
-    if dask_local is not None:
-        cluster = LocalCluster(
-            n_workers=dask_local,
-            threads_per_worker=1,
-            processes=processes,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout="10s")
-        except OSError as exc:
-            raise ValueError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     futures = []
+    run_id = uuid.uuid4().hex[:8]  # two identical campaigns on one scheduler must not collide
     try:
         spec_f, scen_f = client.scatter([plan.spec, plan.scenario], broadcast=True)
         futures = [
@@ -101,13 +114,25 @@ def dask_chunks(
                 plan.fingerprint,
                 k,
                 workers,
-                key=f"flightctl-chunk-{plan.fingerprint}-{k}",
+                key=f"flightctl-chunk-{plan.fingerprint}-{run_id}-{k}",
                 pure=False,
             )
             for k in pending
         ]
+        mine = source_digest()
         for fut in as_completed(futures):
-            k, columns = fut.result()
+            try:
+                k, columns, digest = fut.result()
+            except Exception as exc:  # KilledWorker, CancelledError, a task's own error
+                raise RuntimeError(
+                    f"a chunk failed on the cluster ({type(exc).__name__}: {exc}); finished "
+                    "chunks are saved: continue with --resume"
+                ) from None
+            if digest != mine:
+                raise RuntimeError(
+                    f"a worker runs different flightctl code (source {digest}, client {mine}): "
+                    "install the same version on every worker"
+                )
             fut.release()
             yield k, columns
     finally:
@@ -118,4 +143,4 @@ def dask_chunks(
             cluster.close()
 
 
-__all__ = ["check_dask_args", "dask_chunks"]
+__all__ = ["check_dask_args", "dask_chunks", "open_cluster"]

@@ -117,6 +117,26 @@ def compute_summary(df, meta: dict | None = None) -> dict:
             "most_influential": infl,
             "divergence_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
         }
+    out["paired"] = paired_summary(df, controllers)
+    return out
+
+
+def paired_summary(df, controllers: list) -> dict:
+    """Controllers compared on the same samples: only the samples that every controller
+    completed, so that a controller diverging on the hard samples does not look better."""
+    ok = ~df["diverged"].astype(bool)
+    per = df[ok].groupby("sample")["controller"].nunique()
+    common = set(per[per == len(controllers)].index)
+    d = df[df["sample"].isin(common)]
+    out = {"samples_all_completed": len(common), "median": {}, "fraction_lower": {}}
+    for m in ERROR_METRICS:
+        wide = d.pivot(index="sample", columns="controller", values=m)
+        out["median"][m] = {c: _num(wide[c].median()) if len(wide) else None for c in controllers}
+        for a in controllers:
+            for b in controllers:
+                if a != b and len(wide):
+                    key = f"{a} < {b}"
+                    out["fraction_lower"].setdefault(key, {})[m] = float((wide[a] < wide[b]).mean())
     return out
 
 
@@ -180,6 +200,23 @@ def summary_markdown(summary: dict) -> str:
         for c, s in summary["controllers"].items()
         if s["divergence_reasons"]
     }
+    paired = summary.get("paired")
+    if paired and len(ctrls) > 1:
+        lines += [
+            "",
+            f"## Paired: the {paired['samples_all_completed']} samples every controller completed",
+            "",
+            "| metric | "
+            + " | ".join(f"{c} median" for c in ctrls)
+            + " | "
+            + " | ".join(f"P({k})" for k in paired["fraction_lower"])
+            + " |",
+            "|---|" + "---|" * (len(ctrls) + len(paired["fraction_lower"])),
+        ]
+        for m in ERROR_METRICS:
+            cells = [_fmt(paired["median"][m][c]) for c in ctrls]
+            cells += [f"{paired['fraction_lower'][k][m]:.2f}" for k in paired["fraction_lower"]]
+            lines.append(f"| {m} | " + " | ".join(cells) + " |")
     if reasons:
         lines += ["", "## Divergence reasons", ""]
         for c, r in reasons.items():

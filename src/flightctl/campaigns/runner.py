@@ -231,7 +231,7 @@ def run_inputs(plan: Plan, controller: str, cols: dict) -> tuple:
         x0 = np.array(base.trim_state, dtype=float, copy=True)
         for col, idx in zip(IC_COLUMNS, (X.ALPHA, X.BETA, X.PHI, X.P, X.Q, X.R)):
             x0[idx] += cols[col][i] * DEG
-        z0 = initial_state(cfg, x0, base.trim_input[1:])
+        z0 = initial_state(cfg, x0, base.trim_input[1:], float(base.trim_input[0]))
         cmds = scaled_commands(
             base.commands, trim_alpha, cols["alpha_step_scale"][i], cols["phi_step_scale"][i]
         )
@@ -546,12 +546,15 @@ def run_campaign(
     check_out_dir(out, spec, fingerprint, resume)
     plan = prepare(spec, fingerprint=fingerprint)  # validates everything before any write
     timings = {"prepare_s": time.perf_counter() - t0}
-    if backend == "dask":
-        from flightctl.campaigns.dask_backend import check_dask_args
-
-        check_dask_args(dask_local, scheduler)
-    elif backend != "local":
+    if backend not in ("local", "dask"):
         raise ValueError(f"unknown backend {backend!r}: use 'local' or 'dask'")
+    # Everything that can refuse the run does so before the first write.
+    done = finished_chunks(out, plan) if resume else set()
+    cluster = client = None
+    if backend == "dask":
+        from flightctl.campaigns.dask_backend import open_cluster
+
+        client, cluster = open_cluster(dask_local, scheduler, dask_processes)
 
     out.mkdir(parents=True, exist_ok=True)
     if not resume:
@@ -565,11 +568,11 @@ def run_campaign(
         "status": "running",
     }
     write_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-    write_atomic(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
+    if not (out / "versions.json").exists():  # the record of what made the first chunks
+        write_atomic(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
     for stale in (out / CHUNK_DIR).glob(".chunk-*.tmp") if (out / CHUNK_DIR).exists() else ():
         stale.unlink(missing_ok=True)
 
-    done = finished_chunks(out, plan) if resume else set()
     pending = [k for k in range(len(plan.chunks)) if k not in done]
     total = len(plan.chunks)
     runs_done = sum(plan.chunks[k][1] - plan.chunks[k][0] for k in done)
@@ -577,6 +580,10 @@ def run_campaign(
     if progress:
         progress(len(done), total, runs_done)
     build = 0.0
+    if client is not None and not pending:  # nothing left to fly: release the cluster
+        client.close()
+        if cluster is not None:
+            cluster.close()
     if pending:
         if backend == "local":
             build = warm(plan, workers)
@@ -584,14 +591,7 @@ def run_campaign(
         else:
             from flightctl.campaigns.dask_backend import dask_chunks
 
-            stream = dask_chunks(
-                plan,
-                pending,
-                workers,
-                dask_local=dask_local,
-                scheduler=scheduler,
-                processes=dask_processes,
-            )
+            stream = dask_chunks(plan, pending, workers, client, cluster)
         finished = len(done)
         t_compute = time.perf_counter()
         try:

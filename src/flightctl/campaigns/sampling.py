@@ -159,8 +159,10 @@ def scaled_commands(
 ) -> np.ndarray:
     """Scenario commands (3 x steps) with the alpha step and the bank-angle step scaled."""
     out = np.array(base, dtype=float, copy=True)
-    out[0] = alpha_trim_rad + alpha_scale * (out[0] - alpha_trim_rad)
-    out[2] = phi_scale * out[2]
+    if alpha_scale != 1.0:  # scale 1 leaves the scenario's commands bit for bit
+        out[0] = alpha_trim_rad + alpha_scale * (out[0] - alpha_trim_rad)
+    if phi_scale != 1.0:
+        out[2] = phi_scale * out[2]
     return out
 
 

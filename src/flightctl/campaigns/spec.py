@@ -361,7 +361,8 @@ class CampaignSpec:
         return _dump_toml(self.to_dict())
 
     def fingerprint(self) -> str:
-        """A hash of everything that determines the results (the spec and the scenario data)."""
+        """A hash of everything that determines the results: the spec, the scenario data, the
+        flightctl source, the numerical libraries' versions and whether C is compiled."""
         from dataclasses import asdict
 
         from flightctl.sim.scenario import scenario
@@ -371,6 +372,21 @@ class CampaignSpec:
         doc["scenario"].pop("source")
         doc["scenario_data"] = asdict(scenario(self.scenario_source))
         doc["campaign"] = {k: v for k, v in doc["campaign"].items() if k != "name"}
+        # The numbers also depend on the code and on how it was built: a resume after an
+        # upgrade, or on a machine without a C compiler, must not mix old and new chunks.
+        import casadi
+        import numpy
+        import scipy
+
+        from flightctl.sim.compile import c_compiler, source_digest
+
+        doc["build"] = {
+            "flightctl_source": source_digest(),
+            "casadi": casadi.__version__,
+            "numpy": numpy.__version__,
+            "scipy": scipy.__version__,
+            "compiled": c_compiler() is not None,
+        }
         text = json.dumps(doc, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 

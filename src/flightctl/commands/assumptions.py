@@ -102,7 +102,7 @@ def _range(flag: str, pair, lo_rad: float, hi_rad: float) -> tuple[float, float]
 
 def grid_from_args(args, aero):
     """The validated ``EnvelopeGrid`` of the flags (``aero``: the controller's model)."""
-    from flightctl.analysis.assumptions import MAX_GRID_POINTS, EnvelopeGrid
+    from flightctl.analysis.assumptions import MAX_GRID_POINTS, MIN_GRID_STEP_DEG, EnvelopeGrid
 
     alpha = _range("--alpha-range-deg", args.alpha_range_deg, *aero.alpha_range_rad)
     beta = _range("--beta-range-deg", args.beta_range_deg, *aero.beta_range_rad)
@@ -113,12 +113,14 @@ def grid_from_args(args, aero):
             f"0 < T <= {THETA_MAX_LIMIT_DEG:g} deg"
         )
     s = args.grid_step_deg
-    if not (math.isfinite(s) and s > 0.0):
-        raise UsageError(f"--grid-step-deg {s:g} must be positive: accepted S > 0 deg")
+    if not (math.isfinite(s) and s >= MIN_GRID_STEP_DEG):
+        raise UsageError(
+            f"--grid-step-deg {s:g} is outside the accepted range: S >= {MIN_GRID_STEP_DEG:g} deg"
+        )
     grid = EnvelopeGrid(alpha_deg=alpha, beta_deg=beta, theta_max_deg=float(t), step_deg=float(s))
     if grid.size() > MAX_GRID_POINTS:
         raise UsageError(
-            f"--grid-step-deg {s:g} gives {grid.size()} grid points, more than "
+            f"--grid-step-deg {s:g} gives {grid.size():.3g} grid points, more than "
             f"{MAX_GRID_POINTS}: use a larger step"
         )
     return grid
