@@ -264,3 +264,23 @@ def test_scale_moments_checks_length_and_keys():
         me.scale_moments(values, ca.SX.sym("e", 12))
     with pytest.raises(KeyError, match="Cl"):
         me.scale_moments({"Cx": 1.0}, [0.0] * 13)
+
+
+def test_effectiveness_eigenvalues_of_the_paper_preset_match_the_theory_note():
+    """Theory note Sec. 3.2 (a): with all control derivatives over-estimated (Table 1),
+    eig(ghat2^-1 g2) at trim is {0.33, 0.40, 0.41}, so the recursion contracts."""
+    from flightctl.uncertainty.modeling_error import (
+        contraction_radius,
+        effectiveness_eigenvalues,
+        paper,
+    )
+
+    eig = np.sort(np.real(effectiveness_eigenvalues(paper().as_array())))
+    np.testing.assert_allclose(eig, [0.33, 0.40, 0.41], atol=0.005)  # printed to 2 digits
+    assert contraction_radius(paper().as_array()) == pytest.approx(1 - eig[0])
+    # The exact model: ghat2 = g2, every eigenvalue 1, radius 0.
+    assert contraction_radius(np.zeros(13)) == pytest.approx(0.0, abs=1e-12)
+    # Pitch is decoupled at trim (g2 has one elevator entry): its eigenvalue is 1 / (1 + e_Cmde).
+    e = np.zeros(13)
+    e[7] = 1.5
+    assert np.any(np.isclose(np.real(effectiveness_eigenvalues(e)), 1 / 2.5))

@@ -117,6 +117,14 @@ def compute_summary(df, meta: dict | None = None) -> dict:
             "most_influential": infl,
             "divergence_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
         }
+    if "contraction_rho_trim" in df:
+        rho = df.drop_duplicates("sample")["contraction_rho_trim"].to_numpy(dtype=float)
+        out["contraction_rho_trim"] = {
+            "max": _num(rho.max()) if rho.size else None,
+            "samples_at_or_above_1": int((rho >= 1.0).sum()),
+            "meaning": "rho(I - ghat2^-1 g2) at the paper's trim; below 1 the u-dependent part "
+            "of the modeling error is a contraction (theory note Sec. 3.2 (a))",
+        }
     out["paired"] = paired_summary(df, controllers)
     return out
 
@@ -200,6 +208,14 @@ def summary_markdown(summary: dict) -> str:
         for c, s in summary["controllers"].items()
         if s["divergence_reasons"]
     }
+    rho = summary.get("contraction_rho_trim")
+    if rho and rho["max"] is not None:
+        lines += [
+            "",
+            f"Largest rho(I - ghat2^-1 g2) at the paper's trim over the samples: "
+            f"{rho['max']:.3f} ({rho['samples_at_or_above_1']} samples at or above 1, where "
+            "the u-dependent modeling error is no longer a contraction).",
+        ]
     paired = summary.get("paired")
     if paired and len(ctrls) > 1:
         lines += [

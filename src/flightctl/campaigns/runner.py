@@ -26,7 +26,7 @@ import numpy as np
 
 from flightctl.campaigns.sampling import IC_COLUMNS, PLANT_COLUMNS, draw, scaled_commands
 from flightctl.campaigns.spec import CampaignSpec, load_spec
-from flightctl.uncertainty.modeling_error import MOMENT_COEFFICIENTS
+from flightctl.uncertainty.modeling_error import MOMENT_COEFFICIENTS, contraction_radius
 
 DEG = math.pi / 180.0
 CHUNK_DIR = "chunks"
@@ -45,6 +45,9 @@ METRIC_COLUMNS = (
     "min_speed_fps",
 )
 """per-run metrics (``flightctl.metrics.tracking.summary``, flattened), after the parameters"""
+CONTRACTION_COLUMN = "contraction_rho_trim"
+"""rho(I - ghat2^-1 g2) of the sample's moment factors at the paper's trim (theory note
+Sec. 3.2 (a): below 1 the u-dependent part of the modeling error is a contraction)"""
 
 
 def require_extra() -> None:
@@ -302,6 +305,10 @@ def compute_chunk(plan: Plan, k: int, workers: int = 1) -> dict:
         out[name] = []
     for name in METRIC_COLUMNS:
         out[name] = []
+    out[CONTRACTION_COLUMN] = []
+    rho = [
+        contraction_radius([cols[f"factor_{m}"][i] for m in MOMENT_COEFFICIENTS]) for i in range(n)
+    ]
     for i in range(n):
         for c in plan.configs:
             out["sample"].append(int(cols["sample"][i]))
@@ -310,6 +317,7 @@ def compute_chunk(plan: Plan, k: int, workers: int = 1) -> dict:
                 out[name].append(float(cols[name][i]))
             for name in METRIC_COLUMNS:
                 out[name].append(per_ctrl[c][i][name])
+            out[CONTRACTION_COLUMN].append(rho[i])
     return out
 
 
@@ -336,6 +344,7 @@ def _table(columns: dict, fingerprint: str):
     fields += [pa.field(c, pa.float64()) for c in PARAM_COLUMNS]
     types = {"diverged": pa.bool_(), "reason": pa.string(), "steps": pa.int64()}
     fields += [pa.field(c, types.get(c, pa.float64())) for c in METRIC_COLUMNS]
+    fields.append(pa.field(CONTRACTION_COLUMN, pa.float64()))
     schema = pa.schema(fields, metadata={FINGERPRINT_KEY: fingerprint.encode()})
     return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in fields}, schema=schema)
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -294,3 +295,43 @@ def table1_comparison(
     table = load(_TABLE1)["average_error_percent"]
     ours = average_errors(paper() if error is None else error, **kwargs)
     return [(n, float(table[n]), ours[n], ours[n] - float(table[n])) for n in MOMENT_COEFFICIENTS]
+
+
+@cache
+def _ghat2_function():
+    """``f(factors[13]) -> (ghat2^-1 g2)`` at the paper's trim (Morelli, US-1976, 500 ft/s,
+    10,000 ft), compiled once per process as a CasADi SX function."""
+    import casadi as ca
+
+    from flightctl.analysis.affine import split_terms
+    from flightctl.analysis.trim import TrimCondition, trim
+    from flightctl.model.dynamics import F16
+    from flightctl.model.params import f16_params
+
+    plant = F16(params=f16_params(inertia_constants="exact"))
+    res = trim(plant, TrimCondition(500.0, 10000.0))
+    x = ca.DM(res.state)
+    thrust = float(plant.thrust(res.state))
+    factors = ca.SX.sym("e", len(MOMENT_COEFFICIENTS))
+    g2 = split_terms(plant, x, thrust).g2
+    ghat2 = split_terms(plant, x, thrust, factors).g2
+    return ca.Function("ghat2_inv_g2", [factors], [ca.solve(ghat2, ca.SX(g2))])
+
+
+def effectiveness_eigenvalues(factors) -> np.ndarray:
+    """Eigenvalues of ghat2^-1 g2 at the paper's trim for 13 moment factors (Table 1 order).
+
+    Theory note Sec. 3.2 (a): with the network at its ideal value the recursion
+    u_k = ghat2^-1 [nu_c + Delta2(u_{k-1}) + v] contracts iff rho(I - ghat2^-1 g2) < 1, i.e. all
+    these eigenvalues lie in the unit disc centred at 1. The per-coefficient rule e > -0.5 does
+    not guarantee it when the aileron's roll and yaw effects are perturbed independently.
+    """
+    e = np.asarray(factors, dtype=float).ravel()
+    if e.size != len(MOMENT_COEFFICIENTS):
+        raise ValueError(f"need {len(MOMENT_COEFFICIENTS)} factors ({_NAMES}), got {e.size}")
+    return np.linalg.eigvals(np.asarray(_ghat2_function()(e)))
+
+
+def contraction_radius(factors) -> float:
+    """rho(I - ghat2^-1 g2) at the paper's trim (< 1: the u-dependent error is contracting)."""
+    return float(np.max(np.abs(1.0 - effectiveness_eigenvalues(factors))))
