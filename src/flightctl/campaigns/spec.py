@@ -28,11 +28,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
-
+from flightctl.io import parse_toml
 from flightctl.uncertainty.modeling_error import (
     CONTROL_DERIVATIVES,
     MOMENT_COEFFICIENTS,
@@ -521,10 +517,7 @@ def _factor_spec(table) -> FactorSpec:
 
 def from_text(text: str, source: str = "spec", base_dir: Path | None = None) -> CampaignSpec:
     """Parse and validate TOML text; errors start with ``source``."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{source}: not valid TOML ({exc})") from None
+    doc = parse_toml(text, source)
     try:
         return from_dict(doc, base_dir)
     except ValueError as exc:

@@ -23,12 +23,9 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python < 3.11
-    import tomli as tomllib
-
 import numpy as np
+
+from flightctl.io import parse_toml, read_toml
 
 _TOP_KEYS = {"name": str, "speed_fps": float, "altitude_ft": float, "duration_s": float}
 _CMD_KEYS = ("time_s", "alpha_deg", "beta_deg", "phi_deg")
@@ -146,22 +143,13 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
 
 def load_scenario(path: str | Path) -> Scenario:
     """A scenario from a TOML file (format in the module docstring)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"cannot read scenario file {path}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from None
-    return scenario_from_dict(data, str(path))
+    return scenario_from_dict(read_toml(path, "scenario file"), str(path))
 
 
 def paper_scenario() -> Scenario:
     """The paper's Sec. V commands at 500 ft/s, 10,000 ft."""
     text = resources.files("flightctl.data").joinpath("paper_scenario.toml").read_text("utf-8")
-    return scenario_from_dict(tomllib.loads(text), "paper_scenario.toml")
+    return scenario_from_dict(parse_toml(text, "paper_scenario.toml"), "paper_scenario.toml")
 
 
 def scenario(name_or_path: str) -> Scenario:

@@ -34,11 +34,7 @@ from flightctl.analysis.components import (
     scale_moments,
 )
 from flightctl.data import load
-
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from flightctl.io import read_toml
 
 CONTROL_DERIVATIVES = ("Clda", "Cldr", "Cmde", "Cnda", "Cndr")
 """control derivatives: their factors must keep ghat2 close enough to g2 (theory Sec. 6)"""
@@ -154,15 +150,7 @@ def paper() -> ModelingError:
 def from_toml(path: str | Path) -> ModelingError:
     """Read a custom set from a TOML file (format in the module docstring)."""
     path = Path(path)
-    try:
-        with path.open("rb") as f:
-            doc = tomllib.load(f)
-    except FileNotFoundError:
-        raise ValueError(f"{path}: modeling-error file not found") from None
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read the modeling-error file ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    doc = read_toml(path, "modeling-error file")
     where = f"{path}: "
     extra = [k for k in doc if k != "modeling_error"]
     if "modeling_error" not in doc or extra:
