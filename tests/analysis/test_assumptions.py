@@ -156,10 +156,12 @@ def test_sigma_g2_positive_on_the_envelope(plant):
     assert env.min_sigma_g2 > 0.0
     assert env.holds["assumption6"]
     assert env.holds["lemma1"]  # |theta| <= 30 deg on the whole data box: det >= 0.18
-    assert env.min_abs_det_g1_all_phi == pytest.approx(
-        float(min_abs_det_g1_all_phi(math.radians(45), math.radians(30), math.radians(30))),
-        rel=1e-12,
-    )
+    # The worst corner (alpha 45, |beta| 30, |theta| 30 deg), minimised over a fine bank-angle
+    # sweep of det g1 = -(c_a + t_th (s_a c_ph + t_b s_ph)) written out here.
+    a, b, th = math.radians(45), math.radians(30), math.radians(30)
+    phi = np.linspace(-math.pi, math.pi, 200_001)
+    det = -(math.cos(a) + math.tan(th) * (math.sin(a) * np.cos(phi) + math.tan(b) * np.sin(phi)))
+    assert env.min_abs_det_g1_all_phi == pytest.approx(np.min(np.abs(det)), abs=1e-8)
     c1 = list(env.c1_by_theta_m.values())
     assert all(b >= a for a, b in zip(c1, c1[1:]))  # nested boxes
     json.dumps(env.to_dict(), allow_nan=False)
@@ -184,7 +186,23 @@ def test_c1_along_the_manoeuvre_below_the_paper_claim(manoeuvre):
     assert manoeuvre.max_c1 < PAPER_CLAIM_C1
     assert manoeuvre.max_c1_pointwise <= manoeuvre.max_c1
     assert manoeuvre.max_c1_pointwise == pytest.approx(THEORY_C1_POINTWISE, abs=0.002)
-    assert manoeuvre.max_c1 == pytest.approx(manoeuvre.sup_norm_g1a * manoeuvre.sup_norm_g1inv)
+    # sup ||g1a|| sup ||g1^-1|| recomputed from the split and numpy's 2-norm on every 5th sample
+    # of the same run (a subsample: its sup can only be lower, and the run is smooth).
+    import casadi as ca
+
+    from flightctl.analysis.affine import split_terms
+    from flightctl.sim.closed_loop import ClosedLoopConfig
+    from flightctl.sim.simulate import simulate
+
+    plant = manoeuvre_plant()
+    traj = simulate(ClosedLoopConfig())
+    sup_a = sup_inv = 0.0
+    for x in traj.states[::5]:
+        sp = split_terms(plant, ca.DM(x), plant.thrust(x))
+        sup_a = max(sup_a, np.linalg.norm(np.asarray(sp.g1a), 2))
+        sup_inv = max(sup_inv, np.linalg.norm(np.linalg.inv(np.asarray(sp.g1)), 2))
+    assert sup_a * sup_inv <= manoeuvre.max_c1 * (1 + 1e-12)
+    assert sup_a * sup_inv == pytest.approx(manoeuvre.max_c1, rel=2e-3)
     assert manoeuvre.holds["assumption5"] and manoeuvre.holds["assumption5_paper_claim"]
 
 

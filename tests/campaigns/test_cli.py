@@ -109,8 +109,9 @@ def test_bad_spec_exit_2(tmp_path, capsys, old, new, message):
 
 def test_resume_different_spec_exit_2(example_run, tmp_path, capsys):
     root, spec, out = example_run
-    if not (out / "metrics.parquet").exists():
-        pytest.skip("needs the example run")
+    if not (out / "metrics.parquet").exists():  # run alone: make the campaign first
+        assert main(["campaign", "run", str(spec), "--out", str(out), "--runs", "3"]) == 0
+        capsys.readouterr()
     before = _snapshot(out)
     other = tmp_path / "other.toml"
     other.write_text(example_spec().replace("seed = 2001", "seed = 5"))

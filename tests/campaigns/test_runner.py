@@ -256,3 +256,42 @@ def test_resume_after_a_code_change_refused(ref, monkeypatch):
     with pytest.raises(ValueError):
         _run(spec, out, resume=True)
     assert _snapshot(out) == before
+
+
+NOMINAL_SPEC = """\
+[campaign]
+name = "nominal"
+runs = 2
+seed = 3
+controllers = ["backstepping", "adaptive"]
+chunk_runs = 2
+
+[scenario]
+source = "paper"
+duration_s = 2.0
+
+[plant]
+aero = "morelli"
+"""
+
+
+def test_campaign_without_uncertainty_equals_plain_simulate(tmp_path):
+    """Independent of the campaign's own input construction: with nothing sampled, every row
+    must be the summary of ``flightctl.simulate`` on the same scenario."""
+    from flightctl.metrics.tracking import summary
+    from flightctl.sim.closed_loop import ClosedLoopConfig
+    from flightctl.sim.simulate import simulate
+
+    spec = from_text(NOMINAL_SPEC, "nominal.toml")
+    _run(spec, tmp_path / "c")
+    df = _metrics(tmp_path / "c")
+    for c in spec.controllers:
+        s = summary(simulate(ClosedLoopConfig(controller=c), duration_s=2.0))
+        rows = df[df["controller"] == c]
+        assert len(rows) == 2
+        for ch in ("alpha", "beta", "phi"):
+            assert (rows[f"max_abs_error_{ch}_deg"] == s["max_abs_error_deg"][ch]).all(), (c, ch)
+        for surf in ("elevator", "aileron", "rudder"):
+            assert (
+                rows[f"max_abs_deflection_{surf}_deg"] == s["max_abs_deflection_deg"][surf]
+            ).all(), (c, surf)

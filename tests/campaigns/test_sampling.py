@@ -6,6 +6,7 @@ import numpy as np
 
 from flightctl.campaigns import sampling
 from flightctl.campaigns.spec import from_text
+from flightctl.data import load
 from flightctl.sim.closed_loop import nominal_plant_params
 from flightctl.uncertainty.modeling_error import check_factor
 
@@ -49,7 +50,9 @@ def test_factors_admissible_and_in_range(small_spec):
         v = cols[f"factor_{name}"]
         for x in v:
             check_factor(name, float(x))
-        mag = small_spec.factors.table1_magnitude(name)
+        # |e_j| <= scale * Table 1 value, the value read from the paper's data file.
+        table1 = load("lee_kim_2001_table1")["average_error_percent"][name] / 100.0
+        mag = small_spec.factors.default.scale * table1
         assert np.all(np.abs(v) <= mag + 1e-15)
     assert np.any(cols["factor_Cl"] < 0)  # random sign where admissible
     assert np.all(cols["factor_Cm"] >= 0)  # -0.8 * 2.07 would flip Cm: sign kept +1

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from flightctl.analysis.affine import split_terms
+from flightctl.control.backstepping import BacksteppingGains
 from flightctl.control.neural import AdaptiveGains
 from flightctl.metrics.tracking import summary
 from flightctl.model.state import X
@@ -142,9 +143,8 @@ def test_sampled_and_continuous_control_agree_closely():
     assert np.max(np.abs(base.x1 - cont.x1)) * DEG < 0.05
 
 
-@pytest.mark.parametrize("ctrl", ["two-timescale"])
-def test_two_timescale_baseline_flies_but_tracks_worse_than_backstepping(runs, ctrl):
-    traj = simulate(ClosedLoopConfig(controller=ctrl))
+def test_two_timescale_baseline_flies_but_tracks_worse_than_backstepping(runs):
+    traj = simulate(ClosedLoopConfig(controller="two-timescale"))
     s = summary(traj)
     assert not s["diverged"]
     bs = summary(runs["backstepping", "exact"])
@@ -152,15 +152,14 @@ def test_two_timescale_baseline_flies_but_tracks_worse_than_backstepping(runs, c
 
 
 def test_table_plant_is_a_realistic_mismatch_and_still_flies():
-    traj = simulate(
-        ClosedLoopConfig(
-            controller="adaptive",
-            plant_aero=__import__(
-                "flightctl.model.aero.tables", fromlist=["TableAero"]
-            ).TableAero(),
-        )
-    )
+    from flightctl.model.aero.tables import TableAero
+
+    traj = simulate(ClosedLoopConfig(controller="adaptive", plant_aero=TableAero()))
     assert not traj.diverged, traj.reason
+    # The truth trims at its own alpha (tables: about 3.4 deg, Morelli 2.66) and the
+    # controller, which only knows Morelli, still follows the commands within 1 deg (0.45 today).
+    assert traj.meta["alpha_trim_deg"] > 3.0
+    assert max(summary(traj)["max_abs_error_deg"].values()) < 1.0
 
 
 def test_actuator_rates_saturate_and_positions_are_limited():
@@ -242,7 +241,7 @@ def test_slower_control_rate_holds_the_command():
             adaptive=AdaptiveGains(form="R2"),
         ),
         ClosedLoopConfig(controller="adaptive", adaptive=AdaptiveGains(inputs="states+u")),
-        ClosedLoopConfig(gains=__import__("flightctl").BacksteppingGains(include_vdot_term=True)),
+        ClosedLoopConfig(gains=BacksteppingGains(include_vdot_term=True)),
         ClosedLoopConfig(speed_mode="fixed_throttle"),
     ],
     ids=["R2", "states+u", "vdot-term", "fixed-throttle"],

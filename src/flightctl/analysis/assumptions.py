@@ -52,8 +52,8 @@ import numpy as np
 from flightctl.analysis.affine import split_terms
 from flightctl.model.dynamics import F16
 from flightctl.model.state import NX, X
+from flightctl.units import DEG_PER_RAD as DEG
 
-DEG = 180.0 / math.pi
 PAPER_CLAIM_C1 = 0.13
 """the paper's value of c_g1a c_g1^-1 for its aerodynamic model (Sec. III, after Assumption 5)"""
 MIN_ABS_DET_G1 = 1e-3

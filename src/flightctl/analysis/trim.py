@@ -18,9 +18,10 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import least_squares
 
+from flightctl.data import load
 from flightctl.model.dynamics import F16
 from flightctl.model.engine import tgear
-from flightctl.model.state import INPUT_NAMES, NU, NX, STATE_NAMES, U, X
+from flightctl.model.state import INPUT_NAMES, STATE_NAMES, U, X
 
 RESIDUAL_TOL = 1e-8
 """largest |equation residual| of a converged trim (rates in rad/s^2, ft/s^2)"""
@@ -145,9 +146,7 @@ def _equations(plant: F16, cond: TrimCondition):
 
 
 def _bounds(plant: F16):
-    import flightctl.data as data
-
-    lim = data.load("stevens_lewis")["control_limits"]
+    lim = load("stevens_lewis")["control_limits"]
     d2r = math.pi / 180.0
     lo = [
         plant.aero.alpha_range_rad[0] - 0.2,
@@ -268,9 +267,7 @@ def envelope_warnings(plant: F16, x, u) -> list[str]:
         notes.append(f"vt = {x[X.VT]} ft/s is not positive: the equations are singular")
     if abs(abs(x[X.THETA]) - math.pi / 2) < 1e-3:
         notes.append("theta is at +-90 deg: the Euler-angle kinematics are singular")
-    import flightctl.data as data
-
-    lim = data.load("stevens_lewis")["control_limits"]
+    lim = load("stevens_lewis")["control_limits"]
     for name, idx, key in (
         ("elevator", U.ELEVATOR, "elevator_deg"),
         ("aileron", U.AILERON, "aileron_deg"),
@@ -284,4 +281,4 @@ def envelope_warnings(plant: F16, x, u) -> list[str]:
     return notes
 
 
-__all__ = ["RESIDUAL_TOL", "TrimCondition", "TrimResult", "envelope_warnings", "trim", "NX", "NU"]
+__all__ = ["RESIDUAL_TOL", "TrimCondition", "TrimResult", "envelope_warnings", "trim"]

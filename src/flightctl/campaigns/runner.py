@@ -27,8 +27,8 @@ import numpy as np
 from flightctl.campaigns.sampling import IC_COLUMNS, PLANT_COLUMNS, draw, scaled_commands
 from flightctl.campaigns.spec import CampaignSpec, load_spec
 from flightctl.uncertainty.modeling_error import MOMENT_COEFFICIENTS, contraction_radius
+from flightctl.units import RAD_PER_DEG as DEG
 
-DEG = math.pi / 180.0
 CHUNK_DIR = "chunks"
 FINGERPRINT_KEY = b"flightctl_campaign_fingerprint"
 

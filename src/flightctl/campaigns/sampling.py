@@ -12,8 +12,6 @@ nor on which other quantities are sampled.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from flightctl.campaigns.spec import CampaignSpec, Distribution
@@ -165,8 +163,6 @@ def scaled_commands(
         out[2] = phi_scale * out[2]
     return out
 
-
-DEG = math.pi / 180.0
 
 __all__ = [
     "N_SLOTS",

@@ -9,8 +9,6 @@ from pathlib import Path
 
 from flightctl.commands import UsageError, emit_json, write_atomic
 
-DEG = 180.0 / math.pi
-
 
 def register(sub) -> None:
     p = sub.add_parser(

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from flightctl.sim.trajectory import Trajectory
+from flightctl.units import DEG_PER_RAD as DEG
 
-DEG = 180.0 / math.pi
 CHANNELS = ("alpha", "beta", "phi")
 SURFACES = ("elevator", "aileron", "rudder")
 

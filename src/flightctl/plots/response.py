@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import io
-import math
 
 import numpy as np
 
 from flightctl.sim.trajectory import Trajectory
+from flightctl.units import DEG_PER_RAD as DEG
 
-DEG = 180.0 / math.pi
 PANELS = (
     ("alpha", "x1", 0, r"$\alpha$ [deg]"),
     ("beta", "x1", 1, r"$\beta$ [deg]"),

@@ -9,7 +9,6 @@ writes every file atomically.
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,8 +24,8 @@ from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.scenario import paper_scenario
 from flightctl.sim.simulate import simulate, truth_plant
 from flightctl.uncertainty.modeling_error import paper, table1_comparison
+from flightctl.units import DEG_PER_RAD as DEG
 
-DEG = 180.0 / math.pi
 PAPER_ALPHA_TRIM_DEG = 2.659
 """the paper's quoted trim angle of attack (Sec. V)"""
 PAPER_C1 = 0.13

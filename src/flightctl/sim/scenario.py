@@ -74,14 +74,6 @@ class Scenario:
             out[:, on] = np.array([[alpha], [math.radians(c.beta_deg)], [math.radians(c.phi_deg)]])
         return out
 
-    def max_abs_command_deg(self) -> dict:
-        return {
-            k: max(abs(float(getattr(c, k))) for c in self.commands if getattr(c, k) != "trim")
-            if any(getattr(c, k) != "trim" for c in self.commands)
-            else 0.0
-            for k in ("alpha_deg", "beta_deg", "phi_deg")
-        }
-
 
 def _check_number(value, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):

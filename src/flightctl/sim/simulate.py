@@ -31,8 +31,7 @@ from flightctl.sim.closed_loop import (
 from flightctl.sim.compile import CompileInfo, compile_cached
 from flightctl.sim.scenario import Scenario, paper_scenario
 from flightctl.sim.trajectory import Trajectory
-
-DEG = 180.0 / math.pi
+from flightctl.units import DEG_PER_RAD as DEG
 
 # Divergence thresholds: beyond these the run's numbers no longer mean anything.
 MIN_SPEED_FPS = 100.0

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import io
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from flightctl.model.state import STATE_NAMES, X
-
-DEG = 180.0 / math.pi
+from flightctl.units import DEG_PER_RAD as DEG
 
 
 @dataclass(frozen=True)
