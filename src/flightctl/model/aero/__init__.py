@@ -3,15 +3,20 @@
 from flightctl.model.aero.base import AeroCoefficients, AeroModel
 from flightctl.model.aero.morelli import MorelliAero
 
-__all__ = ["AeroCoefficients", "AeroModel", "MorelliAero", "aero_model"]
+__all__ = ["AERO_MODELS", "AeroCoefficients", "AeroModel", "MorelliAero", "aero_model"]
+
+AERO_MODELS = ("morelli", "tables")
+"""the names of the aero models at the CLI and in TOML (the one list of them)"""
 
 
-def aero_model(name: str) -> AeroModel:
-    """The aero model called ``name`` at the CLI: "morelli" or "tables"."""
+def aero_model(name) -> AeroModel:
+    """The aero model called ``name`` ("morelli" or "tables"); a model object passes through."""
+    if hasattr(name, "coefficients"):
+        return name
     if name == "morelli":
         return MorelliAero()
     if name == "tables":
         from flightctl.model.aero.tables import TableAero
 
         return TableAero()
-    raise ValueError(f"unknown aero model {name!r}: use 'morelli' or 'tables'")
+    raise ValueError(f"unknown aero model {name!r}: use one of {', '.join(AERO_MODELS)}")
