@@ -26,7 +26,7 @@ from flightctl.uncertainty.modeling_error import paper
 ctrl, mode = sys.argv[1], sys.argv[2]
 cfg = ClosedLoopConfig(controller=ctrl, control_mode=mode)
 t1 = time.perf_counter()
-setup = setup_run(cfg, paper_scenario(), paper().as_array())
+setup = setup_run(cfg, paper_scenario(), paper())
 fun, info = run_function(cfg, setup.steps)
 t2 = time.perf_counter()
 walls = [execute(cfg, setup)[2] for _ in range(20)]
@@ -56,7 +56,9 @@ def main() -> None:
         f"{'controller':<14}{'mode':<12}{'cold build':>11}{'cached':>9}{'run':>9}"
         f"{'per step':>10}{'x real time':>12}"
     )
-    for ctrl in ("backstepping", "adaptive", "two-timescale"):
+    from flightctl.control.registry import names
+
+    for ctrl in names():
         for mode in ("sampled", "continuous"):
             with tempfile.TemporaryDirectory() as cache:
                 cold = child(ctrl, mode, cache)

@@ -108,9 +108,19 @@ def record_campaign(example: Path, runs: int) -> dict:
         spec.write_text(text)
         out = Path(tmp) / "out"
         subprocess.run(
-            ["flightctl", "campaign", "run", str(spec), "--out", str(out),
-             "--workers", "2", "--json"],
-            check=True, capture_output=True,
+            [
+                "flightctl",
+                "campaign",
+                "run",
+                str(spec),
+                "--out",
+                str(out),
+                "--workers",
+                "2",
+                "--json",
+            ],
+            check=True,
+            capture_output=True,
         )
         df = pd.read_parquet(out / "metrics.parquet")
     num = df.select_dtypes(include=[np.number, bool])

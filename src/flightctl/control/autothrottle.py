@@ -12,26 +12,23 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from flightctl.control.gains import GainSet, gain
+
 
 @dataclass(frozen=True)
-class Autothrottle:
-    """PI airspeed hold."""
+class Autothrottle(GainSet):
+    """PI airspeed hold (its gains are run inputs, like the controller's)."""
 
-    kp_per_fps: float = 0.02
+    kp_per_fps: float = gain(0.02, "1/(ft/s)", "proportional gain", lo_open=False)
     """proportional gain [throttle per ft/s]"""
-    ki_per_fps_s: float = 0.005
+    ki_per_fps_s: float = gain(0.005, "1/ft", "integral gain", lo_open=False)
     """integral gain [throttle per ft]"""
 
-    def __post_init__(self) -> None:
-        if self.kp_per_fps < 0 or self.ki_per_fps_s < 0:
-            raise ValueError("autothrottle gains must be non-negative")
 
-    def law(self, v_ref, vt, integral, throttle_trim):
-        """(throttle in 0..1, d(integral)/dt [ft/s])."""
-        err = v_ref - vt
-        raw = throttle_trim + self.kp_per_fps * err + self.ki_per_fps_s * integral
-        throttle = ca.fmin(ca.fmax(raw, 0.0), 1.0)
-        saturated = ca.logic_or(
-            ca.logic_and(raw >= 1.0, err > 0), ca.logic_and(raw <= 0.0, err < 0)
-        )
-        return throttle, ca.if_else(saturated, 0.0, err)
+def autothrottle_law(gains: Autothrottle, v_ref, vt, integral, throttle_trim):
+    """(throttle in 0..1, d(integral)/dt [ft/s]); ``gains`` may hold expressions."""
+    err = v_ref - vt
+    raw = throttle_trim + gains.kp_per_fps * err + gains.ki_per_fps_s * integral
+    throttle = ca.fmin(ca.fmax(raw, 0.0), 1.0)
+    saturated = ca.logic_or(ca.logic_and(raw >= 1.0, err > 0), ca.logic_and(raw <= 0.0, err < 0))
+    return throttle, ca.if_else(saturated, 0.0, err)

@@ -18,82 +18,65 @@ moments (Eqs. 43-44).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from flightctl.control.backstepping import lyapunov_v1, pseudo_control, terms_of
+from flightctl.control.base import ControlContext, Controller, ControlOutput
+from flightctl.control.gains import GainSet, gain
 from flightctl.control.linalg import solve3
+from flightctl.options import Option
 
-FORMS = ("R1", "R2", "literal")
+
+class AdaptiveForm(Option):
+    """Which consistent (or the printed) version of Theorem 2 (module docstring)."""
+
+    R1 = "R1"
+    R2 = "R2"
+    LITERAL = "literal"
+
+
+class NetworkInputs(Option):
+    """The network's input vector x0 (theory note Sec. 4)."""
+
+    STATES = "states"
+    """x0 = [alpha, beta, phi, p, q, r] (N1 = 6)"""
+    STATES_U = "states+u"
+    """x0 = [alpha, beta, phi, p, q, r, de, da, dr] with the previous deflections (N1 = 9)"""
 
 
 @dataclass(frozen=True)
-class AdaptiveGains:
-    """Design parameters of Theorem 2 (the paper's values by default)."""
+class AdaptiveGains(GainSet):
+    """Numeric design parameters of Theorem 2 (the paper's values by default)."""
 
-    kappa: float = 0.2
+    k1: float = gain(3.0, "1/s", "outer (x1) error gain")
+    """outer (x1) error gain [1/s]"""
+    k2: float = gain(8.0, "1/s", "inner (x2) error gain")
+    """inner (x2) error gain [1/s]"""
+    kappa: float = gain(0.2, "-", "sigma-modification gain")
     """sigma-modification gain [-]"""
-    k_v: float = 0.153
+    k_v: float = gain(0.153, "-", "robust-term gain of Eq. 61")
     """robust-term gain k_v of Eq. 61"""
-    eps: float = 0.001
+    eps: float = gain(0.001, "rad/s^2", "epsilon of Eq. 60")
     """epsilon of Eq. 60"""
-    z_m: float = 0.6142
+    z_m: float = gain(0.6142, "-", "bound on the ideal weights (Frobenius norm)")
     """Z_M: bound on the ideal weights (Frobenius norm)"""
-    gamma_w: float = 30.0
+    gamma_w: float = gain(30.0, "-", "adaptation gain of W")
     """adaptation gain of W"""
-    gamma_v: float = 30.0
+    gamma_v: float = gain(30.0, "-", "adaptation gain of V")
     """adaptation gain of V"""
-    hidden: int = 10
-    """N2: hidden units"""
-    inputs: str = "states"
-    """"states": x0 = [alpha, beta, phi, p, q, r]; "states+u": also the previous deflections"""
-    form: str = "R1"
-    """"R1" (default), "R2" or "literal" (see the module docstring)"""
-    seed: int = 0
-    """seed of the initial hidden-layer weights V(0) ~ U(-0.1, 0.1)"""
-    init_range: float = 0.1
-    """half-width of the uniform initial V(0)"""
-
-    def __post_init__(self) -> None:
-        if self.form not in FORMS:
-            raise ValueError(f"unknown adaptive form {self.form!r}: use one of {', '.join(FORMS)}")
-        if self.inputs not in ("states", "states+u"):
-            raise ValueError('adaptive inputs must be "states" or "states+u"')
-        if self.hidden < 1:
-            raise ValueError(f"hidden = {self.hidden}: the network needs at least one hidden unit")
-        for name in ("kappa", "k_v", "eps", "z_m", "gamma_w", "gamma_v"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"adaptive gain {name} = {getattr(self, name)} must be positive")
-
-    @property
-    def n_inputs(self) -> int:
-        """N1"""
-        return 6 if self.inputs == "states" else 9
-
-    @property
-    def shapes(self) -> tuple[tuple[int, int], tuple[int, int]]:
-        """(shape of W, shape of V)"""
-        return (self.hidden + 1, 3), (self.n_inputs + 1, self.hidden)
-
-    @property
-    def n_weights(self) -> int:
-        (wr, wc), (vr, vc) = self.shapes
-        return wr * wc + vr * vc
-
-    def initial_weights(self) -> np.ndarray:
-        """Flattened [vec(W); vec(V)] at t = 0: W = 0, V ~ U(-r, r) from ``seed``.
-
-        V(0) = 0 would give every hidden unit the same update forever (symmetry)."""
-        (wr, wc), (vr, vc) = self.shapes
-        rng = np.random.default_rng(self.seed)
-        v0 = rng.uniform(-self.init_range, self.init_range, size=(vr, vc))
-        return np.concatenate([np.zeros(wr * wc), v0.ravel(order="F")])
 
 
-def unpack(weights, gains: AdaptiveGains):
+def weight_shapes(hidden: int, n_inputs: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """(shape of W, shape of V) for N2 = ``hidden`` units and N1 = ``n_inputs`` inputs."""
+    return (hidden + 1, 3), (n_inputs + 1, hidden)
+
+
+def unpack(weights, shapes):
     """(W, V) as matrices from the flat weight vector (column-major, as CasADi reshapes)."""
-    (wr, wc), (vr, vc) = gains.shapes
+    (wr, wc), (vr, vc) = shapes
     w = ca.reshape(weights[: wr * wc], wr, wc)
     v = ca.reshape(weights[wr * wc :], vr, vc)
     return w, v
@@ -112,42 +95,114 @@ def network(w, v, x_nn):
     return w.T @ sigma, sigma, sigma_p
 
 
-def robust_term(signal, x1, x2, w, v, gains: AdaptiveGains):
+def robust_term(signal, x1, x2, w, v, gains):
     """v of Eqs. 60-61 acting against ``signal`` (z2 in R1/literal, s in R2)."""
     zhat = ca.sqrt(ca.sumsqr(w) + ca.sumsqr(v))
     xi = gains.k_v * (gains.z_m + zhat) * (ca.norm_2(x1) + ca.norm_2(x2))
     return -signal * xi**2 / (ca.norm_2(signal) * xi + gains.eps)
 
 
-def weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains: AdaptiveGains):
-    """d/dt of (W, V), Eqs. 69-70 (transpose restored), flattened like the weights."""
-    w_dot = -gains.gamma_w * ((sigma - sigma_p @ (v.T @ x_nn)) @ signal.T + gains.kappa * w)
-    v_dot = -gains.gamma_v * (x_nn @ (sigma_p.T @ w @ signal).T + gains.kappa * v)
+def weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains, scale=1.0):
+    """d/dt of (W, V), Eqs. 69-70 (transpose restored), flattened like the weights; times
+    ``scale`` (the control period gives the forward-Euler step with one product per weight)."""
+    w_dot = -(scale * gains.gamma_w) * (
+        (sigma - sigma_p @ (v.T @ x_nn)) @ signal.T + gains.kappa * w
+    )
+    v_dot = -(scale * gains.gamma_v) * (x_nn @ (sigma_p.T @ w @ signal).T + gains.kappa * v)
     return ca.vertcat(ca.vec(w_dot), ca.vec(v_dot))
 
 
-def adaptive_law(terms, weights, gains: AdaptiveGains, k2: float, u_prev=None):
+@dataclass(frozen=True)
+class Adaptive(Controller):
+    """Theorem 2: backstepping plus a neural network, robust term and adaptive laws."""
+
+    name = "adaptive"
+    description = "neural-network adaptive backstepping of Theorem 2 (R1 form by default)"
+    diagnostic_names = ("lyapunov_v1", "weight_norm")
+
+    gains: AdaptiveGains = field(default_factory=AdaptiveGains)
+    form: AdaptiveForm = AdaptiveForm.R1
+    """R1 (default), R2 or the literal printed laws (see the module docstring)"""
+    inputs: NetworkInputs = NetworkInputs.STATES
+    """the network's inputs"""
+    hidden: int = 10
+    """N2: hidden units"""
+    seed: int = 0
+    """seed of the initial hidden-layer weights V(0) ~ U(-init_range, init_range)"""
+    init_range: float = 0.1
+    """half-width of the uniform initial V(0)"""
+    include_vdot_term: bool = False
+    """add -(dx2d/dV) V_dot to A-hat (the paper neglects it, Assumption 2)"""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "form", AdaptiveForm.parse(self.form, "adaptive form"))
+        object.__setattr__(self, "inputs", NetworkInputs.parse(self.inputs, "network inputs"))
+        if isinstance(self.hidden, bool) or int(self.hidden) != self.hidden or self.hidden < 1:
+            raise ValueError(f"hidden = {self.hidden}: the network needs at least one hidden unit")
+        if not (np.isfinite(self.init_range) and self.init_range >= 0):
+            raise ValueError(f"init_range = {self.init_range} must be a non-negative number")
+
+    @property
+    def n_inputs(self) -> int:
+        """N1"""
+        return 6 if self.inputs is NetworkInputs.STATES else 9
+
+    @property
+    def shapes(self) -> tuple[tuple[int, int], tuple[int, int]]:
+        """(shape of W, shape of V)"""
+        return weight_shapes(self.hidden, self.n_inputs)
+
+    def state_size(self) -> int:
+        (wr, wc), (vr, vc) = self.shapes
+        return wr * wc + vr * vc
+
+    def initial_state(self) -> np.ndarray:
+        """Flattened [vec(W); vec(V)] at t = 0: W = 0, V ~ U(-r, r) from ``seed``.
+
+        V(0) = 0 would give every hidden unit the same update forever (symmetry)."""
+        (wr, wc), (vr, vc) = self.shapes
+        rng = np.random.default_rng(self.seed)
+        v0 = rng.uniform(-self.init_range, self.init_range, size=(vr, vc))
+        return np.concatenate([np.zeros(wr * wc), v0.ravel(order="F")])
+
+    def law(self, ctx: ControlContext, state, gains) -> ControlOutput:
+        terms = terms_of(ctx, gains.k1, self.include_vdot_term)
+        u, rates, zhat, _ = adaptive_law(self, terms, state, gains, ctx.u_prev, ctx.period_s)
+        return ControlOutput(
+            u=u,
+            state_rate=rates[0],
+            state_step=rates[1],
+            diagnostics={"lyapunov_v1": lyapunov_v1(terms), "weight_norm": zhat},
+        )
+
+
+def adaptive_law(
+    ctrl: Adaptive, terms, weights, gains: AdaptiveGains, u_prev=None, period_s: float | None = None
+):
     """(u [de, da, dr] before saturation, weight rates, ||Zhat||_F, NN output in rad/s^2).
 
-    ``terms`` are the backstepping terms with the modeled moments (A-hat, ghat2)."""
+    ``terms`` are the backstepping terms with the modeled moments (A-hat, ghat2). With
+    ``period_s`` the weight rates are the pair (rates, forward-Euler step over the period)."""
     sp = terms.split
-    w, v = unpack(weights, gains)
+    w, v = unpack(weights, ctrl.shapes)
     x0 = ca.vertcat(terms.x1, terms.x2)
-    if gains.inputs == "states+u":
+    if ctrl.inputs is NetworkInputs.STATES_U:
         x0 = ca.vertcat(x0, u_prev)
     x_nn = ca.vertcat(1.0, x0)
     nu_nn, sigma, sigma_p = network(w, v, x_nn)
-    nu_c = -k2 * terms.z2 - (sp.g1.T + sp.g1a.T) @ terms.z1 - terms.a
-    if gains.form == "R1":
+    nu_c = pseudo_control(terms, gains.k2)
+    if ctrl.form is AdaptiveForm.R1:
         signal = terms.z2
         rob = robust_term(signal, terms.x1, terms.x2, w, v, gains)
         u = solve3(sp.g2, nu_c + nu_nn + rob)
         nn_accel = nu_nn
     else:
-        signal = sp.g2.T @ terms.z2 if gains.form == "R2" else terms.z2
+        signal = sp.g2.T @ terms.z2 if ctrl.form is AdaptiveForm.R2 else terms.z2
         rob = robust_term(signal, terms.x1, terms.x2, w, v, gains)
         u = solve3(sp.g2, nu_c) + nu_nn + rob
         nn_accel = sp.g2 @ nu_nn
     rates = weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains)
+    if period_s is not None:
+        rates = (rates, weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains, period_s))
     zhat = ca.sqrt(ca.sumsqr(w) + ca.sumsqr(v))
     return u, rates, zhat, nn_accel

@@ -1,10 +1,131 @@
-"""The one list of controller names (filled in by the controller-interface refactor)."""
+"""The one list of controllers: name -> controller class.
+
+The CLI, the campaign and league specs and the reports read controller names from here and
+nowhere else. Adding a controller is one module (a frozen dataclass deriving from
+``flightctl.control.base.Controller``) and one line::
+
+    from flightctl.control.registry import register
+    register(MyController)
+
+``make(name, **options)`` builds a controller from its name and structural options (strings from
+the CLI or TOML are parsed into the options' types here, once).
+"""
 
 from __future__ import annotations
 
-_NAMES = ["backstepping", "adaptive", "two-timescale"]
+import typing
+from dataclasses import fields
+
+from flightctl.control.backstepping import Backstepping
+from flightctl.control.base import Controller
+from flightctl.control.neural import Adaptive
+from flightctl.control.two_timescale import TwoTimescale
+from flightctl.options import Option
+
+_REGISTRY: dict[str, type[Controller]] = {}
+
+
+def register(cls: type[Controller], replace: bool = False) -> type[Controller]:
+    """Add ``cls`` under ``cls.name`` (usable as a class decorator); returns ``cls``."""
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise TypeError(f"{cls!r} is not a Controller subclass")
+    name = getattr(cls, "name", None)
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{cls.__name__} needs a class attribute name = '...'")
+    if name in _REGISTRY and _REGISTRY[name] is not cls and not replace:
+        raise ValueError(f"a controller named {name!r} is registered already")
+    _REGISTRY[name] = cls
+    return cls
+
+
+def unregister(name: str) -> None:
+    """Remove ``name`` (for tests and plugins that register temporarily)."""
+    _REGISTRY.pop(name, None)
 
 
 def names() -> tuple[str, ...]:
     """Registered controller names, in registration order."""
-    return tuple(_NAMES)
+    return tuple(_REGISTRY)
+
+
+def controller_class(name: str) -> type[Controller]:
+    """The class registered as ``name``; a one-line ``ValueError`` that lists the names."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}: use one of {', '.join(names())}") from None
+
+
+def _parse(cls: type[Controller], option: str, value):
+    hint = typing.get_type_hints(cls)[option]
+    if isinstance(hint, type) and issubclass(hint, Option):
+        return hint.parse(value, f"{cls.name} option {option}")
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        if value in ("true", "false"):
+            return value == "true"
+        raise ValueError(f"{cls.name} option {option} must be true or false, got {value!r}")
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, (int, str)):
+            raise ValueError(f"{cls.name} option {option} must be a whole number, got {value!r}")
+        try:
+            return int(value)
+        except ValueError:
+            raise ValueError(
+                f"{cls.name} option {option} must be a whole number, got {value!r}"
+            ) from None
+    if hint is float:
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{cls.name} option {option} must be a number, got {value!r}"
+            ) from None
+    return value
+
+
+def make(name: str, gains=None, **options) -> Controller:
+    """The controller ``name`` with structural ``options`` and optional gains (a mapping of
+    gain name -> value, or a gain set); unknown options are an error that lists the known."""
+    cls = controller_class(name)
+    known = cls.option_names()
+    unknown = [k for k in options if k not in known]
+    if unknown:
+        accepted = ", ".join(known) or "none"
+        raise ValueError(
+            f"controller {name!r} has no option(s) {', '.join(unknown)}; accepted: {accepted}"
+        )
+    ctrl = cls(**{k: _parse(cls, k, v) for k, v in options.items()})
+    if gains is None:
+        return ctrl
+    if hasattr(gains, "as_dict"):
+        gains = gains.as_dict()
+    return ctrl.with_gains(**gains)
+
+
+def describe() -> list[dict]:
+    """name, description, gains (with unit, default, interval) and options of every controller."""
+    out = []
+    for name, cls in _REGISTRY.items():
+        default = cls()
+        out.append(
+            {
+                "name": name,
+                "description": cls.description,
+                "gains": {
+                    g: {"default": v, "unit": s.unit, "interval": s.interval(), "doc": s.doc}
+                    for (g, v), s in zip(
+                        default.gains.as_dict().items(), default.gains.specs().values(), strict=True
+                    )
+                },
+                "options": {
+                    f.name: str(getattr(default, f.name)) for f in fields(cls) if f.name != "gains"
+                },
+            }
+        )
+    return out
+
+
+for _cls in (Backstepping, Adaptive, TwoTimescale):
+    register(_cls)

@@ -2,18 +2,23 @@
 
 Closed-loop state, in order (see ``Layout``):
     plant x (13) | actuator positions (3, with actuators) | filter state (9: per channel
-    [x1d, x1d_dot, x1d_ddot], channels alpha, beta, phi) | NN weights (adaptive only) |
-    autothrottle integral (1) | last surface command (3)
+    [x1d, x1d_dot, x1d_ddot], channels alpha, beta, phi) | controller state (its
+    ``state_size()``) | autothrottle integral (1) | last surface command (3) | held throttle (1)
+    | control phase (1)
 
 Per-run numbers are inputs, never baked-in constants, so one compilation serves a whole campaign:
-    commands r_k (3 per step), and the run parameters ``RunParams`` (airspeed reference, trim
-    throttle, the 13 modeling-error factors, plant mass/inertia/c.g., actuator lag and
-    effectiveness).
+the commands r_k (3 per step) and the run parameters (``RunParams``: airspeed reference, trim
+throttle, the 13 modeling-error factors, plant mass/inertia/c.g., actuator lag and
+effectiveness, and every gain of the loop: the controller's, the command filter's omega and
+zeta, the autothrottle's). Only structure is compile-time: the controller's type and options,
+the actuators on or off, the control mode, the step.
 
-Control is either continuous (the controller inside every RK4 stage, weights integrated with the
-plant) or sampled-data (controller evaluated at the start of each step and held, zero-order
-hold; weights advanced by forward Euler at the control rate). The command filter is propagated
-exactly (zero-order hold on r) at the RK4 stage times.
+Control is either continuous (the controller inside every RK4 stage, its state integrated with
+the plant) or sampled-data (controller evaluated at the start of each control period and held,
+zero-order hold; its state advanced by ``Controller.sampled_increment``, forward Euler by default).
+The command filter is propagated exactly (zero-order hold on r) at the RK4 stage times.
+
+The loop knows no controller by name: it calls the ``Controller`` interface.
 """
 
 from __future__ import annotations
@@ -23,16 +28,12 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from flightctl.control.autothrottle import Autothrottle
-from flightctl.control.backstepping import (
-    BacksteppingGains,
-    backstepping_law,
-    backstepping_terms,
-    lyapunov_v1,
-)
+from flightctl.analysis.affine import split_terms
+from flightctl.control.autothrottle import Autothrottle, autothrottle_law
+from flightctl.control.backstepping import Backstepping
+from flightctl.control.base import ControlContext, Controller, ControlOutput, Reference
 from flightctl.control.command_filter import CommandFilter
-from flightctl.control.neural import AdaptiveGains, adaptive_law
-from flightctl.control.two_timescale import two_timescale_law
+from flightctl.control.registry import make as make_controller
 from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.aero.base import AeroModel
 from flightctl.model.aero.morelli import MorelliAero
@@ -40,63 +41,138 @@ from flightctl.model.atmosphere import US1976
 from flightctl.model.dynamics import F16, state_derivative
 from flightctl.model.params import f16_params
 from flightctl.model.state import NX, X
+from flightctl.sim.modes import ControlMode, SpeedMode
 
-CONTROLLERS = ("backstepping", "adaptive", "two-timescale")
-SPEED_MODES = ("autothrottle", "fixed_throttle", "frozen_v")
-CONTROL_MODES = ("continuous", "sampled")
+N_SURFACES = 3
+"""elevator, aileron, rudder"""
+N_CHANNELS = 3
+"""tracked channels alpha, beta, phi"""
+N_FILTER = 3 * N_CHANNELS
+"""command-filter states: [x1d, x1d_dot, x1d_ddot] per channel"""
+FILTER_GAINS = ("filter_omega_rps", "filter_zeta")
+"""the command filter's gains as named in a loop's gain vector"""
+AUTOTHROTTLE_GAINS = ("autothrottle_kp_per_fps", "autothrottle_ki_per_fps_s")
+"""the autothrottle's gains as named in a loop's gain vector"""
 
 
 @dataclass(frozen=True)
 class ClosedLoopConfig:
-    """The structure of a closed-loop run (what changes the compiled function)."""
+    """A closed loop: its structure (what changes the compiled function) and its gains (inputs
+    of the compiled function: any gains share one compilation, see ``structure``)."""
 
-    controller: str = "backstepping"
-    """"backstepping" (Theorem 1), "adaptive" (Theorem 2) or "two-timescale" (Fig. 1)"""
+    controller: Controller = field(default_factory=Backstepping)
+    """the controller (``flightctl.control.registry``); a registered name is parsed once"""
     plant_aero: AeroModel = field(default_factory=MorelliAero)
     """the truth's aerodynamics (Morelli; TableAero for a realistic mismatch)"""
     model_aero: AeroModel = field(default_factory=MorelliAero)
     """the controller's aerodynamics (the paper's: Morelli), before the modeling error"""
     atmosphere: object = field(default_factory=US1976)
-    gains: BacksteppingGains = field(default_factory=BacksteppingGains)
-    adaptive: AdaptiveGains = field(default_factory=AdaptiveGains)
+    """density model of truth and controller"""
     command_filter: CommandFilter = field(default_factory=CommandFilter)
-    speed_mode: str = "autothrottle"
+    """the reference filter (its omega and zeta are gains of the run)"""
+    speed_mode: SpeedMode = SpeedMode.AUTOTHROTTLE
+    """how airspeed is held"""
     autothrottle: Autothrottle = field(default_factory=Autothrottle)
+    """the autothrottle's gains (used with ``SpeedMode.AUTOTHROTTLE``)"""
     actuators: Actuators | None = None
+    """first-order surface actuators with limits; None: surfaces follow the command"""
     dt_s: float = 0.005
     """RK4 step [s]"""
-    control_mode: str = "sampled"
+    control_mode: ControlMode = ControlMode.SAMPLED
+    """sampled: controller at the start of each control period, held (ZOH); continuous:
+    inside every RK4 stage"""
     control_period_steps: int = 1
     """sampled mode: the controller runs every this many RK4 steps (zero-order hold between)"""
-    """"sampled": controller at every step, held (ZOH); "continuous": inside every RK4 stage"""
     clip_surfaces: bool = True
     """saturate surface commands at the position limits (a safety net)"""
 
     def __post_init__(self) -> None:
-        if self.controller not in CONTROLLERS:
-            raise ValueError(
-                f"unknown controller {self.controller!r}: use one of {', '.join(CONTROLLERS)}"
-            )
-        if self.speed_mode not in SPEED_MODES:
-            raise ValueError(
-                f"unknown speed mode {self.speed_mode!r}: use one of {', '.join(SPEED_MODES)}"
-            )
-        if self.control_mode not in CONTROL_MODES:
-            raise ValueError(
-                f"unknown control mode {self.control_mode!r}: use one of {', '.join(CONTROL_MODES)}"
-            )
+        if isinstance(self.controller, str):
+            object.__setattr__(self, "controller", make_controller(self.controller))
+        if not isinstance(self.controller, Controller):
+            raise ValueError(f"controller must be a Controller, got {self.controller!r}")
+        object.__setattr__(self, "speed_mode", SpeedMode.parse(self.speed_mode, "speed mode"))
+        object.__setattr__(
+            self, "control_mode", ControlMode.parse(self.control_mode, "control mode")
+        )
         if (
-            int(self.control_period_steps) != self.control_period_steps
+            isinstance(self.control_period_steps, bool)
+            or int(self.control_period_steps) != self.control_period_steps
             or self.control_period_steps < 1
         ):
             raise ValueError("control_period_steps must be a whole number >= 1")
-        if self.control_mode == "continuous" and self.control_period_steps != 1:
+        if self.control_mode is ControlMode.CONTINUOUS and self.control_period_steps != 1:
             raise ValueError(
                 "continuous control has no control period: use control_mode "
                 "'sampled' for a slower controller"
             )
         if not (self.dt_s > 0 and np.isfinite(self.dt_s)):
             raise ValueError(f"dt_s = {self.dt_s} must be a positive number of seconds")
+        self.command_filter.check_step(self.dt_s)
+
+    @property
+    def control_period_s(self) -> float:
+        """time between two evaluations of the controller [s] (the step when continuous)"""
+        return self.control_period_steps * self.dt_s
+
+    # -- gains -------------------------------------------------------------------------------
+    def gain_names(self) -> tuple[str, ...]:
+        """Every gain of the loop, in the order of the run's gain vector."""
+        return (*self.controller.gains.names(), *FILTER_GAINS, *AUTOTHROTTLE_GAINS)
+
+    def gain_vector(self) -> np.ndarray:
+        """The loop's gains as the compiled run takes them (``gain_names`` order)."""
+        return np.concatenate(
+            [
+                self.controller.gains.vector(),
+                self.command_filter.vector(),
+                self.autothrottle.vector(),
+            ]
+        )
+
+    def gains(self) -> dict[str, float]:
+        """gain name -> value."""
+        return dict(zip(self.gain_names(), self.gain_vector().tolist(), strict=True))
+
+    def with_gains(self, values) -> ClosedLoopConfig:
+        """A copy with some gains replaced ({name: value}); unknown names are an error that
+        lists the loop's gains, out-of-range values an error naming the gain."""
+        values = dict(values)
+        unknown = [k for k in values if k not in self.gain_names()]
+        if unknown:
+            raise ValueError(
+                f"unknown gain(s) {', '.join(unknown)} for controller "
+                f"{self.controller.name!r}; accepted: {', '.join(self.gain_names())}"
+            )
+        ctrl = {k: v for k, v in values.items() if k in self.controller.gains.names()}
+        filt = {k[len("filter_") :]: v for k, v in values.items() if k in FILTER_GAINS}
+        thr = {k[len("autothrottle_") :]: v for k, v in values.items() if k in AUTOTHROTTLE_GAINS}
+        return replace(
+            self,
+            controller=self.controller.with_gains(**ctrl),
+            command_filter=self.command_filter.updated(filt),
+            autothrottle=self.autothrottle.updated(thr),
+        )
+
+    def with_gain_vector(self, vector) -> ClosedLoopConfig:
+        """A copy with every gain from a vector in ``gain_names`` order (checked)."""
+        vector = np.asarray(vector, dtype=float).ravel()
+        if vector.size != len(self.gain_names()):
+            raise ValueError(f"need {len(self.gain_names())} gains, got {vector.size}")
+        return self.with_gains(dict(zip(self.gain_names(), vector.tolist(), strict=True)))
+
+    def structure(self) -> ClosedLoopConfig:
+        """This config with every gain at its default: the key of the compiled function."""
+        return replace(
+            self,
+            controller=self.controller.structure(),
+            command_filter=CommandFilter(),
+            autothrottle=Autothrottle(),
+        )
+
+    def output_names(self) -> tuple[str, ...]:
+        """Per-step outputs of the compiled step, in order."""
+        return (*LOOP_OUTPUTS, *self.controller.diagnostic_names)
 
 
 PLANT_PARAM_NAMES = (
@@ -107,6 +183,12 @@ PLANT_PARAM_NAMES = (
     "ixz_slug_ft2",
     "xcg",
 )
+"""the truth's parameters a run can perturb, in the order of the run's plant parameters"""
+
+
+def nominal_plant_params() -> tuple:
+    p = f16_params(inertia_constants="exact")
+    return tuple(float(getattr(p, n)) for n in PLANT_PARAM_NAMES)
 
 
 @dataclass(frozen=True)
@@ -114,7 +196,11 @@ class RunParams:
     """Numbers of one run that are inputs of the compiled function."""
 
     v_ref_fps: float
+    """airspeed reference of the autothrottle [ft/s]"""
     throttle_trim: float
+    """trim throttle (0..1)"""
+    gains: tuple
+    """every gain of the loop (``ClosedLoopConfig.gain_names`` order)"""
     moment_factors: tuple = (0.0,) * 13
     """13 relative errors of the controller's moment model (Table 1 order)"""
     plant_params: tuple = ()
@@ -127,8 +213,8 @@ class RunParams:
     def __post_init__(self) -> None:
         for name, want in (
             ("moment_factors", (13,)),
-            ("plant_params", (0, 6)),
-            ("effectiveness", (3,)),
+            ("plant_params", (0, len(PLANT_PARAM_NAMES))),
+            ("effectiveness", (N_SURFACES,)),
         ):
             got = len(getattr(self, name))
             if got not in want:
@@ -137,44 +223,57 @@ class RunParams:
                 )
 
     def vector(self) -> np.ndarray:
-        """The params input of the compiled run (layout ``PARAM_SLICES``)."""
+        """The params input of the compiled run (layout ``param_slices``)."""
         plant = self.plant_params or nominal_plant_params()
-        vec = np.concatenate(
+        return np.concatenate(
             [
                 [self.v_ref_fps, self.throttle_trim],
                 self.moment_factors,
                 plant,
                 [self.actuator_tau_s],
                 self.effectiveness,
+                self.gains,
             ]
         ).astype(float)
-        assert vec.size == N_RUN_PARAMS
-        return vec
 
 
-def _param_slices() -> dict[str, slice]:
+def _slices(sizes) -> dict[str, slice]:
     out, i = {}, 0
-    for name, n in (
-        ("v_ref", 1),
-        ("throttle_trim", 1),
-        ("moment_factors", 13),
-        ("plant_params", len(PLANT_PARAM_NAMES)),
-        ("actuator_tau", 1),
-        ("effectiveness", 3),
-    ):
+    for name, n in sizes:
         out[name] = slice(i, i + n)
         i += n
     return out
 
 
-PARAM_SLICES = _param_slices()
-"""where each run parameter sits in the params input of the compiled run"""
-N_RUN_PARAMS = max(sl.stop for sl in PARAM_SLICES.values())
+PARAM_SLICES = _slices(
+    (
+        ("v_ref", 1),
+        ("throttle_trim", 1),
+        ("moment_factors", 13),
+        ("plant_params", len(PLANT_PARAM_NAMES)),
+        ("actuator_tau", 1),
+        ("effectiveness", N_SURFACES),
+    )
+)
+"""where each run parameter but the gains sits in the params input of the compiled run"""
+N_FIXED_PARAMS = max(sl.stop for sl in PARAM_SLICES.values())
+"""run parameters before the gains"""
 
 
-def nominal_plant_params() -> tuple:
-    p = f16_params(inertia_constants="exact")
-    return tuple(float(getattr(p, n)) for n in PLANT_PARAM_NAMES)
+def param_slices(cfg: ClosedLoopConfig) -> dict[str, slice]:
+    """``PARAM_SLICES`` plus ``"gains"``: the layout of a config's params input."""
+    n = len(cfg.gain_names())
+    return {**PARAM_SLICES, "gains": slice(N_FIXED_PARAMS, N_FIXED_PARAMS + n)}
+
+
+def n_run_params(cfg: ClosedLoopConfig) -> int:
+    """Size of the params input of a config's compiled run."""
+    return N_FIXED_PARAMS + len(cfg.gain_names())
+
+
+N_FILTER_COEFFS = 2 * (N_FILTER // N_CHANNELS) ** 2 + 2 * (N_FILTER // N_CHANNELS)
+"""the discretised filter (Phi, Gamma) over half a step and a whole step, appended to the step's
+params by the run (computed once per run from the filter's gains)"""
 
 
 @dataclass(frozen=True)
@@ -184,8 +283,10 @@ class Layout:
     plant: slice
     actuators: slice
     filter: slice
-    weights: slice
+    controller: slice
+    """the controller's internal state (network weights, integrators, ...)"""
     integral: slice
+    """autothrottle integral"""
     u_last: slice
     throttle_held: slice
     phase: slice
@@ -194,39 +295,33 @@ class Layout:
 
     @staticmethod
     def of(cfg: ClosedLoopConfig) -> Layout:
-        n_act = 3 if cfg.actuators is not None else 0
-        n_w = cfg.adaptive.n_weights if cfg.controller == "adaptive" else 0
-        sizes = [
-            ("plant", NX),
-            ("actuators", n_act),
-            ("filter", 9),
-            ("weights", n_w),
-            ("integral", 1),
-            ("u_last", 3),
-            ("throttle_held", 1),
-            ("phase", 1),
-        ]
-        out, i = {}, 0
-        for name, n in sizes:
-            out[name] = slice(i, i + n)
-            i += n
-        return Layout(size=i, **out)
+        sl = _slices(
+            (
+                ("plant", NX),
+                ("actuators", N_SURFACES if cfg.actuators is not None else 0),
+                ("filter", N_FILTER),
+                ("controller", cfg.controller.state_size()),
+                ("integral", 1),
+                ("u_last", N_SURFACES),
+                ("throttle_held", 1),
+                ("phase", 1),
+            )
+        )
+        return Layout(size=sl["phase"].stop, **sl)
 
 
-OUTPUT_NAMES = (
+LOOP_OUTPUTS = (
     "de_cmd",
     "da_cmd",
     "dr_cmd",
     "throttle",
-    "lyapunov",
-    "weight_norm",
     "det_g1",
     "g2_ratio",
     "alpha_dot",
     "beta_dot",
     "phi_dot",
 )
-"""per-step outputs of the compiled step, in order"""
+"""per-step outputs every loop has (the controller's diagnostics follow)"""
 
 
 def _hadamard_ratio(m):
@@ -240,49 +335,80 @@ class _Model:
 
     def __init__(self, cfg: ClosedLoopConfig, params):
         self.cfg = cfg
+        sl = param_slices(cfg)
         base = f16_params(inertia_constants="exact")
         self.model = F16(aero=cfg.model_aero, atmosphere=cfg.atmosphere, params=base)
-        plant_params = params[PARAM_SLICES["plant_params"]]
+        plant_params = params[sl["plant_params"]]
         truth_params = replace(
             base, **{n: plant_params[i] for i, n in enumerate(PLANT_PARAM_NAMES)}
         )
         self.truth = F16(aero=cfg.plant_aero, atmosphere=cfg.atmosphere, params=truth_params)
-        self.v_ref = params[PARAM_SLICES["v_ref"]]
-        self.throttle_trim = params[PARAM_SLICES["throttle_trim"]]
-        self.factors = params[PARAM_SLICES["moment_factors"]]
-        self.tau = params[PARAM_SLICES["actuator_tau"]]
-        self.eff = params[PARAM_SLICES["effectiveness"]]
+        self.v_ref = params[sl["v_ref"]]
+        self.throttle_trim = params[sl["throttle_trim"]]
+        self.factors = params[sl["moment_factors"]]
+        self.tau = params[sl["actuator_tau"]]
+        self.eff = params[sl["effectiveness"]]
+        gains = params[sl["gains"]]
+        n_ctrl = len(cfg.controller.gains.names())
+        self.ctrl_gains = type(cfg.controller.gains).symbolic(gains[:n_ctrl])
+        self.filter_gains = gains[n_ctrl : n_ctrl + len(FILTER_GAINS)]
+        self.throttle_gains = Autothrottle.symbolic(gains[n_ctrl + len(FILTER_GAINS) :])
 
 
-def _control(m: _Model, x, ref, weights, integral, u_last):
-    """Surface command, throttle, weight rates, integral rate and diagnostics at one instant."""
+def _control(m: _Model, x, ref, cstate, integral, u_last):
+    """(surface command, throttle, controller output, integral rate, diagnostics) at an instant."""
     cfg = m.cfg
     # The controller knows the engine model: thrust from the measured power state.
     thrust = m.model.thrust(x)
-    factors = m.factors
-    w_dot = ca.SX(0, 1)
-    if cfg.controller == "two-timescale":
-        u, z1, z2, split = two_timescale_law(m.model, x, thrust, ref, cfg.gains, factors)
-        lyap = 0.5 * (ca.sumsqr(z1) + ca.sumsqr(z2))
-        zhat = ca.SX(0.0)
-    else:
-        terms = backstepping_terms(m.model, x, thrust, ref, cfg.gains, factors)
-        split = terms.split
-        lyap = lyapunov_v1(terms)
-        if cfg.controller == "backstepping":
-            u = backstepping_law(terms, cfg.gains)
-            zhat = ca.SX(0.0)
-        else:
-            u, w_dot, zhat, _ = adaptive_law(terms, weights, cfg.adaptive, cfg.gains.k2, u_last)
+    ctx = ControlContext(
+        model=m.model,
+        x=x,
+        thrust=thrust,
+        ref=Reference(*ref),
+        moment_factors=m.factors,
+        u_prev=u_last,
+        period_s=cfg.control_period_s,
+    )
+    out = cfg.controller.law(ctx, cstate, m.ctrl_gains)
+    out = _checked(cfg.controller, out)
+    u = out.u
     if cfg.clip_surfaces:
         lim = surface_limits_rad()
-        u = ca.vertcat(*[ca.fmin(ca.fmax(u[i], -lim[i]), lim[i]) for i in range(3)])
-    if cfg.speed_mode == "autothrottle":
-        throttle, int_dot = cfg.autothrottle.law(m.v_ref, x[X.VT], integral, m.throttle_trim)
+        u = ca.vertcat(*[ca.fmin(ca.fmax(u[i], -lim[i]), lim[i]) for i in range(N_SURFACES)])
+    if cfg.speed_mode is SpeedMode.AUTOTHROTTLE:
+        throttle, int_dot = autothrottle_law(
+            m.throttle_gains, m.v_ref, x[X.VT], integral, m.throttle_trim
+        )
     else:
         throttle, int_dot = m.throttle_trim, ca.SX(0.0)
-    diag = ca.vertcat(lyap, zhat, ca.det(split.g1), _hadamard_ratio(split.g2))
-    return u, throttle, w_dot, int_dot, diag
+    # Lemma 1 and Assumption 6 monitors: the model's g1 and (modeled) g2 at the measured state.
+    split = split_terms(m.model, x, thrust, m.factors)
+    diag = ca.vertcat(
+        ca.det(split.g1),
+        _hadamard_ratio(split.g2),
+        *[out.diagnostics[n] for n in cfg.controller.diagnostic_names],
+    )
+    return u, throttle, out, int_dot, diag
+
+
+def _checked(ctrl: Controller, out: ControlOutput) -> ControlOutput:
+    """The law's output with its shapes checked against the controller's declarations."""
+    name = ctrl.name
+    if not hasattr(out.u, "shape") or tuple(out.u.shape) != (N_SURFACES, 1):
+        raise ValueError(f"controller {name!r}: law must return u of shape 3x1")
+    rate = out.state_rate if out.state_rate is not None else ca.SX(0, 1)
+    if rate.numel() != ctrl.state_size():
+        raise ValueError(
+            f"controller {name!r}: state_rate has {rate.numel()} entries, "
+            f"state_size() is {ctrl.state_size()}"
+        )
+    diags = out.diagnostics or {}
+    if set(diags) != set(ctrl.diagnostic_names):
+        raise ValueError(
+            f"controller {name!r}: law reports diagnostics {sorted(diags)}, "
+            f"declared {list(ctrl.diagnostic_names)}"
+        )
+    return replace(out, state_rate=ca.reshape(rate, rate.numel(), 1), diagnostics=diags)
 
 
 def _plant_rates(m: _Model, x, act, u_cmd, throttle):
@@ -296,26 +422,47 @@ def _plant_rates(m: _Model, x, act, u_cmd, throttle):
         act_dot = ca.SX(0, 1)
     u_plant = ca.vertcat(throttle, m.eff[0] * surf[0], m.eff[1] * surf[1], m.eff[2] * surf[2])
     xdot = state_derivative(x, u_plant, m.truth)
-    if cfg.speed_mode == "frozen_v":
+    if cfg.speed_mode is SpeedMode.FROZEN_V:
         xdot[X.VT] = 0.0
     return xdot, act_dot
 
 
+def filter_coefficients(cfg: ClosedLoopConfig, params):
+    """The filter's (Phi, Gamma) over dt/2 and dt from the gains in ``params``, flattened
+    (the tail the run appends to each step's params)."""
+    gains = params[param_slices(cfg)["gains"]]
+    n_ctrl = len(cfg.controller.gains.names())
+    omega, zeta = gains[n_ctrl], gains[n_ctrl + 1]
+    parts = []
+    for dt in (cfg.dt_s / 2, cfg.dt_s):
+        phi, gam = CommandFilter.discretize_expr(omega, zeta, dt)
+        parts += [ca.vec(phi), gam]
+    return ca.vertcat(*parts)
+
+
 def build_step(cfg: ClosedLoopConfig) -> ca.Function:
-    """``step(z, r, params) -> (z_next, outputs)``: one RK4 step of ``dt_s``."""
+    """``step(z, r, params_ext) -> (z_next, outputs)``: one RK4 step of ``dt_s``.
+
+    ``params_ext`` is the run's params followed by ``filter_coefficients`` (``run_step`` below
+    wraps this for callers that have only the params)."""
     lay = Layout.of(cfg)
     z = ca.SX.sym("z", lay.size)
-    r = ca.SX.sym("r", 3)
-    params = ca.SX.sym("params", N_RUN_PARAMS)
+    r = ca.SX.sym("r", N_CHANNELS)
+    n_p = n_run_params(cfg)
+    params_ext = ca.SX.sym("params", n_p + N_FILTER_COEFFS)
+    params = params_ext[:n_p]
+    coeffs = params_ext[n_p:]
     m = _Model(cfg, params)
     dt = cfg.dt_s
 
-    phi_h, gam_h = cfg.command_filter.discretize(dt / 2)
-    phi_f, gam_f = cfg.command_filter.discretize(dt)
-    xf = ca.reshape(z[lay.filter], 3, 3)  # column j = channel j's [x, x_dot, x_ddot]
+    k = N_FILTER // N_CHANNELS
+    phi_h, gam_h = ca.reshape(coeffs[: k * k], k, k), coeffs[k * k : k * k + k]
+    off = k * k + k
+    phi_f, gam_f = ca.reshape(coeffs[off : off + k * k], k, k), coeffs[off + k * k :]
+    xf = ca.reshape(z[lay.filter], k, N_CHANNELS)  # column j = channel j's [x, x_dot, x_ddot]
 
     def filter_at(phi, gam):
-        return ca.DM(phi) @ xf + ca.DM(gam) @ r.T
+        return phi @ xf + gam @ r.T
 
     filt = {0: xf, 1: filter_at(phi_h, gam_h), 2: filter_at(phi_f, gam_f)}
 
@@ -323,21 +470,23 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
         return (f[0, :].T, f[1, :].T, f[2, :].T)
 
     u_last = z[lay.u_last]
+    no_filter_rate = ca.SX.zeros(N_FILTER)
+    no_hold_rate = ca.SX.zeros(lay.size - lay.u_last.start)
 
     def rates(zz, stage, held=None):
         x = zz[lay.plant]
         act = zz[lay.actuators]
         if held is None:
-            u, thr, w_dot, int_dot, diag = _control(
-                m, x, ref_of(filt[stage]), zz[lay.weights], zz[lay.integral], u_last
+            u, thr, out, int_dot, diag = _control(
+                m, x, ref_of(filt[stage]), zz[lay.controller], zz[lay.integral], u_last
             )
         else:
-            u, thr, w_dot, int_dot, diag = held
+            u, thr, out, int_dot, diag = held
         xdot, act_dot = _plant_rates(m, x, act, u, thr)
-        parts = [xdot, act_dot, ca.DM.zeros(9), w_dot, int_dot, ca.DM.zeros(5)]
+        parts = [xdot, act_dot, no_filter_rate, out.state_rate, int_dot, no_hold_rate]
         return ca.vertcat(*parts), (u, thr, diag, xdot)
 
-    if cfg.control_mode == "continuous":
+    if cfg.control_mode is ControlMode.CONTINUOUS:
         k1, info = rates(z, 0)
         k2, _ = rates(z + dt / 2 * k1, 1)
         k3, _ = rates(z + dt / 2 * k2, 1)
@@ -348,57 +497,74 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
         n_hold = cfg.control_period_steps
         phase = z[lay.phase]
         sample = phase < 0.5
-        u_new, thr_new, w_dot_h, int_dot_h, diag_h = _control(
-            m, z[lay.plant], ref_of(filt[0]), z[lay.weights], z[lay.integral], u_last
+        cstate = z[lay.controller]
+        u_new, thr_new, out_h, int_dot_h, diag_h = _control(
+            m, z[lay.plant], ref_of(filt[0]), cstate, z[lay.integral], u_last
         )
         u_h = ca.if_else(sample, u_new, u_last)
         thr_h = ca.if_else(sample, thr_new, z[lay.throttle_held])
-        held = (u_h, thr_h, w_dot_h, int_dot_h, diag_h)
+        # The controller's own state is held by the loop: it has no rate inside the RK4 stages.
+        out_held = replace(out_h, state_rate=ca.SX.zeros(out_h.state_rate.shape))
+        held = (u_h, thr_h, out_held, ca.SX(0.0), diag_h)
         k1, info = rates(z, 0, held)
         k2, _ = rates(z + dt / 2 * k1, 1, held)
         k3, _ = rates(z + dt / 2 * k2, 1, held)
         k4, _ = rates(z + dt * k3, 2, held)
         z_next = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        # Weights and the integral: forward Euler over the control period, at the sample
-        # instants (theory note Sec. 4).
-        period = n_hold * dt
-        z_next[lay.weights] = z[lay.weights] + ca.if_else(
-            sample, period * w_dot_h, ca.DM.zeros(w_dot_h.shape)
-        )
+        # The controller's state and the integral: updated once per control period, at the
+        # sample instants (forward Euler unless the controller says otherwise).
+        period = cfg.control_period_s
+        if lay.controller.stop > lay.controller.start:
+            step = cfg.controller.sampled_increment(cstate, out_h, period)
+            z_next[lay.controller] = cstate + ca.if_else(sample, step, ca.SX.zeros(step.shape))
         z_next[lay.integral] = z[lay.integral] + ca.if_else(sample, period * int_dot_h, 0.0)
         z_next[lay.phase] = ca.if_else(phase + 1 >= n_hold, 0.0, phase + 1)
     u, thr, diag, xdot = info
     z_next[lay.filter] = ca.vec(filt[2])
     z_next[lay.u_last] = u
     z_next[lay.throttle_held] = thr
-    outputs = ca.vertcat(u, thr, diag, xdot[X.ALPHA], xdot[X.BETA], xdot[X.PHI])
+    # output_names(): surfaces, throttle, det_g1, g2_ratio, x1 rates, controller diagnostics
+    outputs = ca.vertcat(u, thr, diag[:2], xdot[X.ALPHA], xdot[X.BETA], xdot[X.PHI], diag[2:])
     # Common-subexpression elimination across the controller, the plant and the RK4 stages
     # (the affine split and the plant share the aero polynomials).
     both = ca.cse(ca.vertcat(z_next, outputs))
     z_next, outputs = both[: lay.size], both[lay.size :]
     return ca.Function(
         "closed_loop_step",
-        [z, r, params],
+        [z, r, params_ext],
         [z_next, outputs],
         ["z", "r", "params"],
         ["z_next", "outputs"],
     )
 
 
+def run_step(cfg: ClosedLoopConfig) -> ca.Function:
+    """``step(z, r, params) -> (z_next, outputs)`` taking the run's params alone (the filter
+    coefficients computed inside): for tests and one-step evaluations."""
+    step = build_step(cfg)
+    z = ca.SX.sym("z", step.size1_in(0))
+    r = ca.SX.sym("r", N_CHANNELS)
+    p = ca.SX.sym("params", n_run_params(cfg))
+    zn, out = step(z, r, ca.vertcat(p, filter_coefficients(cfg, p)))
+    return ca.Function(
+        "closed_loop_step_p", [z, r, p], [zn, out], ["z", "r", "params"], ["z_next", "outputs"]
+    )
+
+
 def initial_state(
     cfg: ClosedLoopConfig, x0: np.ndarray, u0_surfaces: np.ndarray, throttle0: float = 0.0
 ) -> np.ndarray:
-    """Closed-loop state at t = 0: trimmed plant, filter at rest on x1(0), initial weights."""
+    """Closed-loop state at t = 0: trimmed plant, filter at rest on x1(0), the controller's
+    initial state."""
     lay = Layout.of(cfg)
     z = np.zeros(lay.size)
     z[lay.plant] = x0
     if cfg.actuators is not None:
         z[lay.actuators] = u0_surfaces
-    xf = np.zeros((3, 3))
+    xf = np.zeros((N_FILTER // N_CHANNELS, N_CHANNELS))
     xf[0, :] = [x0[X.ALPHA], x0[X.BETA], x0[X.PHI]]
     z[lay.filter] = xf.ravel(order="F")
-    if cfg.controller == "adaptive":
-        z[lay.weights] = cfg.adaptive.initial_weights()
+    z[lay.controller] = cfg.controller.initial_state()
     z[lay.u_last] = u0_surfaces
     z[lay.throttle_held] = throttle0
     return z

@@ -1,15 +1,17 @@
 """Closed-loop simulation: trim, build (once, compiled, cached), run, check, and wrap.
 
 A whole run is one compiled CasADi function: the RK4 step of ``closed_loop.build_step`` rolled
-over time with ``mapaccum``, generated to C and compiled once per structure (controller, plant
-options, dt, number of steps), cached on disk. Everything a campaign varies is an input.
+over time with ``mapaccum``, generated to C and compiled once per structure (controller type and
+options, plant options, dt, number of steps), cached on disk. Everything a campaign varies is an
+input, the gains included: ``ClosedLoopConfig.structure()`` is the key, so configs that differ
+only in their gains share one compiled function.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import casadi as ca
@@ -21,16 +23,18 @@ from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import (
-    OUTPUT_NAMES,
     ClosedLoopConfig,
     Layout,
     RunParams,
     build_step,
+    filter_coefficients,
     initial_state,
+    n_run_params,
 )
 from flightctl.sim.compile import CompileInfo, compile_cached
 from flightctl.sim.scenario import Scenario, paper_scenario
 from flightctl.sim.trajectory import Trajectory
+from flightctl.uncertainty.modeling_error import ModelingError
 from flightctl.units import DEG_PER_RAD as DEG
 
 # Divergence thresholds: beyond these the run's numbers no longer mean anything.
@@ -43,9 +47,9 @@ MIN_ABS_DET_G1 = 1e-3
 MIN_G2_RATIO = 1e-4
 """Assumption 6: g2 is treated as singular below this Hadamard ratio"""
 ENVELOPE_MARGIN_RAD = math.radians(2.0)
+"""how far alpha/beta may leave the aero data before a run counts as diverged"""
 MAX_STEPS = 1_000_000
 """longest run accepted (memory grows with the steps: about 1 kB per step for the adaptive law)"""
-"""how far alpha/beta may leave the aero data before a run counts as diverged"""
 
 
 @dataclass(frozen=True)
@@ -78,13 +82,25 @@ def _trim_cached(cfg_key, speed, alt):
     return res
 
 
+def _factors(modeling_error) -> tuple[float, ...]:
+    if modeling_error is None:
+        return (0.0,) * 13
+    if not isinstance(modeling_error, ModelingError):
+        raise TypeError(
+            "modeling_error must be a flightctl ModelingError (e.g. "
+            "flightctl.uncertainty.modeling_error.paper()) or None"
+        )
+    return modeling_error.e
+
+
 def setup_run(
     cfg: ClosedLoopConfig,
     scenario: Scenario,
-    moment_factors=(0.0,) * 13,
+    modeling_error: ModelingError | None = None,
     duration_s: float | None = None,
 ) -> RunSetup:
-    """Trim the truth at the scenario's condition and lay out the inputs of a run."""
+    """Trim the truth at the scenario's condition and lay out the inputs of a run (the gains
+    are ``cfg``'s)."""
     duration = scenario.duration_s if duration_s is None else float(duration_s)
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration {duration} s must be positive")
@@ -120,7 +136,8 @@ def setup_run(
     params = RunParams(
         v_ref_fps=scenario.speed_fps,
         throttle_trim=float(res.input[0]),
-        moment_factors=tuple(float(v) for v in moment_factors),
+        gains=tuple(cfg.gain_vector()),
+        moment_factors=_factors(modeling_error),
         actuator_tau_s=tau,
     )
     return RunSetup(
@@ -136,7 +153,7 @@ def setup_run(
 
 def _trim_key(cfg: ClosedLoopConfig) -> ClosedLoopConfig:
     # The trim depends only on the truth plant; one key for every controller.
-    return ClosedLoopConfig(plant_aero=cfg.plant_aero, atmosphere=cfg.atmosphere)
+    return ClosedLoopConfig(plant_aero=cfg.plant_aero, atmosphere=cfg.atmosphere, dt_s=cfg.dt_s)
 
 
 def _check_commands(cfg: ClosedLoopConfig, cmds: np.ndarray) -> None:
@@ -162,7 +179,9 @@ _RUNS: dict = {}
 def run_function(
     cfg: ClosedLoopConfig, steps: int, compiled: bool = True
 ) -> tuple[ca.Function, CompileInfo]:
-    """``run(z0, R[3 x steps], params) -> (Z[nz x steps], OUT[nout x steps])``, built once."""
+    """``run(z0, R[3 x steps], params) -> (Z[nz x steps], OUT[nout x steps])``, built once per
+    structure: the gains are in ``params`` (``RunParams.vector``)."""
+    cfg = cfg.structure()
     key = (cfg, steps, compiled)
     if key in _RUNS:
         fun, info = _RUNS[key]
@@ -173,8 +192,12 @@ def run_function(
         rolled = step.mapaccum("closed_loop_steps", steps)
         z0 = ca.MX.sym("z0", step.size1_in(0))
         cmds = ca.MX.sym("r", 3, steps)
-        params = ca.MX.sym("params", step.size1_in(2))
-        zs, outs = rolled(z0, cmds, ca.repmat(params, 1, steps))
+        params = ca.MX.sym("params", n_run_params(cfg))
+        # The filter's discretisation depends on its gains only: computed once per run.
+        p_sx = ca.SX.sym("p", n_run_params(cfg))
+        coeffs = ca.Function("filter_coefficients", [p_sx], [filter_coefficients(cfg, p_sx)])
+        params_ext = ca.vertcat(params, coeffs(params))
+        zs, outs = rolled(z0, cmds, ca.repmat(params_ext, 1, steps))
         return ca.Function(
             "closed_loop_run",
             [z0, cmds, params],
@@ -200,6 +223,11 @@ def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tu
     # buffers below need no copies (a DM round trip costs ~1 ms per 26,000 numbers).
     cmds = np.ascontiguousarray(setup.commands.T, dtype=float)
     params = np.ascontiguousarray(setup.params.vector())
+    if params.size != run.size1_in(2):
+        raise ValueError(
+            f"the run takes {run.size1_in(2)} parameters, the setup has {params.size}: "
+            "were the setup and the config made for different controllers?"
+        )
     zs = np.empty((n, run.size1_out(0)))
     outs = np.empty((n, run.size1_out(1)))
     t0 = time.perf_counter()
@@ -222,7 +250,7 @@ def to_trajectory(
     z_all = np.column_stack([setup.z0, zs]).T  # (n+1, nz)
     out = outs.T  # (n, nout): output k belongs to sample k
     out = np.vstack([out, out[-1:]])  # the last sample repeats the last command (held)
-    o = {name: out[:, i] for i, name in enumerate(OUTPUT_NAMES)}
+    o = {name: out[:, i] for i, name in enumerate(cfg.output_names())}
     states = z_all[:, lay.plant]
     filt = z_all[:, lay.filter].reshape(n + 1, 3, 3, order="F")  # [k, derivative, channel]
     surfaces = (
@@ -248,12 +276,11 @@ def to_trajectory(
         deflections=cut(np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])),
         surfaces=cut(surfaces),
         throttle=cut(o["throttle"]),
-        lyapunov=cut(o["lyapunov"]),
-        weight_norm=cut(o["weight_norm"]),
+        diagnostics={n: cut(o[n]) for n in cfg.controller.diagnostic_names},
         det_g1=cut(o["det_g1"]),
         g2_ratio=cut(o["g2_ratio"]),
         x1_dot=cut(np.column_stack([o["alpha_dot"], o["beta_dot"], o["phi_dot"]])),
-        controller=cfg.controller,
+        controller=cfg.controller.name,
         diverged=bad_k is not None,
         diverged_at_s=None if bad_k is None else float(time_s[bad_k]),
         reason=reason,
@@ -317,15 +344,14 @@ def _first_failure(cfg: ClosedLoopConfig, states, out, o) -> tuple[int | None, s
 def simulate(
     cfg: ClosedLoopConfig | None = None,
     scenario: Scenario | None = None,
-    moment_factors=(0.0,) * 13,
+    modeling_error: ModelingError | None = None,
     duration_s: float | None = None,
     compiled: bool = True,
 ) -> Trajectory:
-    """Fly ``scenario`` (default: the paper's) with ``cfg``; returns a ``Trajectory``."""
+    """Fly ``scenario`` (default: the paper's) with ``cfg`` (its controller and gains) and the
+    controller's moment model in error by ``modeling_error`` (None: exact); a ``Trajectory``."""
     cfg = cfg or ClosedLoopConfig()
     scenario = scenario or paper_scenario()
-    setup = setup_run(cfg, scenario, moment_factors, duration_s)
+    setup = setup_run(cfg, scenario, modeling_error, duration_s)
     zs, outs, wall = execute(cfg, setup, compiled)
-    traj = to_trajectory(cfg, setup, zs, outs)
-    traj.meta["wall_time_s"] = wall
-    return traj
+    return replace(to_trajectory(cfg, setup, zs, outs), wall_time_s=wall)

@@ -35,10 +35,8 @@ class Trajectory:
     """actual surface positions [rad] (= deflections without actuators), shape (n, 3)"""
     throttle: np.ndarray
     """throttle 0..1, shape (n,)"""
-    lyapunov: np.ndarray
-    """V1 = (|z1|^2 + |z2|^2)/2 of Eq. 34 (the measurable part of V2 for the adaptive law)"""
-    weight_norm: np.ndarray
-    """||Zhat||_F of the network weights (0 without a network)"""
+    diagnostics: dict
+    """the controller's diagnostics by name (its ``diagnostic_names``), each shape (n,)"""
     det_g1: np.ndarray
     """det g1 (Lemma 1)"""
     g2_ratio: np.ndarray
@@ -46,10 +44,23 @@ class Trajectory:
     x1_dot: np.ndarray
     """plant alpha_dot, beta_dot, phi_dot [rad/s] (for Lyapunov checks), shape (n, 3)"""
     controller: str = ""
+    """the controller's registry name"""
     diverged: bool = False
     diverged_at_s: float | None = None
     reason: str = ""
+    wall_time_s: float | None = None
+    """wall time of the compiled run [s] (None when not measured)"""
     meta: dict = field(default_factory=dict)
+
+    @property
+    def lyapunov(self) -> np.ndarray:
+        """V1 = (|z1|^2 + |z2|^2)/2 of Eq. 34 (NaN for a controller that does not report it)"""
+        return self.diagnostics.get("lyapunov_v1", np.full(len(self.time_s), np.nan))
+
+    @property
+    def weight_norm(self) -> np.ndarray:
+        """||Zhat||_F of the network weights (0 for a controller without a network)"""
+        return self.diagnostics.get("weight_norm", np.zeros(len(self.time_s)))
 
     @property
     def x1(self) -> np.ndarray:
@@ -79,8 +90,8 @@ class Trajectory:
             cols[f"{s}_cmd_deg"] = self.deflections[:, j] * DEG
             cols[f"{s}_deg"] = self.surfaces[:, j] * DEG
         cols["throttle"] = self.throttle
-        cols["lyapunov"] = self.lyapunov
-        cols["weight_norm"] = self.weight_norm
+        for name, values in self.diagnostics.items():
+            cols[name] = values
         return cols
 
     def to_csv(self, path=None) -> str:

@@ -1,0 +1,127 @@
+"""The controller interface: what the closed loop gives a control law, and what it gets back.
+
+A controller is a frozen dataclass deriving from ``Controller``. It owns
+
+* its ``name`` (the registry key) and a one-line ``description``;
+* its structural options (plain fields: network size, adaptive form, ...): they change the
+  compiled function;
+* its ``gains`` (a ``GainSet`` field): numbers that are inputs of the compiled run, so another
+  k2 needs no compilation;
+* the size and initial value of its internal state (network weights, integrators, filters),
+  which the closed loop integrates with the plant (continuous control) or advances once per
+  control period (sampled-data control, ``sampled_increment``);
+* its law ``law(ctx, state, gains) -> ControlOutput``, written in CasADi expressions;
+* the names of the diagnostics it reports (``diagnostic_names``), recorded along every run.
+
+The closed loop, the runner, the campaigns and the reports know no controller by name: they use
+only this interface and the registry (``flightctl.control.registry``).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, fields, replace
+from typing import Any, ClassVar, NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from flightctl.control.gains import GainSet
+from flightctl.model.dynamics import F16
+
+
+class Reference(NamedTuple):
+    """The command filter's outputs at one instant, each 3x1 over (alpha, beta, phi)."""
+
+    x1d: Any
+    """filtered reference [rad]"""
+    x1d_dot: Any
+    """its rate [rad/s]"""
+    x1d_ddot: Any
+    """its second derivative [rad/s^2]"""
+
+
+@dataclass(frozen=True)
+class ControlContext:
+    """Everything a control law may read at one instant (CasADi SX expressions)."""
+
+    model: F16
+    """the controller's model of the aircraft (its aero before the modeling error)"""
+    x: Any
+    """measured plant state (13, Stevens & Lewis order, ``flightctl.model.state.X``)"""
+    thrust: Any
+    """engine thrust of the model at the measured power state [lbf]"""
+    ref: Reference
+    """filtered reference and its derivatives"""
+    moment_factors: Any
+    """the 13 relative errors of the model's moment coefficients (Table 1 order)"""
+    u_prev: Any
+    """the surface command [de, da, dr] applied over the previous step [rad]"""
+    period_s: float
+    """the control period [s]: the RK4 step for continuous control"""
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """What a control law returns."""
+
+    u: Any
+    """surface command [de, da, dr] [rad], 3x1, before the closed loop's position clip"""
+    state_rate: Any = None
+    """d/dt of the controller's internal state (``state_size()`` x 1); None without state"""
+    diagnostics: dict | None = None
+    """name -> scalar expression, exactly the controller's ``diagnostic_names``"""
+    state_step: Any = None
+    """optional: the state's change over one control period under sampled-data control, when
+    the law can form it more cheaply or more stably than ``period_s * state_rate``"""
+
+
+class Controller(ABC):
+    """Base of every controller (subclasses are frozen dataclasses with a ``gains`` field)."""
+
+    name: ClassVar[str]
+    """registry key, used at the CLI, in specs and in reports"""
+    description: ClassVar[str] = ""
+    """one line for help texts and reports"""
+    diagnostic_names: ClassVar[tuple[str, ...]] = ()
+    """names of the scalar diagnostics the law reports, recorded along every run"""
+    gains: GainSet
+
+    def state_size(self) -> int:
+        """Number of internal states (0: a static law)."""
+        return 0
+
+    def initial_state(self) -> np.ndarray:
+        """Internal state at t = 0."""
+        return np.zeros(self.state_size())
+
+    @abstractmethod
+    def law(self, ctx: ControlContext, state, gains) -> ControlOutput:
+        """The law at one instant: ``state`` is the internal state (SX), ``gains`` a gain set of
+        the controller's type holding SX expressions (``type(self.gains).symbolic``)."""
+
+    def sampled_increment(self, state, out: ControlOutput, period_s: float):
+        """Change of the internal state from one control sample to the next, for sampled-data
+        control: ``out.state_step`` if the law gave one, else forward Euler over the period."""
+        if out.state_step is not None:
+            return out.state_step
+        return period_s * out.state_rate
+
+    # -- structure and gains ------------------------------------------------------------------
+    def structure(self) -> Controller:
+        """This controller with default gains: the part that decides the compiled function."""
+        return replace(self, gains=type(self.gains)())
+
+    def with_gains(self, **values: float) -> Controller:
+        """A copy with some gains replaced (checked)."""
+        return replace(self, gains=self.gains.updated(values))
+
+    @classmethod
+    def option_names(cls) -> tuple[str, ...]:
+        """The structural options (every dataclass field but ``gains``)."""
+        return tuple(f.name for f in fields(cls) if f.name != "gains")
+
+
+def empty_state():
+    """A 0 x 1 expression, the state rate of a static law."""
+    return ca.SX(0, 1)

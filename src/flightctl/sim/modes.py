@@ -1,0 +1,25 @@
+"""Options of the closed loop: how airspeed is held and how the controller is sampled."""
+
+from __future__ import annotations
+
+from flightctl.options import Option
+
+
+class SpeedMode(Option):
+    """How the airspeed is handled (theory note Sec. 7)."""
+
+    AUTOTHROTTLE = "autothrottle"
+    """a PI autothrottle holds the scenario's airspeed (default)"""
+    FIXED_THROTTLE = "fixed_throttle"
+    """the throttle stays at its trim value (the paper's "three controls only")"""
+    FROZEN_V = "frozen_v"
+    """V_dot := 0 (Assumption 2 made exact; unphysical)"""
+
+
+class ControlMode(Option):
+    """When the controller is evaluated."""
+
+    SAMPLED = "sampled"
+    """at the start of each control period, held over it (zero-order hold); default"""
+    CONTINUOUS = "continuous"
+    """inside every RK4 stage, its internal state integrated with the plant"""
