@@ -17,11 +17,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flightctl.analysis.linearize import LinearModel, linearize
+from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.model.aero.tables import TableAero
 from flightctl.model.atmosphere import StevensLewisADC
 from flightctl.model.dynamics import F16, state_derivative
 from flightctl.model.params import f16_params
-from flightctl.model.state import INPUT_NAMES, STATE_NAMES
+from flightctl.model.state import INPUT_NAMES, STATE_NAMES, X
 
 _SRC = Path(__file__).resolve().parents[1] / "src"
 # The paper quotes alpha_trim = 2.659 deg (within 0.002 deg, as in tests/analysis/test_trim.py).
@@ -113,7 +115,7 @@ def test_derivative_json_equals_library():
 
 def test_derivative_out_of_envelope_is_flagged():
     state = list(CHECK_STATE)
-    state[1] = "0.9"  # alpha = 51.6 deg, beyond the Morelli fit (45 deg)
+    state[X.ALPHA] = "0.9"  # alpha = 51.6 deg, beyond the Morelli fit (45 deg)
     proc = run_cli("derivative", "--state", ",".join(state), "--input", *CHECK_INPUT)
     assert proc.returncode == 0, proc.stderr
     assert "alpha_dot" in proc.stdout
@@ -143,7 +145,21 @@ def test_linearize_npz_and_json(tmp_path):
     assert json.loads(procs[1].stdout)["out"] == str(js)
     assert np.allclose(np.array(record["A"]), data["A"], rtol=1e-14, atol=0)
     assert record["output_names"] == ["nz"] and record["trim"]["converged"] is True
-    assert math.degrees(record["x0"][1]) == pytest.approx(PAPER_ALPHA_DEG, abs=TOL_PAPER_ALPHA_DEG)
+    assert math.degrees(record["x0"][X.ALPHA]) == pytest.approx(
+        PAPER_ALPHA_DEG, abs=TOL_PAPER_ALPHA_DEG
+    )
+    # both files load back as the library's LinearModel, equal to the library's linearisation
+    plant = F16()
+    res = trim(plant, TrimCondition(500.0, 10_000.0))
+    for path, outputs in ((npz, ("nz", "alpha", "q")), (js, ("nz",))):
+        lin = LinearModel.load(path)
+        want = linearize(plant, res.state, res.input, output_names=outputs)
+        assert lin.meta["trim"]["converged"] is True, path.name
+        for name in ("a", "b", "c", "d", "x0", "u0"):
+            np.testing.assert_allclose(
+                getattr(lin, name), getattr(want, name), rtol=1e-12, atol=1e-12, err_msg=name
+            )
+        assert lin.output_names == outputs and lin.state_names == STATE_NAMES
 
 
 def test_failed_trim_exits_1():
@@ -171,6 +187,8 @@ BAD = {  # name -> (arguments, words the one-line message must contain)
     ),
     "xcg-high": (["trim", *PAPER, "--xcg", "1.2"], ["--xcg", "(0, 1)"]),
     "xcg-zero": (["derivative", "--xcg", "0", *_S, *_I], ["--xcg", "(0, 1)"]),
+    "xcg-nan": (["linearize", *PAPER, "--xcg", "nan"], ["--xcg", "nan", "(0, 1)"]),
+    "xcg-text": (["trim", *PAPER, "--xcg", "aft"], ["--xcg", "aft"]),
     "aero-unknown": (["trim", *PAPER, "--aero", "datcom"], ["--aero", "morelli", "tables"]),
     "atmosphere-unknown": (
         ["trim", *PAPER, "--atmosphere", "mars"],
@@ -195,7 +213,11 @@ BAD = {  # name -> (arguments, words the one-line message must contain)
         ["derivative", *_S, "--input", "0.5", "up", "0", "0"],
         ["--input", "elevator", "up"],
     ),
-    "out-suffix": (["linearize", *PAPER, "--out", "lin.mat"], ["--out", ".npz", ".json"]),
+    "out-suffix": (
+        ["linearize", *PAPER, "--out", "lin.mat"],
+        ["--out", "lin.mat", ".npz", ".json"],
+    ),
+    "out-no-suffix": (["linearize", *PAPER, "--out", "lin"], ["--out", ".npz", ".json"]),
     "outputs-unknown": (
         ["linearize", *PAPER, "--outputs", "nz,gload"],
         ["--outputs", "gload", "nz"],

@@ -29,7 +29,7 @@ _API = {
     "TrimCondition": "flightctl.analysis.trim",
     "TrimResult": "flightctl.analysis.trim",
     "US1976": "flightctl.model.atmosphere",
-    "check_assumptions": "flightctl.analysis.assumptions",
+    "check_assumptions": "flightctl.report.assumptions",
     "f16_params": "flightctl.model.params",
     "linearize": "flightctl.analysis.linearize",
     "load_scenario": "flightctl.sim.scenario",

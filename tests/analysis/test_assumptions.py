@@ -1,5 +1,6 @@
-"""Tests of the assumption checks of Lee & Kim (2001), Sec. III (``flightctl.analysis.assumptions``)
-and of ``flightctl check-assumptions``."""
+"""Tests of the assumption checks of Lee & Kim (2001), Sec. III: the pointwise functions and the
+envelope (``flightctl.analysis.assumptions``), the simulated manoeuvre (``flightctl.sim.manoeuvre``),
+the report (``flightctl.report.assumptions``) and ``flightctl check-assumptions``."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -18,15 +20,17 @@ from flightctl.analysis.assumptions import (
     EnvelopeGrid,
     assumption_function,
     check_envelope,
-    check_manoeuvre,
+    check_trajectory,
+    det_g1_closed_form,
     evaluate_points,
-    manoeuvre_plant,
     min_abs_det_g1_all_phi,
     theta_max_lemma1,
     worst_phi,
 )
 from flightctl.analysis.trim import TrimCondition, trim
-from flightctl.model.state import X
+from flightctl.model.state import U, X
+from flightctl.report.assumptions import AssumptionReport, json_safe
+from flightctl.sim.manoeuvre import check_manoeuvre, manoeuvre_plant
 
 ROOT = Path(__file__).resolve().parents[2]
 # theory.md Sec. 1: "At trim (500 ft/s, 10,000 ft): g2 ~ [[0, -30.8, 5.0], [-8.06, 0, 0],
@@ -168,16 +172,14 @@ def test_sigma_g2_positive_on_the_envelope(plant):
 
 
 def test_singular_g1_in_a_too_large_box_is_reported_not_raised(plant):
-    from flightctl.analysis.assumptions import _json_safe
-
     env = check_envelope(plant, EnvelopeGrid(step_deg=15.0, theta_max_deg=45.0, phi_deg=(0.0,)))
     assert not env.holds["lemma1"]  # beyond theta_m = 37.7 deg at alpha 45, beta 30
     assert env.min_abs_det_g1_all_phi == 0.0
     assert env.theta_m_lemma1_deg == pytest.approx(37.7, abs=0.1)
     assert env.sup_norm_g1inv > 1e12  # g1 numerically singular at the worst bank angle
     assert not env.holds["assumption5"]
-    json.dumps(_json_safe(env.to_dict()), allow_nan=False)
-    assert _json_safe({"c1": float("inf"), "x": np.float64(2.0)}) == {"c1": None, "x": 2.0}
+    json.dumps(json_safe(env.to_dict()), allow_nan=False)
+    assert json_safe({"c1": float("inf"), "x": np.float64(2.0)}) == {"c1": None, "x": 2.0}
 
 
 # ----------------------------------------------------------------------------- the manoeuvre
@@ -216,6 +218,42 @@ def test_manoeuvre_lemma1_g2_and_h1(manoeuvre):
     assert manoeuvre.max_h1u_term_ratio < 0.1
     assert manoeuvre.max_h1u_ratio > 0.5
     assert manoeuvre.holds["assumption7"]
+
+
+def test_check_trajectory_takes_any_trajectory_like_record(plant, trimmed):
+    # steady trimmed flight, written out without the simulator
+    n = 11
+    run = SimpleNamespace(
+        time_s=np.linspace(0.0, 1.0, n),
+        states=np.tile(trimmed.state, (n, 1)),
+        surfaces=np.tile(trimmed.input[[U.ELEVATOR, U.AILERON, U.RUDDER]], (n, 1)),
+        diverged=False,
+        reason="",
+    )
+    chk = check_trajectory(plant, run)
+    assert chk.samples == n and chk.duration_s == pytest.approx(1.0)
+    det = det_g1_closed_form(*trimmed.state[[X.ALPHA, X.BETA, X.PHI, X.THETA]])
+    assert chk.min_abs_det_g1 == pytest.approx(abs(det), rel=1e-12)
+    # near an equilibrium x1_dot = rest + h1 u ~ 0, so |h1 u| / |rest| ~ 1 (module docstring)
+    assert chk.max_h1u_ratio == pytest.approx(1.0, abs=0.01)
+    assert chk.holds["lemma1"] and chk.holds["assumption6"]
+    with pytest.raises(RuntimeError, match="no sample"):
+        check_trajectory(plant, SimpleNamespace(**{**vars(run), "time_s": np.zeros(0)}))
+
+
+def test_report_combines_both_sets(manoeuvre, plant):
+    env = check_envelope(plant, COARSE)
+    rep = AssumptionReport(manoeuvre=manoeuvre, envelope=env, notes=("a note",))
+    for key in ("lemma1", "assumption5", "assumption6"):
+        assert rep.holds[key] == (manoeuvre.holds[key] and env.holds[key]), key
+    assert rep.holds["assumption7"] == manoeuvre.holds["assumption7"]  # u = 0 on the grid
+    d = json.loads(json.dumps(rep.to_dict(), allow_nan=False))
+    assert d["max_c1"] == manoeuvre.max_c1 and d["paper_claim_c1"] == PAPER_CLAIM_C1
+    assert d["envelope"]["grid"]["points"] == COARSE.size()
+    assert d["all_hold"] == rep.all_hold and d["notes"] == ["a note"]
+    text = rep.to_text()
+    assert f"{manoeuvre.max_c1:.4f}" in text and f"{env.max_c1:.4f}" in text
+    assert text.endswith("Note: a note\n")
 
 
 # ----------------------------------------------------------------------------- the CLI

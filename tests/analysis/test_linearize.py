@@ -3,17 +3,19 @@ differences of the plant, and the python-control conversion."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import json
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from flightctl.analysis.linearize import linearize, outputs
+from flightctl.analysis.linearize import LinearModel, check_outputs, linearize, outputs
 from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.model.aero.tables import TableAero
 from flightctl.model.dynamics import F16
-from flightctl.model.state import INPUT_NAMES, NU, NX, STATE_NAMES, X
+from flightctl.model.state import INPUT_NAMES, NU, NX, STATE_NAMES, U, X
 
 # Central differences with step h_j = H_REL * max(1, |z_j|): truncation error h^2 |f'''| / 6 is
 # ~1e-12 for these smooth functions, round-off is eps * |f| / h ~ 2.2e-16 * 500 / 1e-6 ~ 1e-7
@@ -43,7 +45,7 @@ def _plant_and_point(aero: str):
     x, u = res.state.copy(), res.input.copy()
     if aero == "tables":
         x[[X.BETA, X.P, X.R]] = (0.03, 0.05, -0.02)
-        u[2:] = (0.01, -0.015)
+        u[[U.AILERON, U.RUDDER]] = (0.01, -0.015)
     return plant, x, u
 
 
@@ -131,3 +133,79 @@ def test_to_statespace_names():
     assert list(sys.output_labels) == ["nz", "q"]
     assert np.allclose(sys.A, lin.a) and np.allclose(sys.B, lin.b)
     assert np.allclose(sys.C, lin.c) and np.allclose(sys.D, lin.d)
+
+
+# ----------------------------------------------------------------------------- save and load
+def _assert_same_model(got: LinearModel, want: LinearModel) -> None:
+    """Every field equal, exactly (arrays with shape and dtype); names the field that differs."""
+    for f in dataclasses.fields(LinearModel):
+        g, w = getattr(got, f.name), getattr(want, f.name)
+        if isinstance(w, np.ndarray):
+            assert isinstance(g, np.ndarray) and g.dtype == w.dtype, f.name
+            assert g.shape == w.shape and np.array_equal(g, w), f.name
+        else:
+            assert type(g) is type(w) and g == w, f.name
+    assert got == want
+
+
+@pytest.fixture(scope="module")
+def lin_model():
+    plant, x, u = _plant_and_point("morelli")
+    lin = linearize(plant, x, u, output_names=("nz", "alpha", "q"))
+    trim_record = {"converged": True, "residual": 1.5e-16, "condition": {"kind": "level"}}
+    return dataclasses.replace(lin, meta={"trim": trim_record})
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".json"])
+@pytest.mark.parametrize("n_outputs", [3, 0])
+def test_save_load_round_trip(tmp_path, lin_model, suffix, n_outputs):
+    lin = lin_model
+    if n_outputs == 0:
+        lin = dataclasses.replace(
+            lin, c=lin.c[:0], d=lin.d[:0], output_names=(), output_units=(), meta={}
+        )
+    path = tmp_path / f"lin{suffix}"
+    lin.save(path)
+    _assert_same_model(LinearModel.load(path), lin)
+    assert not [p.name for p in tmp_path.iterdir() if p.name != path.name]  # no temporary left
+
+
+def test_saved_files_keep_their_layout(tmp_path, lin_model):
+    """The layout that ``flightctl linearize --out`` has always written (README)."""
+    lin_model.save(tmp_path / "lin.npz")
+    lin_model.save(tmp_path / "lin.json")
+    with np.load(tmp_path / "lin.npz", allow_pickle=False) as npz:
+        assert {"A", "B", "C", "D", "x0", "u0", "state_names", "output_units"} <= set(npz.files)
+        assert np.array_equal(npz["A"], lin_model.a)
+        assert list(npz["output_names"]) == ["nz", "alpha", "q"]
+        assert json.loads(str(npz["trim"])) == lin_model.meta["trim"]
+    record = json.loads((tmp_path / "lin.json").read_text())
+    assert record["A"] == lin_model.a.tolist() and record["trim"] == lin_model.meta["trim"]
+    assert record["state_names"] == list(STATE_NAMES)
+
+
+def test_save_and_load_reject_bad_files(tmp_path, lin_model):
+    with pytest.raises(ValueError, match=r"\.npz or \.json"):
+        lin_model.save(tmp_path / "lin.mat")
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(ValueError, match="not found"):
+        LinearModel.load(tmp_path / "missing.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="junk.npz"):
+        LinearModel.load(tmp_path / "junk.npz")
+    (tmp_path / "other.json").write_text(json.dumps({"A": [[1.0]]}))
+    with pytest.raises(ValueError, match="not a linear model"):
+        LinearModel.load(tmp_path / "other.json")
+    record = lin_model.to_dict()
+    record["B"] = record["B"][:-1]
+    (tmp_path / "short.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="B has"):
+        LinearModel.load(tmp_path / "short.json")
+    with pytest.raises(ValueError, match="reserved"):
+        dataclasses.replace(lin_model, meta={"A": 1})
+
+
+def test_check_outputs_names_the_unknown_output():
+    assert check_outputs(["nz", "alpha"]) == ("nz", "alpha")
+    with pytest.raises(ValueError, match="'gload'.*nz, ny"):
+        check_outputs(["nz", "gload"])

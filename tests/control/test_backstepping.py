@@ -68,7 +68,7 @@ def test_eq29_A_equals_f2_plus_f2a_x2_minus_x2d_dot_along_the_model():
     )
     thrust = float(plant.thrust(x0))
     terms = backstepping_terms(
-        plant, ca.DM(x0), thrust, (ca.DM(x1d), ca.DM(x1d_dot), ca.DM(x1d_ddot)), gains
+        plant, ca.DM(x0), thrust, (ca.DM(x1d), ca.DM(x1d_dot), ca.DM(x1d_ddot)), gains.k1
     )
     sp = split_terms(plant, ca.DM(x0), thrust)
     x2 = ca.DM(x0[[X.P, X.Q, X.R]])

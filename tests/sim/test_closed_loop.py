@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from flightctl.analysis.affine import split_terms
-from flightctl.control.backstepping import BacksteppingGains
-from flightctl.control.neural import AdaptiveGains
+from flightctl.control.backstepping import Backstepping
+from flightctl.control.neural import Adaptive
 from flightctl.metrics.tracking import summary
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.modes import SpeedMode
 from flightctl.sim.scenario import paper_scenario
 from flightctl.sim.simulate import execute, setup_run, simulate, to_trajectory, truth_plant
 from flightctl.uncertainty.modeling_error import paper
@@ -22,7 +23,7 @@ DEG = 180.0 / math.pi
 
 @pytest.fixture(scope="module")
 def table1():
-    return paper().as_array()
+    return paper()
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,7 @@ def runs(table1):
     for ctrl in ("backstepping", "adaptive"):
         cfg = ClosedLoopConfig(controller=ctrl)
         out[ctrl, "exact"] = simulate(cfg)
-        out[ctrl, "table1"] = simulate(cfg, moment_factors=table1)
+        out[ctrl, "table1"] = simulate(cfg, modeling_error=table1)
     return out
 
 
@@ -69,8 +70,8 @@ def test_network_weights_stay_bounded(runs, case):
 
 
 def test_literal_printed_theorem2_diverges_and_is_reported(table1):
-    cfg = ClosedLoopConfig(controller="adaptive", adaptive=AdaptiveGains(form="literal"))
-    traj = simulate(cfg, moment_factors=table1)
+    cfg = ClosedLoopConfig(controller=Adaptive(form="literal"))
+    traj = simulate(cfg, modeling_error=table1)
     assert traj.diverged
     assert traj.diverged_at_s is not None and traj.diverged_at_s < 5.0
     assert "diverged at t =" in traj.reason
@@ -110,7 +111,7 @@ def test_lyapunov_v1_decreases_outside_the_residual_set():
         c_f1g = max(c_f1g, np.linalg.norm(np.asarray(sp.f1g)))
         c_h1u = max(c_h1u, np.linalg.norm(np.asarray(sp.h1) @ traj.deflections[k]))
     c_xd = np.max(np.linalg.norm(traj.reference_rates, axis=1))
-    k1, k2 = cfg.gains.k1, cfg.gains.k2
+    k1, k2 = cfg.controller.gains.k1, cfg.controller.gains.k2
     c1 = c_g1a * c_g1inv
     assert c1 < 1.0  # Assumption 5
     c2 = c_f1 + c_f1g + c_xd
@@ -234,14 +235,9 @@ def test_slower_control_rate_holds_the_command():
     [
         # R2's robust term acts in control units and is nearly a switching term (eps = 0.001):
         # it chatters with a 5 ms step; continuous control at 1 ms resolves it.
-        ClosedLoopConfig(
-            controller="adaptive",
-            control_mode="continuous",
-            dt_s=0.001,
-            adaptive=AdaptiveGains(form="R2"),
-        ),
-        ClosedLoopConfig(controller="adaptive", adaptive=AdaptiveGains(inputs="states+u")),
-        ClosedLoopConfig(gains=BacksteppingGains(include_vdot_term=True)),
+        ClosedLoopConfig(controller=Adaptive(form="R2"), control_mode="continuous", dt_s=0.001),
+        ClosedLoopConfig(controller=Adaptive(inputs="states+u")),
+        ClosedLoopConfig(controller=Backstepping(include_vdot_term=True)),
         ClosedLoopConfig(speed_mode="fixed_throttle"),
     ],
     ids=["R2", "states+u", "vdot-term", "fixed-throttle"],
@@ -252,6 +248,6 @@ def test_options_fly_the_paper_manoeuvre_with_the_exact_model(cfg):
     assert not s["diverged"], s["reason"]
     for ch, err in s["max_abs_error_deg"].items():
         assert err < TRACKING_DEG, f"{ch}: {err:.3f} deg"
-    if cfg.speed_mode == "fixed_throttle":
+    if cfg.speed_mode is SpeedMode.FIXED_THROTTLE:
         # Theory note Sec. 7: with the throttle fixed, V falls well below 500 ft/s in 20 s.
         assert traj.states[-1, X.VT] < 450.0

@@ -2,15 +2,23 @@
 
 ``A = df/dx``, ``B = df/du`` and, for named outputs, ``C = dy/dx``, ``D = dy/du``. Outputs are any
 state name or one of the derived outputs below (normal and lateral load factors).
+
+A ``LinearModel`` saves itself (``save``: ``.npz`` or ``.json``, written atomically) and loads
+back (``LinearModel.load``) with every field equal.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import io
+import json
+import zipfile
+from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from flightctl.io import write_atomic
 from flightctl.model.dynamics import F16
 from flightctl.model.state import INPUT_NAMES, INPUT_UNITS, NU, NX, STATE_NAMES, STATE_UNITS, X
 
@@ -20,17 +28,24 @@ DERIVED_OUTPUTS = {
 }
 
 
+def check_outputs(names) -> tuple[str, ...]:
+    """``names`` as a tuple, each a state name or a derived output; ``ValueError`` otherwise."""
+    names = tuple(names)
+    for name in names:
+        if name not in STATE_NAMES and name not in DERIVED_OUTPUTS:
+            raise ValueError(
+                f"unknown output {name!r}; accepted: {', '.join((*STATE_NAMES, *DERIVED_OUTPUTS))}"
+            )
+    return names
+
+
 def outputs(plant: F16, x, u, names) -> list:
     """The named outputs at (x, u) as CasADi expressions."""
     out = []
-    for name in names:
+    for name in check_outputs(names):
         if name in STATE_NAMES:
             out.append(x[STATE_NAMES.index(name)])
             continue
-        if name not in DERIVED_OUTPUTS:
-            raise ValueError(
-                f"unknown output {name!r}: use a state name or one of {', '.join(DERIVED_OUTPUTS)}"
-            )
         p = plant.params
         co = plant.coefficients(x, u)
         qbar = plant.air_data(x[X.VT], x[X.ALT]).qbar
@@ -41,22 +56,69 @@ def outputs(plant: F16, x, u, names) -> list:
     return out
 
 
-@dataclass(frozen=True)
+FILE_SUFFIXES = (".npz", ".json")
+"""the file formats of ``LinearModel.save`` / ``LinearModel.load``, by suffix"""
+_ARRAYS = {"a": "A", "b": "B", "c": "C", "d": "D", "x0": "x0", "u0": "u0"}
+"""array fields -> their key in the files"""
+_NAMES = (
+    "state_names",
+    "state_units",
+    "input_names",
+    "input_units",
+    "output_names",
+    "output_units",
+)
+_RESERVED = {*_ARRAYS.values(), *_NAMES, "file", "allow_pickle"}
+"""keys a ``meta`` record may not take (the files' own, and ``numpy.savez``'s arguments)"""
+
+
+def file_format(path: str | Path) -> str:
+    """``"npz"`` or ``"json"`` from the suffix of ``path``; ``ValueError`` for any other."""
+    suffix = Path(path).suffix
+    if suffix.lower() not in FILE_SUFFIXES:
+        found = f"not {suffix!r}" if suffix else "it has no suffix"
+        raise ValueError(
+            f"{path}: a LinearModel file must end in {' or '.join(FILE_SUFFIXES)} ({found})"
+        )
+    return suffix[1:].lower()
+
+
+@dataclass(frozen=True, eq=False)
 class LinearModel:
-    """x_dot = A dx + B du, y = C dx + D du about (x0, u0)."""
+    """x_dot = A dx + B du, y = C dx + D du about (x0, u0); dx = x - x0, du = u - u0."""
 
     a: np.ndarray
+    """A = df/dx, (n_states, n_states), package units (per state's unit, per second)"""
     b: np.ndarray
+    """B = df/du, (n_states, n_inputs)"""
     c: np.ndarray
+    """C = dy/dx, (n_outputs, n_states)"""
     d: np.ndarray
+    """D = dy/du, (n_outputs, n_inputs)"""
     x0: np.ndarray
+    """state of the operating point, (n_states,), Stevens & Lewis order and units"""
     u0: np.ndarray
+    """input of the operating point, (n_inputs,): throttle 0..1, surfaces [rad]"""
     state_names: tuple = STATE_NAMES
+    """names of the states, in the order of the rows of A"""
     state_units: tuple = STATE_UNITS
+    """unit of each state"""
     input_names: tuple = INPUT_NAMES
+    """names of the inputs, in the order of the columns of B"""
     input_units: tuple = INPUT_UNITS
+    """unit of each input"""
     output_names: tuple = ()
+    """names of the outputs, in the order of the rows of C"""
     output_units: tuple = ()
+    """unit of each output"""
+    meta: dict = field(default_factory=dict)
+    """JSON-ready records saved beside the matrices (e.g. ``{"trim": ...}``); keys must not be
+    those of the matrices and names (``A``, ``state_names``, ...)"""
+
+    def __post_init__(self) -> None:
+        clash = set(self.meta) & _RESERVED
+        if clash:
+            raise ValueError(f"meta: key {sorted(clash)[0]!r} is reserved for the linear model")
 
     def to_statespace(self):
         """A python-control ``StateSpace``.
@@ -79,21 +141,92 @@ class LinearModel:
         )
 
     def to_dict(self) -> dict:
-        """JSON-ready dictionary (lists of floats)."""
-        return {
-            "A": self.a.tolist(),
-            "B": self.b.tolist(),
-            "C": self.c.tolist(),
-            "D": self.d.tolist(),
-            "x0": self.x0.tolist(),
-            "u0": self.u0.tolist(),
-            "state_names": list(self.state_names),
-            "state_units": list(self.state_units),
-            "input_names": list(self.input_names),
-            "input_units": list(self.input_units),
-            "output_names": list(self.output_names),
-            "output_units": list(self.output_units),
-        }
+        """JSON-ready dictionary (lists of floats); the ``meta`` records at the top level."""
+        out = {key: getattr(self, f).tolist() for f, key in _ARRAYS.items()}
+        out.update({n: list(getattr(self, n)) for n in _NAMES})
+        out.update(self.meta)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "linear model") -> LinearModel:
+        """The inverse of ``to_dict``: keys other than the matrices and names become ``meta``."""
+        missing = [k for k in (*_ARRAYS.values(), *_NAMES) if k not in data]
+        if missing:
+            raise ValueError(f"{source}: not a linear model (no {missing[0]!r})")
+        names = {n: tuple(str(v) for v in data[n]) for n in _NAMES}
+        for kind in ("state", "input", "output"):
+            if len(names[f"{kind}_units"]) != len(names[f"{kind}_names"]):
+                raise ValueError(f"{source}: {kind}_units and {kind}_names differ in length")
+        ns, ni, no = (len(names[k]) for k in ("state_names", "input_names", "output_names"))
+        shapes = {"a": (ns, ns), "b": (ns, ni), "c": (no, ns), "d": (no, ni), "x0": (ns,)}
+        shapes["u0"] = (ni,)
+        arrays = {}
+        for f, key in _ARRAYS.items():
+            a = np.asarray(data[key], dtype=float)
+            if a.size != int(np.prod(shapes[f])):
+                raise ValueError(
+                    f"{source}: {key} has {a.size} numbers, expected the shape {shapes[f]} "
+                    "of the names"
+                )
+            arrays[f] = a.reshape(shapes[f])
+        meta = {k: v for k, v in data.items() if k not in _RESERVED}
+        return cls(**arrays, **names, meta=meta)
+
+    def save(self, path: str | Path) -> None:
+        """Write the model to ``path``, atomically: ``.npz`` (arrays ``A B C D x0 u0``, the names
+        and units as string arrays, each ``meta`` record as a JSON string) or ``.json``
+        (``to_dict``)."""
+        if file_format(path) == "json":
+            write_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+            return
+        arrays = {key: getattr(self, f) for f, key in _ARRAYS.items()}
+        arrays.update({n: np.array(getattr(self, n), dtype=str) for n in _NAMES})
+        arrays.update({k: np.array(json.dumps(v, allow_nan=False)) for k, v in self.meta.items()})
+        buf = io.BytesIO()
+        np.savez(buf, allow_pickle=False, **arrays)
+        write_atomic(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: str | Path) -> LinearModel:
+        """A model written by ``save`` (or by ``flightctl linearize --out``)."""
+        path = Path(path)
+        fmt = file_format(path)
+        if not path.exists():
+            raise ValueError(f"{path}: linear model file not found")
+        if fmt == "json":
+            try:
+                data = json.loads(path.read_text(encoding="utf-8"))
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{path}: not valid JSON ({exc})") from None
+            if not isinstance(data, dict):
+                raise ValueError(f"{path}: not a linear model (expected a JSON object)")
+            return cls.from_dict(data, str(path))
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                data = {key: npz[key] for key in npz.files}
+        except (OSError, ValueError, zipfile.BadZipFile) as exc:
+            raise ValueError(f"{path}: not a readable .npz file ({exc})") from None
+        for key, v in data.items():
+            if key in _NAMES:
+                data[key] = v.tolist()
+            elif key not in _ARRAYS.values():  # a meta record, stored as a JSON string
+                data[key] = (
+                    json.loads(str(v)) if v.dtype.kind == "U" and v.ndim == 0 else v.tolist()
+                )
+        return cls.from_dict(data, str(path))
+
+    def __eq__(self, other) -> bool:
+        """Every field equal (arrays element by element, with their shapes)."""
+        if not isinstance(other, LinearModel):
+            return NotImplemented
+        return all(
+            np.array_equal(getattr(self, f.name), getattr(other, f.name))
+            if f.name in _ARRAYS
+            else getattr(self, f.name) == getattr(other, f.name)
+            for f in fields(self)
+        )
+
+    __hash__ = None  # arrays and a dict: not hashable
 
 
 def linearize(plant: F16, x0, u0, output_names=("nz",)) -> LinearModel:

@@ -1,7 +1,7 @@
 """The ``check-assumptions`` subcommand: Lemma 1 and Assumptions 5-7 of Lee & Kim (2001).
 
 Thin: parse and validate the flags (one-line ``UsageError`` naming the flag and its accepted
-range), call ``flightctl.analysis.assumptions.check_assumptions``, print text or JSON.
+range), call ``flightctl.report.assumptions.check_assumptions``, print text or JSON.
 
 Exit code: 0 whenever the checks were evaluated, whether or not every assumption holds. A
 failed assumption is a result, not an error: it is reported in the ``holds`` flags (and
@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from flightctl.analysis.assumptions import MAX_GRID_POINTS, MIN_GRID_STEP_DEG, EnvelopeGrid
 from flightctl.commands import UsageError, emit_json
 
 THETA_MAX_LIMIT_DEG = 89.0
@@ -28,8 +29,6 @@ def _number(text: str) -> float:
 
 def register(subparsers) -> None:
     """Add ``check-assumptions`` to the ``flightctl`` command line."""
-    from flightctl.analysis.assumptions import EnvelopeGrid
-
     d = EnvelopeGrid()
     p = subparsers.add_parser(
         "check-assumptions",
@@ -102,8 +101,6 @@ def _range(flag: str, pair, lo_rad: float, hi_rad: float) -> tuple[float, float]
 
 def grid_from_args(args, aero):
     """The validated ``EnvelopeGrid`` of the flags (``aero``: the controller's model)."""
-    from flightctl.analysis.assumptions import MAX_GRID_POINTS, MIN_GRID_STEP_DEG, EnvelopeGrid
-
     alpha = _range("--alpha-range-deg", args.alpha_range_deg, *aero.alpha_range_rad)
     beta = _range("--beta-range-deg", args.beta_range_deg, *aero.beta_range_rad)
     t = args.theta_max_deg
@@ -127,7 +124,9 @@ def grid_from_args(args, aero):
 
 
 def run_check_assumptions(args) -> int:
-    from flightctl.analysis.assumptions import check_assumptions
+    # Imported here, not at the top: they pull in the controllers and the simulator, which the
+    # parser (built on every start of ``flightctl``, for every subcommand) does not need.
+    from flightctl.report.assumptions import check_assumptions
     from flightctl.sim.closed_loop import ClosedLoopConfig
     from flightctl.sim.scenario import scenario as load
 

@@ -4,22 +4,35 @@ Thin: parse the flags, validate them (one-line ``UsageError`` naming the flag an
 range), call ``flightctl.analysis.trim`` / ``flightctl.model`` / ``flightctl.analysis.linearize``,
 format the answer. Units at this edge are those of the flag names; state and input values are in
 the package units (ft, ft/s, rad, rad/s, percent, throttle 0..1); text output shows angles in deg.
+The checks the library makes itself (xcg, the ``--out`` suffix) are the library's: its
+``ValueError`` becomes a ``UsageError`` naming the flag.
+
+``flightctl.analysis.trim`` is imported inside the handlers, after the flags are checked: it loads
+SciPy, which would otherwise slow every start of ``flightctl`` (the parser of every subcommand is
+built each time) and every one-line answer to bad input.
 """
 
 from __future__ import annotations
 
 import argparse
-import io
-import json
 import math
 import re
 import sys
+from dataclasses import replace
 from pathlib import Path
 
-from flightctl.commands import UsageError, emit_json, write_atomic
+import numpy as np
 
-AERO_CHOICES = ("morelli", "tables")
-ATMOSPHERE_CHOICES = ("us76", "stevens-lewis")
+from flightctl.analysis.linearize import check_outputs, file_format, linearize
+from flightctl.commands import UsageError, emit_json
+from flightctl.model.aero import AERO_MODELS, aero_model
+from flightctl.model.atmosphere import ATMOSPHERES
+from flightctl.model.dynamics import F16, state_derivative
+from flightctl.model.params import f16_params
+from flightctl.model.state import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS, U, X
+
+AERO_CHOICES = AERO_MODELS
+ATMOSPHERE_CHOICES = tuple(ATMOSPHERES)
 _ANGLES = ("alpha", "beta", "phi", "theta", "psi")
 _RATES = ("p", "q", "r")
 _SURFACES = ("elevator", "aileron", "rudder")
@@ -159,24 +172,22 @@ def _finite(name: str, value: float, accepted: str) -> float:
     return value
 
 
-def _plant(args):
-    """The F16 plant named by --aero, --atmosphere, --xcg (validated)."""
-    from flightctl.model.aero import aero_model
-    from flightctl.model.atmosphere import ATMOSPHERES
-    from flightctl.model.dynamics import F16
-    from flightctl.model.params import f16_params
+def _flag_error(exc: ValueError, field: str, flag: str) -> UsageError:
+    """The library's one-line error about ``field``, with the field's name (bare or dotted, as in
+    ``params.xcg``) replaced by the flag's, or the flag put in front when the message does not
+    name the field."""
+    text = str(exc)
+    named = re.sub(rf"(?<![-\w.])(?:\w+\.)*{re.escape(field)}(?!\w)", flag, text, count=1)
+    return UsageError(named if named != text else f"{flag}: {text}")
 
-    xcg = _finite("--xcg", args.xcg, "0 < xcg < 1 (fraction of the mean chord)")
-    if not 0.0 < xcg < 1.0:
-        raise UsageError(
-            f"--xcg = {xcg:g} is outside (0, 1): give the c.g. as a fraction of "
-            "the mean chord, e.g. 0.35"
-        )
-    return F16(
-        aero=aero_model(args.aero),
-        atmosphere=ATMOSPHERES[args.atmosphere],
-        params=f16_params(xcg=xcg),
-    )
+
+def _plant(args) -> F16:
+    """The F16 plant named by --aero, --atmosphere, --xcg (validated by the library)."""
+    try:
+        params = f16_params(xcg=args.xcg)
+    except ValueError as exc:
+        raise _flag_error(exc, "xcg", "--xcg") from None
+    return F16(aero=aero_model(args.aero), atmosphere=ATMOSPHERES[args.atmosphere], params=params)
 
 
 def _condition(args, plant):
@@ -275,8 +286,6 @@ def _condition_json(cond, args) -> dict:
 
 
 def _trim_json(result, plant, args) -> dict:
-    from flightctl.model.state import INPUT_UNITS, STATE_UNITS
-
     out = {
         "converged": bool(result.converged),
         "residual": float(result.residual),
@@ -305,8 +314,6 @@ def _trim_json(result, plant, args) -> dict:
 
 
 def _print_trim(result, plant, args) -> None:
-    from flightctl.model.state import STATE_UNITS
-
     print(f"trim: {_condition_text(result.condition, args)}")
     print(f"converged: yes (max |residual| {result.residual:.2e})")
     print("state:")
@@ -347,10 +354,6 @@ def run_trim(args) -> int:
 
 
 def run_derivative(args) -> int:
-    import numpy as np
-
-    from flightctl.model.state import INPUT_NAMES, STATE_NAMES, STATE_UNITS, X
-
     x = np.array(_vector("--state", args.state, STATE_NAMES))
     u = np.array(_vector("--input", args.input, INPUT_NAMES))
     if x[X.VT] <= 0.0:
@@ -359,8 +362,7 @@ def run_derivative(args) -> int:
             "(the equations divide by it)"
         )
     plant = _plant(args)
-    from flightctl.analysis.trim import envelope_warnings
-    from flightctl.model.dynamics import state_derivative
+    from flightctl.analysis.trim import envelope_warnings  # imports SciPy: after validation
 
     notes = envelope_warnings(plant, x, u)
     xdot = state_derivative(x, u, plant)
@@ -396,21 +398,16 @@ def run_derivative(args) -> int:
 
 
 def run_linearize(args) -> int:
-    import numpy as np
-
-    from flightctl.analysis.linearize import DERIVED_OUTPUTS, linearize
-    from flightctl.model.state import STATE_NAMES
-
     out = Path(args.out) if args.out else None
-    if out is not None and out.suffix.lower() not in (".npz", ".json"):
-        raise UsageError(f"--out {args.out}: the file must end in .npz or .json")
-    names = tuple(n.strip() for n in args.outputs.split(",") if n.strip())
-    unknown = [n for n in names if n not in STATE_NAMES and n not in DERIVED_OUTPUTS]
-    if unknown:
-        raise UsageError(
-            f"--outputs: unknown output {unknown[0]!r}; accepted: "
-            f"{', '.join((*STATE_NAMES, *DERIVED_OUTPUTS))}"
-        )
+    if out is not None:
+        try:
+            file_format(out)  # before the trim: a bad name fails at once
+        except ValueError as exc:
+            raise UsageError(f"--out {exc}") from None
+    try:
+        names = check_outputs(n.strip() for n in args.outputs.split(",") if n.strip())
+    except ValueError as exc:
+        raise UsageError(f"--outputs: {exc}") from None
     plant, _, result = _solve_trim(args)
     if not result.converged:
         if args.json:
@@ -418,31 +415,11 @@ def run_linearize(args) -> int:
         print(f"flightctl linearize: {result.message}", file=sys.stderr)
         return 1
     lin = linearize(plant, result.state, result.input, output_names=names)
-    record = lin.to_dict()
-    record["trim"] = _trim_json(result, plant, args)
+    lin = replace(lin, meta={"trim": _trim_json(result, plant, args)})
     if out is not None:
-        if out.suffix.lower() == ".json":
-            write_atomic(out, json.dumps(record, indent=1, allow_nan=False) + "\n")
-        else:
-            buf = io.BytesIO()
-            np.savez(
-                buf,
-                A=lin.a,
-                B=lin.b,
-                C=lin.c,
-                D=lin.d,
-                x0=lin.x0,
-                u0=lin.u0,
-                state_names=np.array(lin.state_names),
-                state_units=np.array(lin.state_units),
-                input_names=np.array(lin.input_names),
-                input_units=np.array(lin.input_units),
-                output_names=np.array(lin.output_names, dtype=str),
-                output_units=np.array(lin.output_units, dtype=str),
-                trim=np.array(json.dumps(record["trim"])),
-            )
-            write_atomic(out, buf.getvalue())
+        lin.save(out)
     if args.json:
+        record = lin.to_dict()
         if out is not None:
             record["out"] = str(out)
         emit_json(record)
@@ -453,13 +430,12 @@ def run_linearize(args) -> int:
 
 
 def _print_linear(lin, result, args, out) -> None:
-    import numpy as np
-
+    x, u = result.state, result.input
     print(f"linearised about the trim: {_condition_text(result.condition, args)}")
     print(
-        f"  alpha {math.degrees(result.state[1]):.4f} deg, theta "
-        f"{math.degrees(result.state[4]):.4f} deg, throttle {result.input[0]:.4f}, elevator "
-        f"{math.degrees(result.input[1]):.4f} deg (max |residual| {result.residual:.1e})"
+        f"  alpha {math.degrees(x[X.ALPHA]):.4f} deg, theta "
+        f"{math.degrees(x[X.THETA]):.4f} deg, throttle {u[U.THROTTLE]:.4f}, elevator "
+        f"{math.degrees(u[U.ELEVATOR]):.4f} deg (max |residual| {result.residual:.1e})"
     )
     for label, names, units in (
         ("states: ", lin.state_names, lin.state_units),

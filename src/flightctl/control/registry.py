@@ -13,21 +13,26 @@ the CLI or TOML are parsed into the options' types here, once).
 
 from __future__ import annotations
 
+import importlib
 import typing
 from dataclasses import fields
 
-from flightctl.control.backstepping import Backstepping
-from flightctl.control.base import Controller
-from flightctl.control.neural import Adaptive
-from flightctl.control.two_timescale import TwoTimescale
 from flightctl.options import Option
 
-_REGISTRY: dict[str, type[Controller]] = {}
+_REGISTRY: dict[str, object] = {
+    "backstepping": "flightctl.control.backstepping:Backstepping",
+    "adaptive": "flightctl.control.neural:Adaptive",
+    "two-timescale": "flightctl.control.two_timescale:TwoTimescale",
+}
+"""name -> controller class, or "module:Class" for the built-ins: listing the names (CLI help,
+spec checks) must not import CasADi, so a built-in is loaded on first use."""
 
 
-def register(cls: type[Controller], replace: bool = False) -> type[Controller]:
-    """Add ``cls`` under ``cls.name`` (usable as a class decorator); returns ``cls``."""
-    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+def register(cls, replace: bool = False):
+    """Add ``cls`` (a ``Controller`` subclass) under ``cls.name`` (usable as a class
+    decorator); returns ``cls``."""
+    base = importlib.import_module("flightctl.control.base")
+    if not (isinstance(cls, type) and issubclass(cls, base.Controller)):
         raise TypeError(f"{cls!r} is not a Controller subclass")
     name = getattr(cls, "name", None)
     if not isinstance(name, str) or not name:
@@ -48,15 +53,19 @@ def names() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
-def controller_class(name: str) -> type[Controller]:
+def controller_class(name: str):
     """The class registered as ``name``; a one-line ``ValueError`` that lists the names."""
     try:
-        return _REGISTRY[name]
+        entry = _REGISTRY[name]
     except KeyError:
         raise ValueError(f"unknown controller {name!r}: use one of {', '.join(names())}") from None
+    if isinstance(entry, str):
+        module, cls = entry.split(":")
+        entry = _REGISTRY[name] = getattr(importlib.import_module(module), cls)
+    return entry
 
 
-def _parse(cls: type[Controller], option: str, value):
+def _parse(cls, option: str, value):
     hint = typing.get_type_hints(cls)[option]
     if isinstance(hint, type) and issubclass(hint, Option):
         return hint.parse(value, f"{cls.name} option {option}")
@@ -85,7 +94,7 @@ def _parse(cls: type[Controller], option: str, value):
     return value
 
 
-def make(name: str, gains=None, **options) -> Controller:
+def make(name: str, gains=None, **options):
     """The controller ``name`` with structural ``options`` and optional gains (a mapping of
     gain name -> value, or a gain set); unknown options are an error that lists the known."""
     cls = controller_class(name)
@@ -107,7 +116,8 @@ def make(name: str, gains=None, **options) -> Controller:
 def describe() -> list[dict]:
     """name, description, gains (with unit, default, interval) and options of every controller."""
     out = []
-    for name, cls in _REGISTRY.items():
+    for name in names():
+        cls = controller_class(name)
         default = cls()
         out.append(
             {
@@ -125,7 +135,3 @@ def describe() -> list[dict]:
             }
         )
     return out
-
-
-for _cls in (Backstepping, Adaptive, TwoTimescale):
-    register(_cls)

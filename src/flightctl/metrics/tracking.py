@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flightctl.model.state import X
 from flightctl.sim.trajectory import Trajectory
 from flightctl.units import DEG_PER_RAD as DEG
 
@@ -34,7 +35,7 @@ def summary(traj: Trajectory, wall_time_s: float | None = None) -> dict:
         "steps": int(max(len(traj.time_s) - 1, 0)),
         "final_time_s": float(traj.time_s[-1]) if good else 0.0,
         "max_weight_norm": float(np.max(traj.weight_norm)) if good else None,
-        "min_speed_fps": float(np.min(traj.states[:, 0])) if good else None,
+        "min_speed_fps": float(np.min(traj.states[:, X.VT])) if good else None,
     }
     if wall_time_s is not None:
         out["wall_time_s"] = float(wall_time_s)

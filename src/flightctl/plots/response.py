@@ -1,4 +1,10 @@
-"""Time-response figures in the layout of the paper's Figs. 3 and 4 (x1 and u against time)."""
+"""Time-response figures in the layout of the paper's Figs. 3 and 4 (x1 and u against time).
+
+Headless and side-effect free: a new figure is a ``matplotlib.figure.Figure`` on its own Agg
+canvas, never a pyplot figure, so drawing and saving work without a display and the user's
+backend (and pyplot's list of open figures) is left as it was. Pass ``axes`` to draw into a
+figure of your own (pyplot, a notebook, a GUI).
+"""
 
 from __future__ import annotations
 
@@ -20,12 +26,15 @@ PANELS = (
 
 
 def _figure():
-    import matplotlib
+    """A new 3 x 2 figure on an Agg canvas (no pyplot, no backend switch)."""
+    # matplotlib takes ~0.5 s to import: loaded when a figure is drawn, not with this module
+    # (which the CLI and flightctl.report import for runs that draw nothing).
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 2, figsize=(10, 8.5), sharex=True)
+    fig = Figure(figsize=(10, 8.5))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 2, sharex=True)
     return fig, axes
 
 
@@ -69,11 +78,11 @@ def plot_response(
 
 
 def figure_png(axes) -> bytes:
-    """The figure of ``axes`` as PNG bytes (for atomic writing); closes the figure."""
-    import matplotlib.pyplot as plt
+    """The figure of ``axes`` as PNG bytes (for atomic writing).
 
+    Figures made here belong to no pyplot state and need no closing; a pyplot figure passed in
+    through ``axes`` stays open (close it with ``plt.close``)."""
     fig = np.asarray(axes).ravel()[0].figure
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
     return buf.getvalue()

@@ -13,14 +13,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from flightctl.analysis.assumptions import check_trajectory, manoeuvre_plant
+from flightctl.analysis.assumptions import check_trajectory
 from flightctl.analysis.trim import TrimCondition, trim
-from flightctl.control.neural import AdaptiveGains
+from flightctl.control.registry import make
 from flightctl.data import load
 from flightctl.io import write_atomic
 from flightctl.metrics.tracking import summary
+from flightctl.model.state import X
 from flightctl.plots.response import figure_png, plot_response
 from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.manoeuvre import manoeuvre_plant
 from flightctl.sim.scenario import paper_scenario
 from flightctl.sim.simulate import simulate, truth_plant
 from flightctl.uncertainty.modeling_error import paper, table1_comparison
@@ -36,11 +38,15 @@ TRACKING_OK_DEG = 0.5
 
 @dataclass(frozen=True)
 class Run:
+    """One flight of the reproduction: a registered controller with options, with or without
+    the Table 1 error."""
+
     key: str
     label: str
     controller: str
     error: bool
-    form: str = "R1"
+    options: tuple = ()
+    """(option, value) pairs for ``flightctl.control.registry.make``"""
 
 
 RUNS = (
@@ -55,7 +61,7 @@ RUNS = (
         "adaptive as printed (literal), Table 1 error",
         "adaptive",
         True,
-        "literal",
+        (("form", "literal"),),
     ),
 )
 
@@ -74,16 +80,16 @@ def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
     for run in RUNS:
         if progress:
             progress(f"flying {run.label}")
-        cfg = ClosedLoopConfig(
-            controller=run.controller, dt_s=dt_s, adaptive=AdaptiveGains(form=run.form)
-        )
-        traj = simulate(cfg, scen, err.as_array() if run.error else (0.0,) * 13)
+        ctrl = make(run.controller, **dict(run.options))
+        cfg = ClosedLoopConfig(controller=ctrl, dt_s=dt_s)
+        traj = simulate(cfg, scen, err if run.error else None)
         trajs[run.key] = traj
         sums[run.key] = {
             "label": run.label,
             "modeling_error": "paper" if run.error else "none",
-            "adaptive_form": run.form if run.controller == "adaptive" else None,
-            **summary(traj, traj.meta.get("wall_time_s")),
+            "options": {k: str(getattr(ctrl, k)) for k in ctrl.option_names()},
+            "gains": cfg.gains(),
+            **summary(traj, traj.wall_time_s),
         }
 
     fig3 = plot_response(
@@ -102,7 +108,7 @@ def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
         {"coefficient": r[0], "paper_percent": r[1], "ours_percent": r[2], "difference": r[3]}
         for r in rows
     ]
-    alpha_trim = float(tr.state[1] * DEG)
+    alpha_trim = float(tr.state[X.ALPHA] * DEG)
     checks = check_trajectory(manoeuvre_plant(cfg0), trajs["backstepping_exact"])
     claims = _claims(alpha_trim, sums, table1, checks)
     result = {
