@@ -9,18 +9,45 @@ from pathlib import Path
 
 from flightctl.commands import UsageError, emit_json, write_atomic
 
+# CLI flag -> controller option (a flag given for a controller without that option is an error).
+OPTION_FLAGS = {
+    "adaptive_form": ("--adaptive-form", "form"),
+    "nn_inputs": ("--nn-inputs", "inputs"),
+    "hidden": ("--hidden", "hidden"),
+    "include_vdot_term": ("--include-vdot-term", "include_vdot_term"),
+}
+
 
 def register(sub) -> None:
+    from flightctl.control.registry import names
+    from flightctl.model.aero import AERO_MODELS
+    from flightctl.sim.modes import ControlMode, SpeedMode
+
     p = sub.add_parser(
         "simulate",
-        help="fly a scenario with one of the paper's controllers",
-        description="Fly a scenario (default: the paper's Sec. V) with a "
-        "controller; the defaults are the paper's.",
+        help="fly a scenario with one controller",
+        description="Fly a scenario (default: the paper's Sec. V) with a registered "
+        "controller; the defaults are the paper's controller, gains and condition.",
     )
     p.add_argument(
         "--controller",
         default="backstepping",
-        choices=("backstepping", "adaptive", "two-timescale"),
+        choices=names(),
+        help="the controller (default: backstepping; 'flightctl controllers' lists them)",
+    )
+    p.add_argument(
+        "--gains",
+        default=None,
+        metavar="FILE.toml",
+        help="gains of the run ([gains] table; any subset of the loop's gains, the rest keep "
+        "their defaults; 'flightctl controllers' lists them)",
+    )
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a structural option of the controller (repeatable), e.g. --option hidden=20",
     )
     p.add_argument(
         "--modeling-error",
@@ -28,11 +55,16 @@ def register(sub) -> None:
         metavar="{none,paper,FILE.toml}",
         help="the controller's moment-model error (default: none)",
     )
-    p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml")
+    p.add_argument(
+        "--scenario",
+        default="paper",
+        metavar="paper|FILE.toml",
+        help="the commands and flight condition (default: the paper's Sec. V)",
+    )
     p.add_argument(
         "--plant-aero",
         default="morelli",
-        choices=("morelli", "tables"),
+        choices=AERO_MODELS,
         help="the truth's aerodynamics (the controller always uses Morelli)",
     )
     p.add_argument(
@@ -42,13 +74,15 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--speed-mode",
-        default="autothrottle",
-        choices=("autothrottle", "fixed_throttle", "frozen_v"),
+        default=SpeedMode.AUTOTHROTTLE.value,
+        choices=SpeedMode.names(),
+        help="airspeed held by a PI autothrottle (default), throttle fixed at trim, or "
+        "V_dot frozen at 0",
     )
     p.add_argument(
         "--control-mode",
-        default="sampled",
-        choices=("sampled", "continuous"),
+        default=ControlMode.SAMPLED.value,
+        choices=ControlMode.names(),
         help="controller held over each step (default) or inside every RK4 stage",
     )
     p.add_argument(
@@ -60,20 +94,22 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--adaptive-form",
-        default="R1",
+        default=None,
         choices=("R1", "R2", "literal"),
-        help="Theorem 2 as corrected (R1, default), R2, or as printed (literal)",
+        help="adaptive: Theorem 2 as corrected (R1, default), R2, or as printed (literal)",
     )
     p.add_argument(
         "--nn-inputs",
-        default="states",
+        default=None,
         choices=("states", "states+u"),
-        help="network inputs: alpha, beta, phi, p, q, r (+ previous deflections)",
+        help="adaptive: network inputs alpha, beta, phi, p, q, r (+ previous deflections)",
     )
-    p.add_argument("--hidden", type=int, default=10, help="hidden units N2 (default 10)")
+    p.add_argument("--hidden", type=int, default=None, help="adaptive: hidden units N2 (10)")
     p.add_argument(
         "--include-vdot-term",
-        action="store_true",
+        action="store_const",
+        const=True,
+        default=None,
         help="add -(dx2d/dV) V_dot to A (the paper neglects it)",
     )
     p.add_argument("--dt-s", type=float, default=0.005, help="RK4 step [s] (default 0.005)")
@@ -104,6 +140,16 @@ def register(sub) -> None:
     r.add_argument("--json", action="store_true", help="print summary.json on stdout")
     r.set_defaults(handler=_reproduce)
 
+    c = sub.add_parser(
+        "controllers",
+        help="list the registered controllers, their gains and options",
+        description="The controllers flightctl knows (the registry), each with its gains "
+        "(default, unit, admissible interval) and structural options; the loop's own gains "
+        "(command filter, autothrottle) follow.",
+    )
+    c.add_argument("--json", action="store_true", help="print the list as JSON")
+    c.set_defaults(handler=_controllers)
+
 
 def _positive(value, name: str) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
@@ -132,24 +178,61 @@ def _check_out(out) -> None:
         raise UsageError(f"--out {out} exists and is not a folder")
 
 
+def _controller_options(args) -> dict:
+    from flightctl.control.registry import controller_class
+
+    known = controller_class(args.controller).option_names()
+    options = {}
+    for attr, (flag, option) in OPTION_FLAGS.items():
+        value = getattr(args, attr)
+        if value is None:
+            continue
+        if option not in known:
+            raise UsageError(
+                f"{flag} does not apply to controller {args.controller} "
+                f"(its options: {', '.join(known) or 'none'})"
+            )
+        options[option] = value
+    for item in args.option:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"--option {item!r}: write NAME=VALUE, e.g. --option hidden=20")
+        if name not in known:
+            raise UsageError(
+                f"--option {name}: controller {args.controller} has no such option "
+                f"(its options: {', '.join(known) or 'none'})"
+            )
+        options[name] = value
+    return options
+
+
 def _config_from_args(args):
-    from flightctl.control.backstepping import BacksteppingGains
-    from flightctl.control.neural import AdaptiveGains
+    from flightctl.control.gain_file import read_gains
+    from flightctl.control.registry import make
     from flightctl.model.actuators import Actuators
     from flightctl.model.aero import aero_model
     from flightctl.sim.closed_loop import ClosedLoopConfig
 
-    return ClosedLoopConfig(
-        controller=args.controller,
+    cfg = ClosedLoopConfig(
+        controller=make(args.controller, **_controller_options(args)),
         plant_aero=aero_model(args.plant_aero),
-        adaptive=AdaptiveGains(form=args.adaptive_form, inputs=args.nn_inputs, hidden=args.hidden),
-        gains=BacksteppingGains(include_vdot_term=args.include_vdot_term),
         actuators=Actuators() if args.actuators else None,
         speed_mode=args.speed_mode,
         dt_s=args.dt_s,
         control_mode=args.control_mode,
         control_period_steps=_control_period(args),
     )
+    if args.gains is None:
+        return cfg
+    file = read_gains(args.gains)
+    if file.controller is not None and file.controller != args.controller:
+        raise UsageError(
+            f"--gains {args.gains} is for controller {file.controller}, not {args.controller}"
+        )
+    try:
+        return cfg.with_gains(file.gains)
+    except ValueError as exc:
+        raise UsageError(f"--gains {args.gains}: {exc}") from None
 
 
 def _simulate(args) -> int:
@@ -164,12 +247,14 @@ def _simulate(args) -> int:
     error = preset(args.modeling_error)
     scen = scenario(args.scenario)
     cfg = _config_from_args(args)
-    setup = setup_run(cfg, scen, error.as_array(), args.duration_s)
+    setup = setup_run(cfg, scen, error, args.duration_s)
     zs, outs, wall = execute(cfg, setup)
     traj = to_trajectory(cfg, setup, zs, outs)
     s = summary(traj, wall)
     s.update(
         {
+            "gains": cfg.gains(),
+            "options": {k: str(getattr(cfg.controller, k)) for k in cfg.controller.option_names()},
             "modeling_error": error.name,
             "scenario": scen.name,
             "plant_aero": args.plant_aero,
@@ -242,3 +327,27 @@ def _reproduce(args) -> int:
         print(f"  [{'ok' if c['holds'] else 'NO'}] {c['claim']}: {c['ours']}")
     print("  files: fig3.png fig4.png table1.json table1.md summary.json report.md")
     return 0 if all(c["holds"] for c in result["claims"]) else 1
+
+
+def _controllers(args) -> int:
+    from flightctl.control.registry import describe
+    from flightctl.sim.closed_loop import ClosedLoopConfig
+
+    loop = ClosedLoopConfig().gains()
+    listing = {
+        "controllers": describe(),
+        "loop_gains": {k: v for k, v in loop.items() if k.startswith(("filter_", "autothrottle_"))},
+    }
+    if args.json:
+        emit_json(listing)
+        return 0
+    for c in listing["controllers"]:
+        print(f"{c['name']}: {c['description']}")
+        for g, d in c["gains"].items():
+            print(f"    {g:<10} = {d['default']:<8g} [{d['unit']}] in {d['interval']}: {d['doc']}")
+        opts = ", ".join(f"{k} = {v}" for k, v in c["options"].items()) or "none"
+        print(f"    options: {opts}")
+    print("loop gains (every controller):")
+    for g, v in listing["loop_gains"].items():
+        print(f"    {g} = {v:g}")
+    return 0
