@@ -55,6 +55,7 @@ import casadi as ca
 import numpy as np
 
 from flightctl.analysis.affine import split_terms
+from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.model.dynamics import F16
 from flightctl.model.state import NX, X
 from flightctl.units import DEG_PER_RAD as DEG
@@ -445,10 +446,6 @@ def check_envelope(
 ) -> EnvelopeCheck:
     """The assumptions on ``grid`` at airspeed ``speed_fps`` and ``altitude_ft``, p = q = r = 0,
     trim power and trim thrust (level trim at that condition), u = 0."""
-    # trim imports SciPy: on first use, not with this module, which the CLI imports on every
-    # start (check-assumptions' flags show EnvelopeGrid's defaults); SciPy would triple that.
-    from flightctl.analysis.trim import TrimCondition, trim
-
     grid = grid or EnvelopeGrid()
     if grid.size() > MAX_GRID_POINTS:
         raise ValueError(

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import least_squares
 
 from flightctl.data import load
 from flightctl.model.dynamics import F16
@@ -173,6 +172,8 @@ def _bounds(plant: F16):
 
 def trim(plant: F16, condition: TrimCondition, tol: float = RESIDUAL_TOL) -> TrimResult:
     """Trim ``plant`` at ``condition``; see the module docstring."""
+    from scipy.optimize import least_squares  # SciPy costs ~0.3 s of start-up: only here
+
     lo_alt, hi_alt = plant.atmosphere.altitude_range_ft
     if not lo_alt <= condition.altitude_ft <= hi_alt:
         raise ValueError(

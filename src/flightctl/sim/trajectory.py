@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flightctl.io import write_atomic
 from flightctl.model.state import STATE_NAMES, X
 from flightctl.units import DEG_PER_RAD as DEG
 
@@ -103,8 +104,6 @@ class Trajectory:
         np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
         text = buf.getvalue()
         if path is not None:
-            from flightctl.io import write_atomic
-
             write_atomic(path, text)
         return text
 

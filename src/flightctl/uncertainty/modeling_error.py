@@ -25,16 +25,22 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
+from flightctl.analysis.affine import split_terms
 from flightctl.analysis.components import (
     ALPHA_ONLY,
     MOMENT_COEFFICIENTS,
     component_function,
     scale_moments,
 )
+from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.data import load
 from flightctl.io import read_toml
+from flightctl.model.aero.morelli import MorelliAero
+from flightctl.model.dynamics import F16
+from flightctl.model.params import f16_params
 
 CONTROL_DERIVATIVES = ("Clda", "Cldr", "Cmde", "Cnda", "Cndr")
 """control derivatives: their factors must keep ghat2 close enough to g2 (theory Sec. 6)"""
@@ -245,12 +251,8 @@ def average_errors(
     Defaults: Morelli aero, the F-16 b [ft], cbar [ft] and reference xcg [fraction of cbar].
     """
     if aero is None:
-        from flightctl.model.aero.morelli import MorelliAero
-
         aero = MorelliAero()
     if b is None or cbar is None or xcg is None:
-        from flightctl.model.params import f16_params
-
         par = f16_params()
         b = par.b_ft if b is None else b
         cbar = par.cbar_ft if cbar is None else cbar
@@ -289,13 +291,6 @@ def table1_comparison(
 def _ghat2_function():
     """``f(factors[13]) -> (ghat2^-1 g2)`` at the paper's trim (Morelli, US-1976, 500 ft/s,
     10,000 ft), compiled once per process as a CasADi SX function."""
-    import casadi as ca
-
-    from flightctl.analysis.affine import split_terms
-    from flightctl.analysis.trim import TrimCondition, trim
-    from flightctl.model.dynamics import F16
-    from flightctl.model.params import f16_params
-
     plant = F16(params=f16_params(inertia_constants="exact"))
     res = trim(plant, TrimCondition(500.0, 10000.0))
     x = ca.DM(res.state)

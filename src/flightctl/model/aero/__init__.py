@@ -2,8 +2,16 @@
 
 from flightctl.model.aero.base import AeroCoefficients, AeroModel
 from flightctl.model.aero.morelli import MorelliAero
+from flightctl.model.aero.tables import TableAero
 
-__all__ = ["AERO_MODELS", "AeroCoefficients", "AeroModel", "MorelliAero", "aero_model"]
+__all__ = [
+    "AERO_MODELS",
+    "AeroCoefficients",
+    "AeroModel",
+    "MorelliAero",
+    "TableAero",
+    "aero_model",
+]
 
 AERO_MODELS = ("morelli", "tables")
 """the names of the aero models at the CLI and in TOML (the one list of them)"""
@@ -16,7 +24,5 @@ def aero_model(name) -> AeroModel:
     if name == "morelli":
         return MorelliAero()
     if name == "tables":
-        from flightctl.model.aero.tables import TableAero
-
         return TableAero()
     raise ValueError(f"unknown aero model {name!r}: use one of {', '.join(AERO_MODELS)}")
