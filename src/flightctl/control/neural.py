@@ -102,13 +102,18 @@ def robust_term(signal, x1, x2, w, v, gains):
     return -signal * xi**2 / (ca.norm_2(signal) * xi + gains.eps)
 
 
-def weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains, scale=1.0):
+def weight_rates(
+    signal, x_nn, w, v, sigma, sigma_p, gains, scale=1.0, kappa=None, adapt_v: bool = True
+):
     """d/dt of (W, V), Eqs. 69-70 (transpose restored), flattened like the weights; times
-    ``scale`` (the control period gives the forward-Euler step with one product per weight)."""
-    w_dot = -(scale * gains.gamma_w) * (
-        (sigma - sigma_p @ (v.T @ x_nn)) @ signal.T + gains.kappa * w
-    )
-    v_dot = -(scale * gains.gamma_v) * (x_nn @ (sigma_p.T @ w @ signal).T + gains.kappa * v)
+    ``scale`` (the control period gives the forward-Euler step with one product per weight).
+    ``kappa`` overrides the gains' (0: no sigma-modification); ``adapt_v=False`` freezes V."""
+    kappa = gains.kappa if kappa is None else kappa
+    w_dot = -(scale * gains.gamma_w) * ((sigma - sigma_p @ (v.T @ x_nn)) @ signal.T + kappa * w)
+    if adapt_v:
+        v_dot = -(scale * gains.gamma_v) * (x_nn @ (sigma_p.T @ w @ signal).T + kappa * v)
+    else:
+        v_dot = ca.SX.zeros(v.shape)
     return ca.vertcat(ca.vec(w_dot), ca.vec(v_dot))
 
 
@@ -133,6 +138,15 @@ class Adaptive(Controller):
     """half-width of the uniform initial V(0)"""
     include_vdot_term: bool = False
     """add -(dx2d/dV) V_dot to A-hat (the paper neglects it, Assumption 2)"""
+    # Ablations (issue: what each part of Theorem 2 contributes); all on is the paper's law.
+    network: bool = True
+    """False: no network output and no adaptation (the weights stay at W(0), V(0))"""
+    robust_term: bool = True
+    """False: v = 0 (Eqs. 60-61 switched off)"""
+    adapt_v: bool = True
+    """False: the hidden layer V-hat frozen at V(0) (only W-hat adapts)"""
+    sigma_modification: bool = True
+    """False: kappa = 0 in the adaptive laws (69)-(70)"""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "form", AdaptiveForm.parse(self.form, "adaptive form"))
@@ -190,19 +204,35 @@ def adaptive_law(
         x0 = ca.vertcat(x0, u_prev)
     x_nn = ca.vertcat(1.0, x0)
     nu_nn, sigma, sigma_p = network(w, v, x_nn)
+    if not ctrl.network:
+        nu_nn = ca.SX.zeros(3)
     nu_c = pseudo_control(terms, gains.k2)
     if ctrl.form is AdaptiveForm.R1:
         signal = terms.z2
-        rob = robust_term(signal, terms.x1, terms.x2, w, v, gains)
+    elif ctrl.form is AdaptiveForm.R2:
+        signal = sp.g2.T @ terms.z2
+    else:
+        signal = terms.z2
+    rob = robust_term(signal, terms.x1, terms.x2, w, v, gains)
+    if not ctrl.robust_term:
+        rob = ca.SX.zeros(3)
+    if ctrl.form is AdaptiveForm.R1:
         u = solve3(sp.g2, nu_c + nu_nn + rob)
         nn_accel = nu_nn
     else:
-        signal = sp.g2.T @ terms.z2 if ctrl.form is AdaptiveForm.R2 else terms.z2
-        rob = robust_term(signal, terms.x1, terms.x2, w, v, gains)
         u = solve3(sp.g2, nu_c) + nu_nn + rob
         nn_accel = sp.g2 @ nu_nn
-    rates = weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains)
+    kappa = None if ctrl.sigma_modification else 0.0
+
+    def rates_for(scale):
+        if not ctrl.network:
+            return ca.SX.zeros(weights.numel())
+        return weight_rates(
+            signal, x_nn, w, v, sigma, sigma_p, gains, scale, kappa=kappa, adapt_v=ctrl.adapt_v
+        )
+
+    rates = rates_for(1.0)
     if period_s is not None:
-        rates = (rates, weight_rates(signal, x_nn, w, v, sigma, sigma_p, gains, period_s))
+        rates = (rates, rates_for(period_s))
     zhat = ca.sqrt(ca.sumsqr(w) + ca.sumsqr(v))
     return u, rates, zhat, nn_accel

@@ -18,6 +18,7 @@ from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.control.registry import make
 from flightctl.data import load
 from flightctl.io import write_atomic
+from flightctl.metrics.effort import match_backstepping_effort, rms_surface_rate_dps
 from flightctl.metrics.tracking import summary
 from flightctl.model.state import X
 from flightctl.plots.response import figure_png, plot_response
@@ -65,6 +66,26 @@ RUNS = (
     ),
 )
 
+ABLATIONS = (
+    Run("ablation_network_off", "adaptive, network off", "adaptive", True, (("network", False),)),
+    Run(
+        "ablation_robust_off",
+        "adaptive, robust term off",
+        "adaptive",
+        True,
+        (("robust_term", False),),
+    ),
+    Run("ablation_v_frozen", "adaptive, V-hat frozen", "adaptive", True, (("adapt_v", False),)),
+    Run(
+        "ablation_sigma_off",
+        "adaptive, sigma-modification off",
+        "adaptive",
+        True,
+        (("sigma_modification", False),),
+    ),
+)
+"""the adaptive controller with one part of Theorem 2 switched off, under the Table 1 error"""
+
 
 def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
     """Run Sec. V and write fig3.png, fig4.png, table1.json/.md, summary.json, report.md."""
@@ -77,20 +98,35 @@ def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
     if not tr.converged:
         raise RuntimeError(f"the paper's trim did not converge: {tr.message}")
     trajs, sums = {}, {}
-    for run in RUNS:
-        if progress:
-            progress(f"flying {run.label}")
-        ctrl = make(run.controller, **dict(run.options))
-        cfg = ClosedLoopConfig(controller=ctrl, dt_s=dt_s)
-        traj = simulate(cfg, scen, err if run.error else None)
-        trajs[run.key] = traj
-        sums[run.key] = {
-            "label": run.label,
-            "modeling_error": "paper" if run.error else "none",
-            "options": {k: str(getattr(ctrl, k)) for k in ctrl.option_names()},
+
+    def record(key, label, cfg, traj, error):
+        trajs[key] = traj
+        sums[key] = {
+            "label": label,
+            "modeling_error": "paper" if error else "none",
+            "options": {k: str(getattr(cfg.controller, k)) for k in cfg.controller.option_names()},
             "gains": cfg.gains(),
+            "rms_surface_rate_dps": rms_surface_rate_dps(traj),
             **summary(traj, traj.wall_time_s),
         }
+
+    for run in (*RUNS, *ABLATIONS):
+        if progress:
+            progress(f"flying {run.label}")
+        cfg = ClosedLoopConfig(controller=make(run.controller, **dict(run.options)), dt_s=dt_s)
+        record(run.key, run.label, cfg, simulate(cfg, scen, err if run.error else None), run.error)
+    if progress:
+        progress("matching backstepping's effort to the adaptive controller's")
+    target = sums["adaptive_table1"]["rms_surface_rate_dps"]
+    match = match_backstepping_effort(target, cfg0, scen, err)
+    matched_cfg = cfg0.with_gains({"k2": match.k2})
+    record(
+        "backstepping_matched_table1",
+        f"backstepping, k2 = {match.k2:.1f} (effort matched), Table 1 error",
+        matched_cfg,
+        match.trajectory,
+        True,
+    )
 
     fig3 = plot_response(
         [(trajs["backstepping_exact"], "backstepping (Sec. III)", "-")],
@@ -111,13 +147,22 @@ def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
     alpha_trim = float(tr.state[X.ALPHA] * DEG)
     checks = check_trajectory(manoeuvre_plant(cfg0), trajs["backstepping_exact"])
     claims = _claims(alpha_trim, sums, table1, checks)
+    setup = _setup_text(cfg0, trajs["adaptive_table1"], make("adaptive"))
     result = {
         "paper": "Lee & Kim, JGCD 24(4), 2001, Sec. V",
         "alpha_trim_deg": alpha_trim,
         "paper_alpha_trim_deg": PAPER_ALPHA_TRIM_DEG,
         "trim": {"state": tr.state_dict(), "input": tr.input_dict(), "residual": tr.residual},
         "dt_s": dt_s,
+        "setup": setup,
         "runs": sums,
+        "ablations": [r.key for r in ABLATIONS],
+        "effort_match": {
+            "measure": "RMS surface-command rate over the run [deg/s]",
+            "target_dps": target,
+            "k2": match.k2,
+            "effort_dps": match.effort_dps,
+        },
         "claims": claims,
         "assumptions_along_fig3": checks.to_dict(),
         "wall_time_s": time.perf_counter() - t_start,
@@ -136,9 +181,24 @@ def _max_err(s: dict) -> float:
     return max(s["max_abs_error_deg"].values())
 
 
+def _setup_text(cfg: ClosedLoopConfig, traj, adaptive) -> str:
+    """The run setup in words, read from the configuration actually flown."""
+    f = cfg.command_filter
+    mode = cfg.control_mode.value
+    return (
+        f"RK4 step {cfg.dt_s * 1e3:g} ms, controller {mode} every "
+        f"{cfg.control_period_steps} step(s); third-order command filter w = "
+        f"{f.omega_rps:g} rad/s, zeta = {f.zeta:g}; speed mode {cfg.speed_mode.value}; "
+        f"network N2 = {adaptive.hidden}, inputs {adaptive.inputs.value}, W(0) = 0, V(0) ~ "
+        f"U(-{adaptive.init_range:g}, {adaptive.init_range:g}) with seed {adaptive.seed}; "
+        f"actuators {'on' if cfg.actuators else 'off'}"
+    )
+
+
 def _claims(alpha_trim: float, sums: dict, table1: list, checks) -> list[dict]:
     bs, ad = sums["backstepping_exact"], sums["adaptive_table1"]
     bs_e, lit = sums["backstepping_table1"], sums["adaptive_literal_table1"]
+    bs_m = sums["backstepping_matched_table1"]
     worst_t1 = max(abs(r["difference"]) for r in table1)
     return [
         {
@@ -165,10 +225,25 @@ def _claims(alpha_trim: float, sums: dict, table1: list, checks) -> list[dict]:
         },
         {
             "claim": "Fig. 4: 'the performance of the system is not degraded' with the adaptive "
-            "controller",
+            "controller (judged against the exact model)",
             "ours": f"max |error| {_max_err(ad):.2f} deg with the error vs {_max_err(bs):.2f} deg "
-            f"exact ({_max_err(bs_e):.2f} deg for backstepping with the error)",
+            f"for backstepping with the exact model",
             "holds": _max_err(ad) < TRACKING_OK_DEG,
+        },
+        {
+            "claim": "the adaptive controller tracks better than the paper's backstepping "
+            "(k2 = 8) under the Table 1 error",
+            "ours": f"max |error| {_max_err(ad):.2f} vs {_max_err(bs_e):.2f} deg, at RMS surface "
+            f"rates {ad['rms_surface_rate_dps']:.2f} vs {bs_e['rms_surface_rate_dps']:.2f} deg/s",
+            "holds": _max_err(ad) < _max_err(bs_e),
+        },
+        {
+            "claim": "(fair comparison) the adaptive controller tracks better than backstepping "
+            "at equal control effort (RMS surface rate) under the Table 1 error",
+            "ours": f"max |error| adaptive {_max_err(ad):.2f} deg vs effort-matched backstepping "
+            f"(k2 = {float(bs_m['gains']['k2']):.1f}) {_max_err(bs_m):.2f} deg at "
+            f"{bs_m['rms_surface_rate_dps']:.2f} deg/s",
+            "holds": _max_err(ad) < _max_err(bs_m),
         },
         {
             "claim": "Sec. III: c1 = c_g1a c_g1^-1 stays below 0.13 (Assumption 5) along the "
@@ -178,7 +253,8 @@ def _claims(alpha_trim: float, sums: dict, table1: list, checks) -> list[dict]:
             "holds": checks.max_c1 < PAPER_C1,
         },
         {
-            "claim": "Table 1 average errors",
+            "claim": "Table 1 average errors (by construction: Chat = (1 + e) C with e = "
+            "Table1/100 reproduces the averages exactly; not evidence of anything)",
             "ours": f"largest difference {worst_t1:.2g} points",
             "holds": worst_t1 < 0.05,
         },
@@ -216,6 +292,47 @@ def _table1_md(table1: list) -> str:
     return "\n".join(lines)
 
 
+def _ablation_md(result: dict) -> list[str]:
+    runs = result["runs"]
+    keys = ["adaptive_table1", *result["ablations"], "backstepping_table1"]
+    keys.append("backstepping_matched_table1")
+    lines = [
+        "",
+        "## Ablations and the effort-matched baseline (Table 1 error)",
+        "",
+        "Control effort = RMS surface-command rate over the run. The effort-matched "
+        "backstepping has k2 raised (k1 kept) until its effort equals the adaptive "
+        "controller's.",
+        "",
+        "| run | max abs error alpha / beta / phi [deg] | RMS surface rate [deg/s] | "
+        "max weight norm |",
+        "|---|---|---:|---:|",
+    ]
+    for k in keys:
+        s = runs[k]
+        e = s["max_abs_error_deg"]
+        lines.append(
+            f"| {_cell(s['label'])} | {e['alpha']:.3f} / {e['beta']:.3f} / {e['phi']:.3f} | "
+            f"{s['rms_surface_rate_dps']:.2f} | {s['max_weight_norm']:.3f} |"
+        )
+    ad, bm = runs["adaptive_table1"], runs["backstepping_matched_table1"]
+    better = max(ad["max_abs_error_deg"].values()) < max(bm["max_abs_error_deg"].values())
+    lines += [
+        "",
+        "What this shows: "
+        + (
+            "the adaptive controller also beats backstepping at equal effort."
+            if better
+            else "at equal control effort, plain backstepping tracks better than the adaptive "
+            "controller. The network does lower the error at the paper's gains (compare "
+            "'network off'), but spending the same control effort on backstepping's k2 "
+            "lowers it more: the adaptive controller's advantage over the paper's "
+            "backstepping is mostly loop gain, not learning of the modeling error."
+        ),
+    ]
+    return lines
+
+
 def _report_md(result: dict, table1: list) -> str:
     runs = result["runs"]
     src = load("lee_kim_2001_table1").get("sources", [])
@@ -223,8 +340,7 @@ def _report_md(result: dict, table1: list) -> str:
         "# Lee & Kim (2001), Sec. V, reproduced by flightctl",
         "",
         f"Trim: alpha = {result['alpha_trim_deg']:.4f} deg (paper: 2.659 deg), Morelli aero, "
-        "xcg 0.35, US-1976 atmosphere, 500 ft/s, 10,000 ft. Step "
-        f"{result['dt_s'] * 1e3:g} ms RK4, controller sampled every step, autothrottle on.",
+        f"xcg 0.35, US-1976 atmosphere, 500 ft/s, 10,000 ft. {result['setup']}.",
         "",
         "## The paper's claims, checked",
         "",
@@ -250,6 +366,7 @@ def _report_md(result: dict, table1: list) -> str:
             f"{e['phi']:.3f} | {s['rms_error_deg']['phi']:.3f} | {d['elevator']:.2f} / "
             f"{d['aileron']:.2f} / {d['rudder']:.2f} | {s['min_speed_fps']:.1f} |"
         )
+    lines += _ablation_md(result)
     lines += [
         "",
         "## What differs from the paper, in plain words",
@@ -264,9 +381,7 @@ def _report_md(result: dict, table1: list) -> str:
         "factor; with the Table 1 error it diverges (row above), so it cannot be what produced "
         "the paper's Fig. 4.",
         "- The paper neither gives its NN inputs, N2, initial weights, command-filter "
-        "parameters nor time step; we use x_nn = [1, alpha, beta, phi, p, q, r], N2 = 10, "
-        "W(0) = 0, V(0) ~ U(-0.1, 0.1) (seed 0), a third-order filter with w = 3 rad/s, "
-        "zeta = 1, and 5 ms steps.",
+        f"parameters nor time step; the runs above used: {result['setup']}.",
         "- The paper assumes constant V (Assumption 2) while flying a 6-DOF model; we keep the "
         "full V dynamics with a PI autothrottle, so V dips during the 50-deg bank "
         f"(lowest {min(r['min_speed_fps'] for r in runs.values() if not r['diverged']):.0f} "
