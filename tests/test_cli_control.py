@@ -145,7 +145,13 @@ def test_reproduce_writes_every_file(tmp_path):
     # the one it does not: "the performance of the system is not degraded").
     assert claims["trim alpha = 2.659 deg at 500 ft/s, 10,000 ft"]
     assert claims["Fig. 3"]
-    assert claims["Table 1 average errors"]
+    assert claims["Table 1 average errors (by construction"]
+    # The fair comparison is stated, whatever it shows, with the effort-matched gain.
+    fair = [c for c in s["claims"] if c["claim"].startswith("(fair comparison)")]
+    assert len(fair) == 1 and "effort-matched backstepping (k2 = " in fair[0]["ours"]
+    assert s["effort_match"]["k2"] > 8.0
+    assert abs(s["effort_match"]["effort_dps"] - s["effort_match"]["target_dps"]) < 1e-2
+    assert "## Ablations and the effort-matched baseline" in (out / "report.md").read_text()
     assert claims["Sec. III"]  # c1 < 0.13 along the manoeuvre
     assert s["assumptions_along_fig3"]["max_c1"] < 0.13
     assert claims["(theory note) the literal printed Theorem 2 diverges with the Table 1 error"]
