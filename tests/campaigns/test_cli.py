@@ -87,7 +87,7 @@ def test_example_spec_runs_and_summarize_rebuilds(example_run, capsys):
         (
             'beta0_deg = { distribution = "normal", std = 0.3 }',
             'beta0_deg = { distribution = "normal", std = -0.3 }',
-            "negative",
+            "uncertainty.beta0_deg.std must be a number >= 0",
         ),
         (
             '# [uncertainty.moment_factors.Cmde]\n# distribution = "uniform"\n# low = -0.3',
@@ -149,6 +149,15 @@ def test_bad_flags_exit_2(example_run, tmp_path, capsys, args, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_library_field_errors_are_reported_under_the_flag(example_run, tmp_path, capsys):
+    _, spec, _ = example_run
+    out = tmp_path / "o"
+    assert main(["campaign", "run", str(spec), "--out", str(out), "--runs", "20000000"]) == 2
+    err = capsys.readouterr().err
+    assert "--runs must be an int in [1, 10000000]; got 20000000." in err, err
+    assert err.count("\n") == 1 and not out.exists()
 
 
 def test_missing_spec_and_missing_metrics(tmp_path, capsys):

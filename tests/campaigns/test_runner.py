@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from flightctl.campaigns import runner
+from flightctl.campaigns import batch, plan, runner
+from flightctl.campaigns.sampling import draw
 from flightctl.campaigns.spec import from_text
 
 pytest.importorskip("pyarrow")
@@ -45,6 +46,19 @@ def test_table_shape(ref):
         assert (out / name).exists(), name
     assert len(list((out / "chunks").glob("chunk-*.parquet"))) == 3
     assert res.chunks_computed == 3
+    assert not (out / "figures").exists()  # figures are the report layer's, on request
+
+
+def test_batch_cache_builds_each_function_once(ref):
+    spec = ref[0]
+    p = plan.prepare(spec)
+    cache = batch.BatchCache()
+    cfg, steps = p.configs["adaptive"], p.setups["adaptive"].steps
+    first = cache.get(cfg, steps, 3, 1)
+    assert cache.get(cfg, steps, 3, 1) is first and len(cache) == 1
+    batch.warm(p, 1, cache)
+    sizes = {stop - start for start, stop in p.chunks}
+    assert len(cache) == len(p.configs) * len(sizes)
 
 
 def test_two_workers_and_other_chunking_identical(ref, tmp_path):
@@ -66,16 +80,14 @@ def test_a_row_equals_a_direct_simulation(ref):
     from flightctl.sim.simulate import execute, to_trajectory
 
     spec, _, _, df = ref
-    plan = runner.prepare(spec)
-    from flightctl.campaigns.sampling import draw
-
-    cols = draw(spec, [5], plan.nominal_plant)
+    p = plan.prepare(spec)
+    cols = draw(spec, [5], p.nominal_plant)
     for c in spec.controllers:
-        _, _, _, per = runner.run_inputs(plan, c, cols)
+        _, _, _, per = batch.run_inputs(p, c, cols)
         z0, cmds, params = per[0]
-        setup = replace(plan.setups[c], z0=z0, commands=cmds, params=params)
-        zs, outs, _ = execute(plan.configs[c], setup)
-        s = summary(to_trajectory(plan.configs[c], setup, zs, outs))
+        setup = replace(p.setups[c], z0=z0, commands=cmds, params=params)
+        zs, outs, _ = execute(p.configs[c], setup)
+        s = summary(to_trajectory(p.configs[c], setup, zs, outs))
         row = df[(df["sample"] == 5) & (df["controller"] == c)].iloc[0]
         for ch in ("alpha", "beta", "phi"):
             assert row[f"max_abs_error_{ch}_deg"] == s["max_abs_error_deg"][ch], (c, ch)
@@ -208,7 +220,7 @@ def test_wilson_and_quantiles_against_direct_computation(ref):
 
 
 def test_wilson_known_values():
-    from flightctl.campaigns.results import wilson_interval
+    from flightctl.campaigns.stats import wilson_interval
 
     # k = 0: upper bound z^2 / (n + z^2).
     z = 1.959963984540054

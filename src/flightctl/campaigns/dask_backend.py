@@ -1,75 +1,70 @@
 """Dask backend: chunks as tasks on a ``LocalCluster`` or an existing cluster.
 
-Every task computes one chunk with ``runner.compute_chunk``: the worker prepares the plan once
-per process (trim, structures) and builds or loads the same compiled run function (the disk
-cache of ``flightctl.sim.compile``; a worker on another machine compiles it once). Results come
-back to the client, which writes each chunk atomically as it arrives, so the numbers and the
-files are identical to the local backend; a lost worker's task is retried by Dask, and a lost
-client continues with ``--resume``.
+Every task computes one chunk with ``batch.compute_chunk``: the worker prepares the plan once
+per process (trim, structures; ``worker_state``) and builds or loads the same compiled run
+function (the disk cache of ``flightctl.sim.compile``; a worker on another machine compiles it
+once). Results come back to the client, which writes each chunk atomically as it arrives, so the
+numbers and the files are identical to the local backend; a lost worker's task is retried by
+Dask, and a lost client continues with a resume.
 
-Requires ``dask[distributed]`` (the optional ``campaign`` extra), imported only here. Workers of
-a remote cluster need flightctl (and a C compiler, or they fall back to the CasADi VM).
+Requires ``dask[distributed]`` (the optional ``campaign`` extra), imported inside the functions
+that use it. Workers of a remote cluster need flightctl (and a C compiler, or they fall back to
+the CasADi VM).
 """
 
 from __future__ import annotations
 
-import threading
+import logging
+import uuid
 from collections.abc import Iterable, Iterator
+from functools import lru_cache
 
-_PLANS: dict = {}
-_PLAN_LOCK = threading.Lock()
+import flightctl.sim.compile as sim_compile
+from flightctl.campaigns.batch import BatchCache, compute_chunk
+from flightctl.campaigns.plan import Plan, prepare
+from flightctl.campaigns.spec import CampaignSpec
+from flightctl.optional import require
+from flightctl.sim.scenario import Scenario
+from flightctl.validation import Interval, String, check, fail
 
 
 def check_dask_args(dask_local: int | None, scheduler: str | None) -> None:
     """One-line ``ValueError`` for bad backend options or a missing dask."""
     if (dask_local is None) == (scheduler is None):
-        raise ValueError(
-            "the dask backend needs exactly one of --dask-local K or --scheduler ADDRESS"
+        fail(
+            "dask_local, scheduler",
+            "exactly one given (a local cluster, or the address of one)",
+            "both" if dask_local is not None else "neither",
         )
-    if dask_local is not None and (
-        isinstance(dask_local, bool) or not isinstance(dask_local, int) or dask_local < 1
-    ):
-        raise ValueError(f"--dask-local must be a positive number of workers, got {dask_local!r}")
-    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
-        raise ValueError("--scheduler needs an address such as tcp://10.0.0.5:8786")
-    try:
-        import dask.distributed  # noqa: F401
-    except ModuleNotFoundError:
-        raise ValueError(
-            "the dask backend needs dask[distributed] (the optional 'campaign' "
-            "extra): pip install 'flightctl[campaign]'"
-        ) from None
+    if dask_local is not None:
+        check("dask_local", dask_local, Interval(int, 1, None))
+    if scheduler is not None:
+        check("scheduler", scheduler, String(what="an address such as tcp://10.0.0.5:8786"))
+    require("dask.distributed", purpose="the dask backend")
 
 
-def _worker_plan(spec, scenario, fingerprint):
-    from flightctl.campaigns.runner import prepare
-
-    with _PLAN_LOCK:
-        plan = _PLANS.get(fingerprint)
-        if plan is None:
-            plan = prepare(spec, scenario=scenario, fingerprint=fingerprint)
-            _PLANS[fingerprint] = plan
-        return plan
+@lru_cache(maxsize=4)
+def worker_state(
+    spec: CampaignSpec, scenario: Scenario, fingerprint: str
+) -> tuple[Plan, BatchCache]:
+    """The plan and the batched functions of a campaign in this worker process: prepared on
+    the worker's first task of the campaign, reused by the next ones."""
+    return prepare(spec, scenario=scenario, fingerprint=fingerprint), BatchCache()
 
 
 def _task(spec, scenario, fingerprint, k, workers):
     """A Dask task: chunk ``k``'s columns."""
-    from flightctl.campaigns.runner import compute_chunk
-    from flightctl.sim.compile import source_digest
-
-    plan = _worker_plan(spec, scenario, fingerprint)
-    return k, compute_chunk(plan, k, workers), source_digest()
+    plan, cache = worker_state(spec, scenario, fingerprint)
+    return k, compute_chunk(plan, k, workers, cache), sim_compile.source_digest()
 
 
 def open_cluster(
     dask_local: int | None = None, scheduler: str | None = None, processes: bool = True
 ):
     """(client, cluster or None), connected before anything is written; one-line errors."""
-    import logging
-
+    check_dask_args(dask_local, scheduler)
     from dask.distributed import Client, LocalCluster
 
-    check_dask_args(dask_local, scheduler)
     if dask_local is not None:
         try:
             cluster = LocalCluster(
@@ -81,25 +76,21 @@ def open_cluster(
             )
         except Exception as exc:  # dask raises many kinds here; all mean "no cluster"
             raise RuntimeError(
-                f"--dask-local {dask_local}: cannot start a cluster ({exc})"
+                f"dask_local = {dask_local}: cannot start a cluster ({exc})"
             ) from None
         return Client(cluster), cluster
     try:
         return Client(scheduler, timeout="10s"), None
     except (OSError, ValueError, TypeError) as exc:
-        raise ValueError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        raise ValueError(f"scheduler {scheduler}: cannot connect ({exc})") from None
 
 
 def dask_chunks(
-    plan, pending: Iterable[int], workers: int, client, cluster=None
+    plan: Plan, pending: Iterable[int], workers: int, client, cluster=None
 ) -> Iterator[tuple[int, dict]]:
     """Yield ``(k, columns)`` as the chunks finish on the cluster (any order); closes the
     client (and the cluster) at the end."""
-    import uuid
-
     from dask.distributed import as_completed
-
-    from flightctl.sim.compile import source_digest
 
     pending = list(pending)
     futures = []
@@ -119,7 +110,7 @@ def dask_chunks(
             )
             for k in pending
         ]
-        mine = source_digest()
+        mine = sim_compile.source_digest()
         for fut in as_completed(futures):
             try:
                 k, columns, digest = fut.result()
@@ -143,4 +134,4 @@ def dask_chunks(
             cluster.close()
 
 
-__all__ = ["check_dask_args", "dask_chunks", "open_cluster"]
+__all__ = ["check_dask_args", "dask_chunks", "open_cluster", "worker_state"]

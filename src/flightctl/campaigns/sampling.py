@@ -7,14 +7,19 @@ seed, the index and the spec only: not on the chunking, the number of workers, t
 nor on which other quantities are sampled.
 
 ``draw(spec, indices)`` returns the sampled columns (absolute truth values, named with units);
-``run_inputs`` turns them into the inputs (z0, R, P) of a structure's compiled run.
+``flightctl.campaigns.batch.run_inputs`` turns them into the inputs (z0, R, P) of a structure's
+compiled run.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import zlib
 
-from flightctl.campaigns.spec import CampaignSpec, Distribution
+import numpy as np
+from scipy.special import ndtr, ndtri
+
+from flightctl.campaigns.distributions import Distribution
+from flightctl.campaigns.spec import CampaignSpec
 from flightctl.uncertainty.modeling_error import MOMENT_COEFFICIENTS
 
 N_SLOTS = 64
@@ -80,12 +85,29 @@ def transform(d: Distribution, u: np.ndarray) -> np.ndarray:
     if d.kind == "normal":
         if d.std == 0:
             return np.full_like(u, d.mean)
-        from scipy.special import ndtr, ndtri
-
         lo, hi = ndtr(-d.clip_sigma), ndtr(d.clip_sigma)
         z = ndtri(lo + u * (hi - lo))
         return d.mean + d.std * np.clip(z, -d.clip_sigma, d.clip_sigma)
     raise ValueError(f"distribution {d.kind!r} needs a coefficient (table1)")
+
+
+GAIN_PREFIX = "gain_"
+"""metrics.parquet column of a gain: ``gain_<name>``"""
+
+
+def gain_uniforms(seed: int, indices, name: str) -> np.ndarray:
+    """Uniforms on [0, 1) of gain ``name`` for samples ``indices``: a stream of its own per
+    gain (keyed by the name), so adding a gain to a spec moves no other draw."""
+    key = zlib.crc32(name.encode())
+    return np.array([np.random.default_rng([int(seed), int(i), key]).random() for i in indices])
+
+
+def draw_gains(spec: CampaignSpec, indices) -> dict[str, np.ndarray]:
+    """The spec's [gains] values of samples ``indices``: ``gain_<name>`` -> values."""
+    return {
+        f"{GAIN_PREFIX}{n}": transform(d, gain_uniforms(spec.seed, indices, n))
+        for n, d in spec.gains
+    }
 
 
 def draw(spec: CampaignSpec, indices, nominal_plant: tuple) -> dict[str, np.ndarray]:
@@ -123,6 +145,7 @@ def draw(spec: CampaignSpec, indices, nominal_plant: tuple) -> dict[str, np.ndar
         cols[c] = 1.0 - transform(spec.scalar(f"{s}_loss_rel"), u[:, _SLOT[f"{s}_loss_rel"]])
     for c in ("alpha_step_scale", "phi_step_scale"):
         cols[c] = transform(spec.scalar(c), u[:, _SLOT[c]])
+    cols.update(draw_gains(spec, idx))
     return cols
 
 
@@ -149,6 +172,7 @@ def varying_columns(spec: CampaignSpec) -> list[str]:
     for name, columns in pairs:
         if spec.scalar(name).varies():
             out.extend(columns)
+    out.extend(f"{GAIN_PREFIX}{n}" for n, d in spec.gains if d.varies())
     return out
 
 
@@ -165,7 +189,9 @@ def scaled_commands(
 
 
 __all__ = [
+    "GAIN_PREFIX",
     "N_SLOTS",
+    "draw_gains",
     "PARAM_COLUMNS",
     "draw",
     "scaled_commands",

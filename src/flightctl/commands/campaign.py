@@ -1,7 +1,9 @@
 """Campaign subcommands: ``campaign example``, ``campaign run`` and ``campaign summarize``.
 
 Thin: parse the flags, load and validate the spec (one-line error, exit 2, nothing written),
-call ``flightctl.campaigns.runner.run_campaign`` / ``results.summarize``, print the answer. A
+call ``flightctl.campaigns.runner.run_campaign`` / ``flightctl.report.campaign.summarize``, print
+the answer. The library names a bad value by its field (``campaign.runs``, ``workers``); the
+errors of the fields that are flags here are reported under the flag's name (``FLAGS``). A
 progress bar goes to stderr only when stderr is a terminal.
 """
 
@@ -12,7 +14,21 @@ import math
 import sys
 import time
 
+from flightctl.campaigns.runner import run_campaign
+from flightctl.campaigns.spec import example_spec, load_spec
 from flightctl.commands import UsageError, emit_json
+from flightctl.optional import require
+from flightctl.report.campaign import summarize, write_figures
+from flightctl.validation import ParameterError
+
+FLAGS = {
+    "campaign.runs": "--runs",
+    "workers": "--workers",
+    "dask_local": "--dask-local",
+    "scheduler": "--scheduler",
+    "out": "--out",
+}
+"""library field -> the flag of ``campaign run`` that sets it"""
 
 
 def _positive_int(flag: str):
@@ -87,8 +103,6 @@ def register(subparsers) -> None:
 
 
 def _example(args) -> int:
-    from flightctl.campaigns.spec import example_spec
-
     sys.stdout.write(example_spec())
     return 0
 
@@ -128,21 +142,23 @@ class _Progress:
             self.stream.flush()
 
 
-def _run(args) -> int:
-    from flightctl.campaigns.runner import require_extra, run_campaign
-    from flightctl.campaigns.spec import load_spec
+def _flag_error(exc: ParameterError) -> Exception:
+    """``exc`` under the flag's name when its field is one of ``FLAGS``."""
+    return UsageError(str(exc.renamed(FLAGS[exc.field]))) if exc.field in FLAGS else exc
 
+
+def _run(args) -> int:
     if not str(args.spec).endswith(".toml"):
         raise UsageError(
             f"spec {args.spec!r} must be a .toml file (see 'flightctl campaign example')"
         )
-    require_extra()
+    require("pandas", "pyarrow")
     spec = load_spec(args.spec)
-    if args.runs is not None:
-        spec = spec.with_runs(args.runs)
     backend = "dask" if (args.dask_local or args.scheduler) else "local"
     progress = _Progress()
     try:
+        if args.runs is not None:
+            spec = spec.with_runs(args.runs)
         res = run_campaign(
             spec,
             args.out,
@@ -152,7 +168,11 @@ def _run(args) -> int:
             dask_local=args.dask_local,
             scheduler=args.scheduler,
             progress=progress,
+            figures=write_figures,
         )
+    except ParameterError as exc:
+        progress.close()
+        raise _flag_error(exc) from None
     except KeyboardInterrupt:
         progress.close()
         print(
@@ -210,8 +230,6 @@ def _print_summary(summary: dict) -> None:
 
 
 def _summarize(args) -> int:
-    from flightctl.campaigns.results import summarize
-
     summary = summarize(args.dir, figures=not args.no_figures)
     if args.json:
         emit_json(_clean(summary))

@@ -1,38 +1,42 @@
 """Figures of a campaign: error CDFs per controller, and error against the factor that matters.
 
 Each function takes the metrics table (a pandas DataFrame, one row per sample and controller)
-and an optional array of Axes, and returns the Figure. ``save_figures`` writes both as PNG.
+and an optional array of Axes, and returns the Figure. Without Axes the figure is a plain
+``matplotlib.figure.Figure``: no pyplot state and no backend switch, so drawing works the same
+in a script, a notebook or a worker. ``save_figures`` writes both as PNG.
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
+from matplotlib import ticker
+from matplotlib.figure import Figure
 
-CHANNELS = ("alpha", "beta", "phi")
-SURFACES = ("elevator", "aileron", "rudder")
+from flightctl.campaigns.columns import CHANNELS, SURFACES
+from flightctl.campaigns.stats import most_influential, varying_parameters
+from flightctl.io import write_atomic
+
 _LABEL = {"alpha": r"$\alpha$", "beta": r"$\beta$", "phi": r"$\phi$"}
 
+CDF_FILE = "error_cdf.png"
+FACTOR_FILE = "error_vs_factor.png"
+DPI = 110
 
-def _pyplot():
-    import matplotlib
 
-    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
-        try:
-            matplotlib.use("Agg")
-        except Exception:  # pragma: no cover - an interactive backend already running
-            pass
-    import matplotlib.pyplot as plt
-
-    return plt
+def _figure(axes, rows: int, cols: int, figsize: tuple[float, float]):
+    """(figure, axes): a new constrained-layout figure, or the figure of the given axes."""
+    if axes is None:
+        fig = Figure(figsize=figsize, layout="constrained")
+        return fig, fig.subplots(rows, cols)
+    return np.ravel(axes)[0].figure, axes
 
 
 def _readable_log(axis) -> None:
     """Log-axis ticks at 1, 2, 5 x 10^k labelled as plain numbers: the default minor labels
     overlap when the data span less than a decade."""
-    from matplotlib import ticker
-
     axis.set_major_locator(ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     axis.set_major_formatter(ticker.FormatStrFormatter("%g"))
     axis.set_minor_formatter(ticker.NullFormatter())
@@ -46,11 +50,7 @@ def _ecdf(v: np.ndarray):
 def error_cdfs(df, axes=None):
     """Empirical CDFs of the max tracking errors (top) and max deflections (bottom) per
     controller, over the runs that did not diverge."""
-    plt = _pyplot()
-    if axes is None:
-        fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), constrained_layout=True)
-    else:
-        fig = np.ravel(axes)[0].figure
+    fig, axes = _figure(axes, 2, 3, (12, 6.5))
     axes = np.asarray(axes).reshape(2, 3)
     ctrls = list(dict.fromkeys(df["controller"]))
     for c in ctrls:
@@ -79,16 +79,10 @@ def error_cdfs(df, axes=None):
     return fig
 
 
-def error_vs_factor(df, summary: dict | None = None, axes=None):
+def error_vs_factor(df, axes=None):
     """Each max tracking error against the sampled parameter most rank-correlated with it
     (pooled over controllers), one colour per controller."""
-    from flightctl.campaigns.results import most_influential, varying_parameters
-
-    plt = _pyplot()
-    if axes is None:
-        fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
-    else:
-        fig = np.ravel(axes)[0].figure
+    fig, axes = _figure(axes, 1, 3, (12, 3.8))
     axes = np.ravel(axes)
     good = df[~df["diverged"].astype(bool)]
     params = varying_parameters(df)
@@ -128,23 +122,13 @@ def error_vs_factor(df, summary: dict | None = None, axes=None):
     return fig
 
 
-def save_figures(df, summary: dict | None, folder: str | Path) -> list[Path]:
+def save_figures(df, folder: str | Path) -> list[Path]:
     """Write error_cdf.png and error_vs_factor.png into ``folder`` (atomically)."""
-    import io
-
-    from flightctl.io import write_atomic
-
-    plt = _pyplot()
     folder = Path(folder)
     paths = []
-    for name, make in (
-        ("error_cdf.png", lambda: error_cdfs(df)),
-        ("error_vs_factor.png", lambda: error_vs_factor(df, summary)),
-    ):
-        fig = make()
+    for name, fig in ((CDF_FILE, error_cdfs(df)), (FACTOR_FILE, error_vs_factor(df))):
         buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        plt.close(fig)
+        fig.savefig(buf, format="png", dpi=DPI)
         write_atomic(folder / name, buf.getvalue())
         paths.append(folder / name)
     return paths

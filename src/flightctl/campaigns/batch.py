@@ -1,0 +1,216 @@
+"""Batched compiled runs: a chunk of samples flown by one structure in one call.
+
+The whole run of a structure (``ClosedLoopConfig``) is the compiled, disk-cached function of
+``flightctl.sim.simulate.run_function``; ``build_batched`` wraps it to return only the rows the
+metrics need and maps it over the samples of a chunk with ``Function.map(n, "thread",
+workers)``. A ``BatchCache`` holds the batched functions a process has built, one per
+(structure, steps, chunk size, workers); whoever runs chunks owns one and passes it in
+(``run_campaign`` one per call, a Dask worker one per plan).
+
+``compute_chunk`` draws a chunk's samples, flies them with every controller of the plan and
+returns the chunk's columns (``PARAM_COLUMNS``, then ``METRIC_COLUMNS``), rows sample-major.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+
+from flightctl.campaigns.columns import CONTRACTION_COLUMN, METRIC_COLUMNS, metric_row
+from flightctl.campaigns.plan import Plan
+from flightctl.campaigns.sampling import (
+    EFFECTIVENESS_COLUMNS,
+    GAIN_PREFIX,
+    IC_COLUMNS,
+    PLANT_COLUMNS,
+    draw,
+    scaled_commands,
+)
+from flightctl.metrics.tracking import summary
+from flightctl.model.state import X
+from flightctl.sim.closed_loop import ClosedLoopConfig, Layout, RunParams, initial_state
+from flightctl.sim.simulate import run_function, to_trajectory
+from flightctl.uncertainty.modeling_error import MOMENT_COEFFICIENTS, contraction_radius
+from flightctl.units import RAD_PER_DEG as DEG
+
+IC_STATES = (X.ALPHA, X.BETA, X.PHI, X.P, X.Q, X.R)
+"""the states the ``IC_COLUMNS`` offset, in their order"""
+
+
+def build_batched(cfg: ClosedLoopConfig, steps: int, n: int, workers: int) -> ca.Function:
+    """``f(Z0[nz x n], R[3 x n*steps], P[np x n]) -> (Z[keep x n*steps], OUT[nout x n*steps])``.
+
+    Built from the compiled, disk-cached run of the structure; ``keep`` = plant, actuator and
+    filter rows (all the metrics need); ``n`` runs on ``workers`` CasADi threads.
+    """
+    run, _ = run_function(cfg, steps)
+    keep = Layout.of(cfg).filter.stop
+    z0 = ca.MX.sym("z0", run.sparsity_in(0))
+    r = ca.MX.sym("R", run.sparsity_in(1))
+    p = ca.MX.sym("P", run.sparsity_in(2))
+    zs, outs = run(z0, r, p)
+    slim = ca.Function("campaign_run", [z0, r, p], [zs[:keep, :], outs])
+    return slim.map(n, "thread", max(1, int(workers))) if n > 1 else slim
+
+
+class BatchCache:
+    """The batched run functions built so far, one per (structure, steps, n, workers).
+
+    Safe to share between threads: a function is built once, under a lock.
+    """
+
+    def __init__(self) -> None:
+        self._functions: dict = {}
+        self._lock = threading.Lock()
+
+    def get(self, cfg: ClosedLoopConfig, steps: int, n: int, workers: int) -> ca.Function:
+        """The batched run of ``build_batched``, built on first use."""
+        key = (cfg.structure(), steps, n, workers)
+        with self._lock:
+            if key not in self._functions:
+                self._functions[key] = build_batched(cfg, steps, n, workers)
+            return self._functions[key]
+
+    def __len__(self) -> int:
+        return len(self._functions)
+
+
+def call_numpy(fun: ca.Function, args) -> list[np.ndarray]:
+    """Evaluate ``fun`` on dense NumPy arrays through CasADi's zero-copy buffer interface.
+
+    (Much faster than ``fun(*args)`` for large outputs: no DM conversion on the way in or out;
+    the numbers are identical.)
+    """
+    buf, evaluate = fun.buffer()
+    keep = []
+    for i, a in enumerate(args):
+        flat = np.ascontiguousarray(np.asarray(a, dtype=float).ravel(order="F"))
+        if flat.size != fun.nnz_in(i):
+            raise ValueError(
+                f"input {i} of {fun.name()} has {flat.size} numbers, expected {fun.nnz_in(i)}"
+            )
+        keep.append(flat)
+        buf.set_arg(i, memoryview(flat))
+    res = [np.empty(fun.nnz_out(i)) for i in range(fun.n_out())]
+    for i, r in enumerate(res):
+        buf.set_res(i, memoryview(r))
+    evaluate()
+    return [r.reshape(fun.size_out(i), order="F") for i, r in enumerate(res)]
+
+
+def warm(plan: Plan, workers: int, cache: BatchCache) -> float:
+    """Build (or load) every batched function the plan needs; returns the time taken [s]."""
+    t0 = time.perf_counter()
+    sizes = sorted({stop - start for start, stop in plan.chunks})
+    for c, cfg in plan.configs.items():
+        for n in sizes:
+            cache.get(cfg, plan.setups[c].steps, n, workers)
+    return time.perf_counter() - t0
+
+
+def run_inputs(plan: Plan, controller: str, cols: dict) -> tuple:
+    """(Z0, R, P, per-sample (z0, commands, RunParams)) of a structure for sampled ``cols``."""
+    cfg, base = plan.configs[controller], plan.setups[controller]
+    n = len(cols["sample"])
+    trim_alpha = float(base.trim_state[X.ALPHA])
+    z0s, rs, ps, per = [], [], [], []
+    for i in range(n):
+        x0 = np.array(base.trim_state, dtype=float, copy=True)
+        for col, idx in zip(IC_COLUMNS, IC_STATES):
+            x0[idx] += cols[col][i] * DEG
+        z0 = initial_state(cfg, x0, base.trim_input[1:], float(base.trim_input[0]))
+        cmds = scaled_commands(
+            base.commands, trim_alpha, cols["alpha_step_scale"][i], cols["phi_step_scale"][i]
+        )
+        # The nominal run's parameters (airspeed reference, trim throttle, ...) with the
+        # sample's modeling errors and truth.
+        params: RunParams = replace(
+            base.params,
+            moment_factors=tuple(float(cols[f"factor_{m}"][i]) for m in MOMENT_COEFFICIENTS),
+            plant_params=tuple(float(cols[c][i]) for c in PLANT_COLUMNS),
+            actuator_tau_s=float(cols["actuator_tau_s"][i]),
+            effectiveness=tuple(float(cols[c][i]) for c in EFFECTIVENESS_COLUMNS),
+            gains=_sample_gains(cfg, cols, i),
+        )
+        z0s.append(z0)
+        rs.append(cmds)
+        ps.append(params.vector())
+        per.append((z0, cmds, params))
+    return np.column_stack(z0s), np.hstack(rs), np.column_stack(ps), per
+
+
+def _sample_gains(cfg: ClosedLoopConfig, cols: dict, i: int) -> tuple:
+    """The gain vector of sample ``i``: the config's, with the spec's [gains] of this loop."""
+    values = {
+        n: float(cols[f"{GAIN_PREFIX}{n}"][i])
+        for n in cfg.gain_names()
+        if f"{GAIN_PREFIX}{n}" in cols
+    }
+    return tuple(cfg.with_gains(values).gain_vector()) if values else tuple(cfg.gain_vector())
+
+
+def compute_chunk(plan: Plan, k: int, workers: int, cache: BatchCache) -> dict:
+    """Fly chunk ``k`` with every controller: columns (lists), rows sample-major."""
+    samples = plan.chunk_samples(k)
+    cols = draw(plan.spec, samples, plan.nominal_plant)
+    n = len(samples)
+    per_ctrl, per_gains = {}, {}
+    for c, cfg in plan.configs.items():
+        base = plan.setups[c]
+        steps = base.steps
+        z0s, rs, ps, per = run_inputs(plan, c, cols)
+        per_gains[c] = [(i, p.gains) for i, (_, _, p) in enumerate(per)]
+        zs, outs = call_numpy(cache.get(cfg, steps, n, workers), (z0s, rs, ps))
+        keep = Layout.of(cfg).filter.stop
+        rows = []
+        for i, (z0, cmds, params) in enumerate(per):
+            sl = slice(i * steps, (i + 1) * steps)
+            setup = replace(base, z0=z0[:keep], commands=cmds, params=params)
+            traj = to_trajectory(cfg, setup, zs[:, sl], outs[:, sl])
+            rows.append(metric_row(summary(traj)))
+        per_ctrl[c] = rows
+    out: dict = {"sample": [], "controller": []}
+    names = [k_ for k_ in cols if k_ != "sample" and not k_.startswith(GAIN_PREFIX)]
+    # Every run records the gains it flew with (NaN for a gain its controller does not have).
+    all_gains = sorted({g for cfg in plan.configs.values() for g in cfg.gain_names()})
+    flown = {
+        c: [dict(zip(cfg.gain_names(), per[1], strict=True)) for per in per_gains[c]]
+        for c, cfg in plan.configs.items()
+    }
+    for name in names:
+        out[name] = []
+    for name in METRIC_COLUMNS:
+        out[name] = []
+    out[CONTRACTION_COLUMN] = []
+    for g in all_gains:
+        out[f"{GAIN_PREFIX}{g}"] = []
+    rho = [
+        contraction_radius([cols[f"factor_{m}"][i] for m in MOMENT_COEFFICIENTS]) for i in range(n)
+    ]
+    for i in range(n):
+        for c in plan.configs:
+            out["sample"].append(int(cols["sample"][i]))
+            out["controller"].append(c)
+            for name in names:
+                out[name].append(float(cols[name][i]))
+            for name in METRIC_COLUMNS:
+                out[name].append(per_ctrl[c][i][name])
+            out[CONTRACTION_COLUMN].append(rho[i])
+            for g in all_gains:
+                out[f"{GAIN_PREFIX}{g}"].append(flown[c][i].get(g, math.nan))
+    return out
+
+
+__all__ = [
+    "BatchCache",
+    "build_batched",
+    "call_numpy",
+    "compute_chunk",
+    "run_inputs",
+    "warm",
+]

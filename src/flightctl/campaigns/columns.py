@@ -1,0 +1,69 @@
+"""The columns of a campaign's metrics table (``metrics.parquet``) after the sampled parameters.
+
+Per run: the summary metrics of ``flightctl.metrics.tracking.summary``, flattened to one column
+each (``metric_row``), then the contraction radius of the sample's moment factors. The sampled
+parameters before them are ``flightctl.campaigns.sampling.PARAM_COLUMNS``.
+"""
+
+from __future__ import annotations
+
+import math
+
+CHANNELS = ("alpha", "beta", "phi")
+"""tracked channels"""
+SURFACES = ("elevator", "aileron", "rudder")
+
+ERROR_METRICS = tuple(f"max_abs_error_{c}_deg" for c in CHANNELS)
+"""max |tracking error| per channel [deg]"""
+RMS_METRICS = tuple(f"rms_error_{c}_deg" for c in CHANNELS)
+DEFLECTION_METRICS = tuple(f"max_abs_deflection_{s}_deg" for s in SURFACES)
+"""max |surface deflection| [deg]"""
+SUMMARY_METRICS = ERROR_METRICS + DEFLECTION_METRICS
+"""the metrics whose quantiles the campaign summary reports"""
+
+METRIC_COLUMNS = (
+    *ERROR_METRICS,
+    *RMS_METRICS,
+    *DEFLECTION_METRICS,
+    "diverged",
+    "diverged_at_s",
+    "reason",
+    "steps",
+    "final_time_s",
+    "max_weight_norm",
+    "min_speed_fps",
+)
+"""per-run metrics (``flightctl.metrics.tracking.summary``, flattened), after the parameters"""
+CONTRACTION_COLUMN = "contraction_rho_trim"
+"""rho(I - ghat2^-1 g2) of the sample's moment factors at the paper's trim (theory note
+Sec. 3.2 (a): below 1 the u-dependent part of the modeling error is a contraction)"""
+
+
+def metric_row(summary: dict) -> dict:
+    """The ``METRIC_COLUMNS`` of one run from its ``metrics.tracking.summary`` (None -> nan)."""
+    out = {}
+    for c in CHANNELS:
+        out[f"max_abs_error_{c}_deg"] = summary["max_abs_error_deg"][c]
+    for c in CHANNELS:
+        out[f"rms_error_{c}_deg"] = summary["rms_error_deg"][c]
+    for s in SURFACES:
+        out[f"max_abs_deflection_{s}_deg"] = summary["max_abs_deflection_deg"][s]
+    out["diverged"] = bool(summary["diverged"])
+    out["diverged_at_s"] = (
+        math.nan if summary["diverged_at_s"] is None else float(summary["diverged_at_s"])
+    )
+    out["reason"] = summary["reason"]
+    out["steps"] = int(summary["steps"])
+    for k in ("final_time_s", "max_weight_norm", "min_speed_fps"):
+        out[k] = math.nan if summary[k] is None else float(summary[k])
+    return {k: (math.nan if v is None else v) for k, v in out.items()}
+
+
+__all__ = [
+    "CONTRACTION_COLUMN",
+    "DEFLECTION_METRICS",
+    "ERROR_METRICS",
+    "METRIC_COLUMNS",
+    "SUMMARY_METRICS",
+    "metric_row",
+]

@@ -1,0 +1,128 @@
+"""A campaign's folder: its layout, its manifest, the versions record and the refusals.
+
+    DIR/campaign.json     the manifest: fingerprint, status, chunk counts, timings
+    DIR/spec.toml         the spec as run
+    DIR/versions.json     Python, platform and package versions of the first run
+    DIR/chunks/           one Parquet file per finished chunk (``chunks``)
+    DIR/metrics.parquet   all chunks in order
+    DIR/summary.json, summary.md, figures/
+
+``check_out_dir`` refuses, before anything is written, to overwrite a campaign, to resume a
+folder that holds none, or to resume one made from a different spec (naming the keys that
+differ).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import flightctl.sim.compile as sim_compile
+from flightctl.campaigns.spec import CampaignSpec, load_spec
+from flightctl.io import write_atomic
+from flightctl.validation import fail
+
+MANIFEST = "campaign.json"
+SPEC_FILE = "spec.toml"
+VERSIONS_FILE = "versions.json"
+CHUNK_DIR = "chunks"
+METRICS_FILE = "metrics.parquet"
+
+PACKAGES = (
+    "flightctl",
+    "casadi",
+    "numpy",
+    "scipy",
+    "pandas",
+    "pyarrow",
+    "dask",
+    "distributed",
+    "matplotlib",
+)
+"""the packages whose versions ``versions.json`` records"""
+
+
+def spec_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """The keys (``table.key``) whose values differ between two spec dicts."""
+    keys = sorted(set(a) | set(b))
+    out = []
+    for k in keys:
+        va, vb = a.get(k), b.get(k)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += spec_diff(va, vb, f"{prefix}{k}.")
+        elif va != vb:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+def check_out_dir(out: Path, spec: CampaignSpec, fingerprint: str, resume: bool) -> None:
+    """Refuse to overwrite a campaign, or to resume one from a different spec (ValueError)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        fail("out", "a folder (new, or holding the campaign to resume)", f"the file {out}")
+    manifest = out / MANIFEST
+    holds = any((out / n).exists() for n in (MANIFEST, SPEC_FILE, CHUNK_DIR, METRICS_FILE))
+    if not resume:
+        if holds:
+            raise ValueError(
+                f"{out} already holds a campaign; resume it (--resume) or choose another "
+                "output folder"
+            )
+        return
+    if not manifest.exists():
+        raise ValueError(
+            f"cannot resume: {out} holds no campaign to resume (no {MANIFEST}); start one "
+            "without resuming"
+        )
+    try:
+        old = json.loads(manifest.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot resume: cannot read {manifest}: {exc}") from None
+    if old.get("fingerprint") != fingerprint:
+        diff = []
+        try:
+            diff = spec_diff(load_spec(out / SPEC_FILE).to_dict(), spec.to_dict())
+        except ValueError:
+            pass
+        what = f" (differs in {', '.join(diff)})" if diff else ""
+        raise ValueError(
+            f"cannot resume: {out} holds a campaign from a different spec{what}; "
+            "resume it with the spec it was started with, or use another output folder"
+        )
+
+
+def write_json(path: Path, doc: dict) -> None:
+    """``doc`` as indented JSON, written atomically."""
+    write_atomic(path, json.dumps(doc, indent=2) + "\n")
+
+
+def versions() -> dict:
+    """Versions of Python, the platform and the packages a campaign uses."""
+    out = {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+    }
+    for pkg in PACKAGES:
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    out["c_compiler"] = sim_compile.c_compiler()
+    return out
+
+
+__all__ = [
+    "CHUNK_DIR",
+    "MANIFEST",
+    "METRICS_FILE",
+    "SPEC_FILE",
+    "VERSIONS_FILE",
+    "check_out_dir",
+    "spec_diff",
+    "versions",
+    "write_json",
+]

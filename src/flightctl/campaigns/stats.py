@@ -1,0 +1,97 @@
+"""Statistics of a campaign's metrics table: proportions, rank correlations, paired comparisons.
+
+Functions of a pandas DataFrame (one row per sample and controller) and of plain numbers; the
+campaign summary and the campaign figures both use them. pandas (the optional ``campaign``
+extra) is imported only where ranks are taken.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flightctl.campaigns.sampling import PARAM_COLUMNS
+
+Z95 = 1.959963984540054
+"""two-sided 95 % standard-normal quantile"""
+
+
+def finite_or_none(v) -> float | None:
+    """``float(v)``, or None when it is not finite (JSON has no nan)."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (n > 0)."""
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def varying_parameters(df) -> list[str]:
+    """Sampled parameter columns that take more than one value in the table."""
+    return [c for c in PARAM_COLUMNS if c in df and df[c].nunique() > 1]
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman rank correlation (average ranks for ties); nan if either is constant."""
+    import pandas as pd
+
+    rx = pd.Series(x).rank().to_numpy()
+    ry = pd.Series(y).rank().to_numpy()
+    if len(rx) < 3 or np.std(rx) == 0 or np.std(ry) == 0:
+        return math.nan
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def most_influential(df, metric: str, params: list[str]) -> tuple[str | None, float]:
+    """The parameter of ``params`` with the largest |Spearman rho| with ``metric``."""
+    best, rho_best = None, math.nan
+    y = df[metric].to_numpy(dtype=float)
+    ok = np.isfinite(y)
+    for p in params:
+        rho = spearman(df[p].to_numpy(dtype=float)[ok], y[ok])
+        if math.isfinite(rho) and (best is None or abs(rho) > abs(rho_best)):
+            best, rho_best = p, rho
+    return best, rho_best
+
+
+def paired_summary(df, controllers: list, metrics: tuple[str, ...]) -> dict:
+    """Controllers compared on the same samples: only the samples that every controller
+    completed, so that a controller diverging on the hard samples does not look better.
+
+    Per metric: each controller's median, and for each ordered pair (a, b) the fraction of
+    those samples on which a's value is below b's.
+    """
+    ok = ~df["diverged"].astype(bool)
+    per = df[ok].groupby("sample")["controller"].nunique()
+    common = set(per[per == len(controllers)].index)
+    d = df[df["sample"].isin(common)]
+    out = {"samples_all_completed": len(common), "median": {}, "fraction_lower": {}}
+    for m in metrics:
+        wide = d.pivot(index="sample", columns="controller", values=m)
+        out["median"][m] = {
+            c: finite_or_none(wide[c].median()) if len(wide) else None for c in controllers
+        }
+        for a in controllers:
+            for b in controllers:
+                if a != b and len(wide):
+                    key = f"{a} < {b}"
+                    out["fraction_lower"].setdefault(key, {})[m] = float((wide[a] < wide[b]).mean())
+    return out
+
+
+__all__ = [
+    "Z95",
+    "most_influential",
+    "paired_summary",
+    "spearman",
+    "varying_parameters",
+    "wilson_interval",
+]
