@@ -8,7 +8,7 @@ fresh process (so imports, trim, building and loading the run function count):
     the C code is generated and compiled with gcc before the first run;
   * compile excluded: the warm on-disk cache; also shown is the pure compute phase.
 Then the scaling with the number of runs (adaptive, 2 workers, warm cache). Figures are not
-drawn (``figures=False``); summary.json/summary.md are written. Random Table-1-sized errors.
+drawn (no ``figures`` hook); summary.json/summary.md are written. Random Table-1-sized errors.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ t0 = time.perf_counter()
 from flightctl.campaigns.runner import run_campaign
 from flightctl.campaigns.spec import from_text
 spec = from_text(sys.argv[1])
-res = run_campaign(spec, sys.argv[2], workers=int(sys.argv[3]), figures=False)
+res = run_campaign(spec, sys.argv[2], workers=int(sys.argv[3]))
 print(json.dumps({"total_s": time.perf_counter() - t0, "timings": res.timings_s}))
 """
 

@@ -222,8 +222,19 @@ def test_controller_names_come_from_the_registry(monkeypatch):
     doc = _with(["campaign", "controllers"], ["new-law"])
     with pytest.raises(ParameterError, match="new-law"):
         sp.from_dict(copy.deepcopy(doc))
-    monkeypatch.setattr(registry, "names", lambda: ("backstepping", "new-law"))
-    assert sp.from_dict(doc).controllers == ("new-law",)
+    from dataclasses import dataclass
+
+    from flightctl.control.backstepping import Backstepping
+
+    @dataclass(frozen=True)
+    class NewLaw(Backstepping):
+        name = "new-law"
+
+    registry.register(NewLaw)
+    try:
+        assert sp.from_dict(doc).controllers == ("new-law",)
+    finally:
+        registry.unregister("new-law")
 
 
 def test_unknown_key_names_the_table_and_the_key():
