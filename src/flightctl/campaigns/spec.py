@@ -45,6 +45,7 @@ from flightctl.control import registry
 from flightctl.io import parse_toml
 from flightctl.model.aero import AERO_MODELS
 from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.modes import ControlMode, SpeedMode
 from flightctl.sim.scenario import load_scenario, scenario
 from flightctl.validation import (
     MISSING,
@@ -61,8 +62,8 @@ from flightctl.validation import (
     fail,
 )
 
-CONTROL_MODES = ("sampled", "continuous")
-SPEED_MODES = ("autothrottle", "fixed_throttle", "frozen_v")
+CONTROL_MODES = ControlMode.names()
+SPEED_MODES = SpeedMode.names()
 DEFAULT_CHUNK_RUNS = 50
 MAX_RUNS = 10_000_000
 MAX_CHUNK_RUNS = 100_000

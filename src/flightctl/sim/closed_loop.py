@@ -29,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from flightctl.analysis.affine import split_terms
+from flightctl.analysis.components import MOMENT_COEFFICIENTS
 from flightctl.control.autothrottle import Autothrottle, autothrottle_law
 from flightctl.control.backstepping import Backstepping
 from flightctl.control.base import ControlContext, Controller, ControlOutput, Reference
@@ -201,7 +202,7 @@ class RunParams:
     """trim throttle (0..1)"""
     gains: tuple
     """every gain of the loop (``ClosedLoopConfig.gain_names`` order)"""
-    moment_factors: tuple = (0.0,) * 13
+    moment_factors: tuple = (0.0,) * len(MOMENT_COEFFICIENTS)
     """13 relative errors of the controller's moment model (Table 1 order)"""
     plant_params: tuple = ()
     """(mass, Ixx, Iyy, Izz, Ixz, xcg) of the truth; empty: nominal"""
@@ -212,7 +213,7 @@ class RunParams:
 
     def __post_init__(self) -> None:
         for name, want in (
-            ("moment_factors", (13,)),
+            ("moment_factors", (len(MOMENT_COEFFICIENTS),)),
             ("plant_params", (0, len(PLANT_PARAM_NAMES))),
             ("effectiveness", (N_SURFACES,)),
         ):

@@ -17,6 +17,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from flightctl.analysis.components import MOMENT_COEFFICIENTS
 from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.model.actuators import Actuators
 from flightctl.model.dynamics import F16
@@ -84,7 +85,7 @@ def _trim_cached(cfg_key, speed, alt):
 
 def _factors(modeling_error) -> tuple[float, ...]:
     if modeling_error is None:
-        return (0.0,) * 13
+        return (0.0,) * len(MOMENT_COEFFICIENTS)
     if not isinstance(modeling_error, ModelingError):
         raise TypeError(
             "modeling_error must be a flightctl ModelingError (e.g. "
