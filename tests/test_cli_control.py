@@ -157,3 +157,10 @@ def test_reproduce_writes_every_file(tmp_path):
     assert claims["(theory note) the literal printed Theorem 2 diverges with the Table 1 error"]
     fig4 = [c for c in s["claims"] if "bank-angle error is clearly below" in c["claim"]]
     assert len(fig4) == 1 and fig4[0]["holds"]
+
+
+def test_reproduce_exits_0_in_text_mode_even_when_a_claim_does_not_hold(tmp_path):
+    """The README's first command: a claim that does not hold is a finding, not a failure."""
+    res = run_cli("reproduce", "--out", str(tmp_path / "rep"))
+    assert res.returncode == 0, res.stderr
+    assert "[NO]" in res.stdout  # e.g. 'the performance of the system is not degraded'

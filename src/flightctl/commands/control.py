@@ -326,7 +326,9 @@ def _reproduce(args) -> int:
     for c in result["claims"]:
         print(f"  [{'ok' if c['holds'] else 'NO'}] {c['claim']}: {c['ours']}")
     print("  files: fig3.png fig4.png table1.json table1.md summary.json report.md")
-    return 0 if all(c["holds"] for c in result["claims"]) else 1
+    # The reproduction ran: a claim that does not hold is a finding (report.md), not a failure,
+    # in text mode as in --json.
+    return 0
 
 
 def _controllers(args) -> int:
