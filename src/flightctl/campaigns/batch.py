@@ -21,7 +21,12 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
-from flightctl.campaigns.columns import CONTRACTION_COLUMN, METRIC_COLUMNS, metric_row
+from flightctl.campaigns.columns import (
+    CONTRACTION_COLUMN,
+    LYAPUNOV_EVERY,
+    METRIC_COLUMNS,
+    metric_row,
+)
 from flightctl.campaigns.plan import Plan
 from flightctl.campaigns.sampling import (
     EFFECTIVENESS_COLUMNS,
@@ -31,11 +36,16 @@ from flightctl.campaigns.sampling import (
     draw,
     scaled_commands,
 )
+from flightctl.metrics.lyapunov import lyapunov_report
 from flightctl.metrics.tracking import summary
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import ClosedLoopConfig, Layout, RunParams, initial_state
 from flightctl.sim.simulate import run_function, to_trajectory
-from flightctl.uncertainty.modeling_error import MOMENT_COEFFICIENTS, contraction_radius
+from flightctl.uncertainty.modeling_error import (
+    MOMENT_COEFFICIENTS,
+    ModelingError,
+    contraction_radius,
+)
 from flightctl.units import RAD_PER_DEG as DEG
 
 IC_STATES = (X.ALPHA, X.BETA, X.PHI, X.P, X.Q, X.R)
@@ -172,7 +182,10 @@ def compute_chunk(plan: Plan, k: int, workers: int, cache: BatchCache) -> dict:
             sl = slice(i * steps, (i + 1) * steps)
             setup = replace(base, z0=z0[:keep], commands=cmds, params=params)
             traj = to_trajectory(cfg, setup, zs[:, sl], outs[:, sl])
-            rows.append(metric_row(summary(traj)))
+            error = ModelingError(params.moment_factors)
+            rows.append(
+                metric_row(summary(traj), lyapunov_report(cfg, traj, error, LYAPUNOV_EVERY))
+            )
         per_ctrl[c] = rows
     out: dict = {"sample": [], "controller": []}
     names = [k_ for k_ in cols if k_ != "sample" and not k_.startswith(GAIN_PREFIX)]

@@ -32,16 +32,31 @@ METRIC_COLUMNS = (
     "final_time_s",
     "max_weight_norm",
     "min_speed_fps",
+    "contraction_rho_max",
+    "d1_fraction_inside",
+    "d2_fraction_inside",
 )
-"""per-run metrics (``flightctl.metrics.tracking.summary``, flattened), after the parameters"""
+"""per-run metrics (``flightctl.metrics.tracking.summary``, flattened, and the Lyapunov
+monitors of ``flightctl.metrics.lyapunov.lyapunov_report``: the largest rho(I - ghat2^-1 g2)
+along the run, the fraction of samples in D1 and certainly in D2), after the parameters"""
+LYAPUNOV_COLUMNS = METRIC_COLUMNS[-3:]
+"""the Lyapunov monitors among the metrics"""
+LYAPUNOV_EVERY = 40
+"""campaigns monitor the Lyapunov quantities at every 40th sample (0.2 s at 5 ms)"""
 CONTRACTION_COLUMN = "contraction_rho_trim"
 """rho(I - ghat2^-1 g2) of the sample's moment factors at the paper's trim (theory note
 Sec. 3.2 (a): below 1 the u-dependent part of the modeling error is a contraction)"""
 
 
-def metric_row(summary: dict) -> dict:
-    """The ``METRIC_COLUMNS`` of one run from its ``metrics.tracking.summary`` (None -> nan)."""
-    out = {}
+def metric_row(summary: dict, lyapunov: dict | None = None) -> dict:
+    """The ``METRIC_COLUMNS`` of one run from its ``metrics.tracking.summary`` and
+    ``metrics.lyapunov.lyapunov_report`` (None or absent -> nan)."""
+    ly = lyapunov or {}
+    out = {
+        "contraction_rho_max": ly.get("contraction_rho_max"),
+        "d1_fraction_inside": ly.get("d1", {}).get("fraction_inside"),
+        "d2_fraction_inside": ly.get("d2", {}).get("fraction_certainly_inside"),
+    }
     for c in CHANNELS:
         out[f"max_abs_error_{c}_deg"] = summary["max_abs_error_deg"][c]
     for c in CHANNELS:
@@ -63,6 +78,8 @@ __all__ = [
     "CONTRACTION_COLUMN",
     "DEFLECTION_METRICS",
     "ERROR_METRICS",
+    "LYAPUNOV_COLUMNS",
+    "LYAPUNOV_EVERY",
     "METRIC_COLUMNS",
     "SUMMARY_METRICS",
     "metric_row",

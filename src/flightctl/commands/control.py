@@ -260,6 +260,7 @@ def _simulate(args) -> int:
             "plant_aero": args.plant_aero,
             "dt_s": args.dt_s,
             "alpha_trim_deg": setup.meta["alpha_trim_deg"],
+            "lyapunov": _lyapunov(cfg, traj, error),
         }
     )
     if args.out:
@@ -303,7 +304,23 @@ def _print_summary(s: dict) -> None:
         f"  max |deflection| [deg] elevator {d['elevator']:.2f}  aileron {d['aileron']:.2f}"
         f"  rudder {d['rudder']:.2f}"
     )
+    ly = s["lyapunov"]
+    if "contraction_rho_max" in ly:
+        line = f"  Lyapunov              c1 {ly['c1']:.3f}  rho max {ly['contraction_rho_max']:.3f}"
+        if "d1" in ly:
+            d1 = ly["d1"]
+            line += f"  V1 max {d1['v1_max']:.2e}  in D1 {100 * d1['fraction_inside']:.0f} %"
+        if "d2" in ly:
+            line += f"  certainly in D2 {100 * ly['d2']['fraction_certainly_inside']:.0f} %"
+        print(line)
     print(f"  wall time             {s['wall_time_s'] * 1e3:.1f} ms")
+
+
+def _lyapunov(cfg, traj, error) -> dict:
+    """V1, V2, D1, D2 and the contraction radius along the run (every 5th sample)."""
+    from flightctl.metrics.lyapunov import lyapunov_report
+
+    return lyapunov_report(cfg, traj, error, every=5)
 
 
 def _reproduce(args) -> int:

@@ -123,7 +123,7 @@ class Adaptive(Controller):
 
     name = "adaptive"
     description = "neural-network adaptive backstepping of Theorem 2 (R1 form by default)"
-    diagnostic_names = ("lyapunov_v1", "weight_norm")
+    diagnostic_names = ("lyapunov_v1", "lyapunov_v2", "weight_norm")
 
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
     form: AdaptiveForm = AdaptiveForm.R1
@@ -182,12 +182,25 @@ class Adaptive(Controller):
     def law(self, ctx: ControlContext, state, gains) -> ControlOutput:
         terms = terms_of(ctx, gains.k1, self.include_vdot_term)
         u, rates, zhat, _ = adaptive_law(self, terms, state, gains, ctx.u_prev, ctx.period_s)
+        w, v = unpack(state, self.shapes)
+        v1 = lyapunov_v1(terms)
         return ControlOutput(
             u=u,
             state_rate=rates[0],
             state_step=rates[1],
-            diagnostics={"lyapunov_v1": lyapunov_v1(terms), "weight_norm": zhat},
+            diagnostics={
+                "lyapunov_v1": v1,
+                "lyapunov_v2": v1 + lyapunov_v2_weights(w, v, gains),
+                "weight_norm": zhat,
+            },
         )
+
+
+def lyapunov_v2_weights(w, v, gains):
+    """The weight part of V2 (Eq. 71), tr(Wt^T Wt)/(2 gamma_w) + tr(Vt^T Vt)/(2 gamma_v), with the
+    unknown ideal weights taken as zero (Wt = -W-hat): the only computable choice; the residual
+    set D2 is then checked with |Z-tilde| bounded by |Z-hat| +- Z_M (flightctl.metrics.lyapunov)."""
+    return ca.sumsqr(w) / (2 * gains.gamma_w) + ca.sumsqr(v) / (2 * gains.gamma_v)
 
 
 def adaptive_law(

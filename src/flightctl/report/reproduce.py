@@ -19,6 +19,7 @@ from flightctl.control.registry import make
 from flightctl.data import load
 from flightctl.io import write_atomic
 from flightctl.metrics.effort import match_backstepping_effort, rms_surface_rate_dps
+from flightctl.metrics.lyapunov import lyapunov_report
 from flightctl.metrics.tracking import summary
 from flightctl.model.state import X
 from flightctl.plots.response import figure_png, plot_response
@@ -102,6 +103,7 @@ def reproduce(out_dir: str | Path, dt_s: float = 0.005, progress=None) -> dict:
     def record(key, label, cfg, traj, error):
         trajs[key] = traj
         sums[key] = {
+            "lyapunov": lyapunov_report(cfg, traj, err if error else None, every=5),
             "label": label,
             "modeling_error": "paper" if error else "none",
             "options": {k: str(getattr(cfg.controller, k)) for k in cfg.controller.option_names()},
@@ -199,6 +201,7 @@ def _claims(alpha_trim: float, sums: dict, table1: list, checks) -> list[dict]:
     bs, ad = sums["backstepping_exact"], sums["adaptive_table1"]
     bs_e, lit = sums["backstepping_table1"], sums["adaptive_literal_table1"]
     bs_m = sums["backstepping_matched_table1"]
+    lyap_ad = ad["lyapunov"]
     worst_t1 = max(abs(r["difference"]) for r in table1)
     return [
         {
@@ -259,6 +262,22 @@ def _claims(alpha_trim: float, sums: dict, table1: list, checks) -> list[dict]:
             "holds": worst_t1 < 0.05,
         },
         {
+            "claim": "(theory note Sec. 3.2 (a)) the Table 1 error keeps rho(I - ghat2^-1 g2) "
+            "below 1 along the Fig. 4 run, the regime where the adaptive argument applies",
+            "ours": f"largest rho {lyap_ad['contraction_rho_max']:.3f} at t = "
+            f"{lyap_ad['contraction_rho_max_at_s']:.2f} s (along the trajectory, not only at "
+            "the trim)",
+            "holds": bool(lyap_ad["contraction_below_1"]),
+        },
+        {
+            "claim": "Theorem 2: the adaptive run stays in the residual set D2 (Eq. 80)",
+            "ours": f"certainly inside at {100 * lyap_ad['d2']['fraction_certainly_inside']:.0f} "
+            f"% of the samples, certainly outside at "
+            f"{100 * lyap_ad['d2']['fraction_certainly_outside']:.0f} % (C5/mu2 = "
+            f"{lyap_ad['d2']['radius']:.3f}; eps_N taken as 0; the ideal weights are unknown)",
+            "holds": lyap_ad["d2"]["fraction_certainly_outside"] == 0.0,
+        },
+        {
             "claim": "(theory note) the literal printed Theorem 2 diverges with the Table 1 error",
             "ours": lit["reason"] or "did not diverge",
             "holds": bool(lit["diverged"]),
@@ -290,6 +309,35 @@ def _table1_md(table1: list) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _lyapunov_md(result: dict) -> list[str]:
+    lines = [
+        "",
+        "## Lyapunov monitoring along the runs",
+        "",
+        "V1 = (|z1|^2 + |z2|^2)/2 (Eq. 34). D1 (Eq. 42) is Theorem 1's residual set with c1, c2 "
+        "taken along the run; outside its threshold V1 must decrease (Eq. 40), a guarantee for "
+        "the exact model only. D2 (Eq. 80) is Theorem 2's, with V2 computed with the unknown "
+        "ideal weights taken as zero and membership decided with |Z-tilde| between |Z-hat| - "
+        "Z_M and |Z-hat| + Z_M. rho = rho(I - ghat2^-1 g2), its largest value along the run.",
+        "",
+        "| run | c1 | rho max | V1 max | in D1 | V1 decreasing outside the threshold | "
+        "certainly in D2 |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for s in result["runs"].values():
+        ly = s["lyapunov"]
+        d1, d2 = ly.get("d1"), ly.get("d2")
+        if d1 is None:
+            continue
+        in_d2 = f"{100 * d2['fraction_certainly_inside']:.0f} %" if d2 else "-"
+        lines.append(
+            f"| {_cell(s['label'])} | {ly['c1']:.3f} | {ly['contraction_rho_max']:.3f} | "
+            f"{d1['v1_max']:.2e} | {100 * d1['fraction_inside']:.0f} % | "
+            f"{100 * d1['v1_decreasing_outside']:.0f} % | {in_d2} |"
+        )
+    return lines
 
 
 def _ablation_md(result: dict) -> list[str]:
@@ -367,6 +415,7 @@ def _report_md(result: dict, table1: list) -> str:
             f"{d['aileron']:.2f} / {d['rudder']:.2f} | {s['min_speed_fps']:.1f} |"
         )
     lines += _ablation_md(result)
+    lines += _lyapunov_md(result)
     lines += [
         "",
         "## What differs from the paper, in plain words",
