@@ -47,6 +47,23 @@ class NetworkInputs(Option):
     """x0 = [alpha, beta, phi, p, q, r, de, da, dr] with the previous deflections (N1 = 9)"""
 
 
+class WeightUpdate(Option):
+    """How sampled-data control advances the weights over one control period."""
+
+    EULER = "euler"
+    """forward Euler of Eqs. 69-70, the command made with the weights before the step (the
+    theory note's check; the default). The network's output then lags its update by a sample:
+    the adaptation loop is stable only while h |eig(B K S^T)| < k2 (``flightctl.metrics.
+    adaptation``), which R2 at 5 ms breaks"""
+    SYMPLECTIC = "symplectic"
+    """forward Euler, the command made with the advanced weights (stable while the loop's
+    omega h < 2)"""
+    IMPLICIT = "implicit"
+    """as symplectic, with the step implicit in the tuning signal: it uses the signal the
+    step itself will produce, predicted with the controller's model
+    (``implicit_weight_step``)"""
+
+
 @dataclass(frozen=True)
 class AdaptiveGains(GainSet):
     """Numeric design parameters of Theorem 2 (the paper's values by default)."""
@@ -147,10 +164,13 @@ class Adaptive(Controller):
     """False: the hidden layer V-hat frozen at V(0) (only W-hat adapts)"""
     sigma_modification: bool = True
     """False: kappa = 0 in the adaptive laws (69)-(70)"""
+    update: WeightUpdate = WeightUpdate.EULER
+    """sampled-data control: how the weights advance over a control period"""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "form", AdaptiveForm.parse(self.form, "adaptive form"))
         object.__setattr__(self, "inputs", NetworkInputs.parse(self.inputs, "network inputs"))
+        object.__setattr__(self, "update", WeightUpdate.parse(self.update, "weight update"))
         if isinstance(self.hidden, bool) or int(self.hidden) != self.hidden or self.hidden < 1:
             raise ValueError(f"hidden = {self.hidden}: the network needs at least one hidden unit")
         if not (np.isfinite(self.init_range) and self.init_range >= 0):
@@ -196,6 +216,43 @@ class Adaptive(Controller):
         )
 
 
+def adaptation_gain(x_nn, w, v, sigma, sigma_p, gains, adapt_v: bool = True):
+    """K of the adaptation loop: d(NN output)/dt = -K s - (leakage) for the laws (69)-(70) at
+    frozen sigma; K = gamma_w (a^T sigma) I + gamma_v |x_nn|^2 W^T sigma' sigma'^T W, with
+    a = sigma - sigma' V^T x_nn (3x3)."""
+    a = sigma - sigma_p @ (v.T @ x_nn)
+    k = gains.gamma_w * (a.T @ sigma) * ca.SX.eye(3)
+    if adapt_v:
+        m = sigma_p.T @ w
+        k = k + gains.gamma_v * ca.sumsqr(x_nn) * (m.T @ m)
+    return k
+
+
+def implicit_weight_step(
+    signal, x_nn, w, v, sigma, sigma_p, gains, period_s, s_map, b_map, kappa=None, adapt_v=True
+):
+    """The weights' change over one control period, implicit in the tuning signal.
+
+    Over a period h the network output changes by dy and moves z2 by h B dy (B = I when the
+    output is an angular acceleration, R1; the model's g2 when it is a deflection), so the
+    signal s = S^T z2 becomes s + h S^T B dy. Using that new signal in (69)-(70) and solving the
+    linear equation for dy, (I + h^2 K S^T B) dy = -h (K s + c), gives a step that cannot
+    overshoot however fast the adaptation loop is (K from ``adaptation_gain``, c the leakage).
+    ``s_map``/``b_map`` None mean the identity."""
+    kappa = gains.kappa if kappa is None else kappa
+    h = period_s
+    k = adaptation_gain(x_nn, w, v, sigma, sigma_p, gains, adapt_v)
+    leak = gains.gamma_w * (w.T @ sigma)
+    if adapt_v:
+        leak = leak + gains.gamma_v * (w.T @ sigma_p @ (v.T @ x_nn))
+    leak = kappa * leak
+    st = ca.SX.eye(3) if s_map is None else s_map.T
+    b = ca.SX.eye(3) if b_map is None else b_map
+    dy = solve3(ca.SX.eye(3) + h * h * (k @ st @ b), -h * (k @ signal + leak))
+    s_next = signal + h * (st @ b @ dy)
+    return weight_rates(s_next, x_nn, w, v, sigma, sigma_p, gains, h, kappa=kappa, adapt_v=adapt_v)
+
+
 def lyapunov_v2_weights(w, v, gains):
     """The weight part of V2 (Eq. 71), tr(Wt^T Wt)/(2 gamma_w) + tr(Vt^T Vt)/(2 gamma_v), with the
     unknown ideal weights taken as zero (Wt = -W-hat): the only computable choice; the residual
@@ -209,7 +266,8 @@ def adaptive_law(
     """(u [de, da, dr] before saturation, weight rates, ||Zhat||_F, NN output in rad/s^2).
 
     ``terms`` are the backstepping terms with the modeled moments (A-hat, ghat2). With
-    ``period_s`` the weight rates are the pair (rates, forward-Euler step over the period)."""
+    ``period_s`` (sampled-data control) the weight rates are the pair (rates, the weights'
+    change over the period, as ``ctrl.update`` says)."""
     sp = terms.split
     w, v = unpack(weights, ctrl.shapes)
     x0 = ca.vertcat(terms.x1, terms.x2)
@@ -217,24 +275,10 @@ def adaptive_law(
         x0 = ca.vertcat(x0, u_prev)
     x_nn = ca.vertcat(1.0, x0)
     nu_nn, sigma, sigma_p = network(w, v, x_nn)
-    if not ctrl.network:
-        nu_nn = ca.SX.zeros(3)
-    nu_c = pseudo_control(terms, gains.k2)
-    if ctrl.form is AdaptiveForm.R1:
-        signal = terms.z2
-    elif ctrl.form is AdaptiveForm.R2:
+    if ctrl.form is AdaptiveForm.R2:
         signal = sp.g2.T @ terms.z2
     else:
         signal = terms.z2
-    rob = robust_term(signal, terms.x1, terms.x2, w, v, gains)
-    if not ctrl.robust_term:
-        rob = ca.SX.zeros(3)
-    if ctrl.form is AdaptiveForm.R1:
-        u = solve3(sp.g2, nu_c + nu_nn + rob)
-        nn_accel = nu_nn
-    else:
-        u = solve3(sp.g2, nu_c) + nu_nn + rob
-        nn_accel = sp.g2 @ nu_nn
     kappa = None if ctrl.sigma_modification else 0.0
 
     def rates_for(scale):
@@ -245,7 +289,46 @@ def adaptive_law(
         )
 
     rates = rates_for(1.0)
+    w_cmd, v_cmd = w, v
     if period_s is not None:
-        rates = (rates, rates_for(period_s))
+        if ctrl.update is WeightUpdate.IMPLICIT and ctrl.network:
+            # s = S^T z2 (S = ghat2 in R2) and the output's effect B on z2_dot (ghat2 when the
+            # output is a deflection: R2 and the literal form).
+            s_map = sp.g2 if ctrl.form is AdaptiveForm.R2 else None
+            b_map = None if ctrl.form is AdaptiveForm.R1 else sp.g2
+            step = implicit_weight_step(
+                signal,
+                x_nn,
+                w,
+                v,
+                sigma,
+                sigma_p,
+                gains,
+                period_s,
+                s_map,
+                b_map,
+                kappa,
+                ctrl.adapt_v,
+            )
+        else:
+            step = rates_for(period_s)
+        if ctrl.update is not WeightUpdate.EULER:
+            # Advance the weights first and command with the advanced ones: the network's
+            # output then acts in the period its update was made for (no sample of delay).
+            w_cmd, v_cmd = unpack(weights + step, ctrl.shapes)
+            nu_nn = network(w_cmd, v_cmd, x_nn)[0]
+        rates = (rates, step)
+    if not ctrl.network:
+        nu_nn = ca.SX.zeros(3)
+    rob = robust_term(signal, terms.x1, terms.x2, w_cmd, v_cmd, gains)
+    if not ctrl.robust_term:
+        rob = ca.SX.zeros(3)
+    nu_c = pseudo_control(terms, gains.k2)
+    if ctrl.form is AdaptiveForm.R1:
+        u = solve3(sp.g2, nu_c + nu_nn + rob)
+        nn_accel = nu_nn
+    else:
+        u = solve3(sp.g2, nu_c) + nu_nn + rob
+        nn_accel = sp.g2 @ nu_nn
     zhat = ca.sqrt(ca.sumsqr(w) + ca.sumsqr(v))
     return u, rates, zhat, nn_accel

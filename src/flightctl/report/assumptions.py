@@ -23,9 +23,13 @@ from flightctl.analysis.assumptions import (
     ManoeuvreCheck,
     check_envelope,
 )
+from flightctl.control.registry import make
+from flightctl.metrics.adaptation import adaptation_loop
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.manoeuvre import check_manoeuvre, manoeuvre_plant
 from flightctl.sim.scenario import Scenario, paper_scenario
+from flightctl.sim.simulate import simulate
+from flightctl.uncertainty.modeling_error import paper
 
 __all__ = ["AssumptionReport", "check_assumptions", "json_safe"]
 
@@ -43,6 +47,9 @@ class AssumptionReport:
     envelope: EnvelopeCheck
     scenario: str = "paper"
     notes: tuple[str, ...] = field(default_factory=tuple)
+    adaptation: dict | None = None
+    """Theorem 2's adaptation loop (``flightctl.metrics.adaptation``) along adaptive runs with
+    the Table 1 error: "form update" -> its frequency and largest stable control periods"""
 
     @property
     def holds(self) -> dict:
@@ -60,6 +67,7 @@ class AssumptionReport:
         return json_safe(
             {
                 "scenario": self.scenario,
+                "adaptation_loop": self.adaptation,
                 "paper_claim_c1": PAPER_CLAIM_C1,
                 "max_c1": m.max_c1,
                 "max_c1_pointwise": m.max_c1_pointwise,
@@ -163,6 +171,20 @@ class AssumptionReport:
                 for k in ("lemma1", "assumption5", "assumption6", "assumption7")
             ),
         ]
+        if self.adaptation:
+            lines += ["", "Adaptation loop of Theorem 2 (Table 1 error, sampled control):"]
+            for key, a in self.adaptation.items():
+                lines.append(
+                    f"  {key:<14} omega {a['omega_rad_s']:8.1f} rad/s, omega h "
+                    f"{a['omega_h']:6.3f}, h lambda / k2 {a['h_lambda_over_k2']:9.3g}; largest "
+                    f"stable period: Euler {1e3 * a['max_stable_period_euler_s']:.3g} ms, "
+                    f"symplectic {1e3 * a['max_stable_period_symplectic_s']:.3g} ms"
+                    + (
+                        "; an eigenvalue with negative real part"
+                        if a["negative_eigenvalue"]
+                        else ""
+                    )
+                )
         lines += [f"Note: {n}" for n in self.notes]
         return "\n".join(lines) + "\n"
 
@@ -206,6 +228,7 @@ def check_assumptions(
     grid: EnvelopeGrid | None = None,
     cfg: ClosedLoopConfig | None = None,
     scenario_name: str = "paper",
+    adaptation: bool = True,
 ) -> AssumptionReport:
     """Both evaluation sets: the manoeuvre (``scenario``, default the paper's, flown by ``cfg``,
     default backstepping with the exact model) and the envelope ``grid`` at the scenario's
@@ -219,4 +242,25 @@ def check_assumptions(
         notes.append(
             f"the manoeuvre run diverged ({man.reason}); figures (a) cover the samples before that"
         )
-    return AssumptionReport(manoeuvre=man, envelope=env, scenario=scenario_name, notes=tuple(notes))
+    adaptation = adaptation_checks(scenario) if adaptation else None
+    return AssumptionReport(
+        manoeuvre=man,
+        envelope=env,
+        scenario=scenario_name,
+        notes=tuple(notes),
+        adaptation=adaptation,
+    )
+
+
+ADAPTATION_RUNS = (("R1", "euler"), ("R2", "euler"), ("R2", "implicit"))
+"""(form, weight update) of the adaptive runs whose adaptation loop check-assumptions reports"""
+
+
+def adaptation_checks(scenario: Scenario) -> dict:
+    """``adaptation_loop`` of adaptive runs of ``scenario`` with the Table 1 error."""
+    out = {}
+    for form, update in ADAPTATION_RUNS:
+        cfg = ClosedLoopConfig(controller=make("adaptive", form=form, update=update))
+        traj = simulate(cfg, scenario, paper())
+        out[f"{form} {update}"] = adaptation_loop(cfg, traj, paper(), every=10)
+    return out

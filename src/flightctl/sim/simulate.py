@@ -278,6 +278,9 @@ def to_trajectory(
         surfaces=cut(surfaces),
         throttle=cut(o["throttle"]),
         diagnostics={n: cut(o[n]) for n in cfg.controller.diagnostic_names},
+        controller_state=(
+            cut(z_all[:, lay.controller]) if z_all.shape[1] >= lay.controller.stop else None
+        ),
         det_g1=cut(o["det_g1"]),
         g2_ratio=cut(o["g2_ratio"]),
         x1_dot=cut(np.column_stack([o["alpha_dot"], o["beta_dot"], o["phi_dot"]])),

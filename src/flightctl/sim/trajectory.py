@@ -51,6 +51,9 @@ class Trajectory:
     reason: str = ""
     wall_time_s: float | None = None
     """wall time of the compiled run [s] (None when not measured)"""
+    controller_state: np.ndarray | None = None
+    """the controller's internal state (network weights, ...) per sample, shape (n, size);
+    None when the run did not keep it (campaigns keep only what their metrics need)"""
     meta: dict = field(default_factory=dict)
 
     @property
