@@ -61,12 +61,13 @@ def test_adaptive_bank_error_clearly_below_backstepping_with_table1_error(runs):
 
 
 @pytest.mark.parametrize("case", ["exact", "table1"])
-def test_network_weights_stay_bounded(runs, case):
+def test_sigma_modification_leaks_the_weights_after_the_manoeuvre(runs, case):
+    """The leakage kappa gamma = 6 1/s of Eqs. 69-70: once the commands are still (after about
+    13 s) the weights decay below their initial norm. Without sigma-modification they cannot
+    (no leakage: they stay at or above |Z(0)|; tests/control/test_ablations.py)."""
     w = runs["adaptive", case].weight_norm
     assert np.all(np.isfinite(w))
-    # sigma-modification bounds the weights; the printed (literal) law reaches ~100 here.
-    assert w.max() < 3.0, w.max()
-    assert w[-1] < 3.0
+    assert w[-1] < 0.5 * w[0], (w[0], w[-1])
 
 
 def test_literal_printed_theorem2_diverges_and_is_reported(table1):
@@ -233,14 +234,16 @@ def test_slower_control_rate_holds_the_command():
 @pytest.mark.parametrize(
     "cfg",
     [
-        # R2's robust term acts in control units and is nearly a switching term (eps = 0.001):
-        # it chatters with a 5 ms step; continuous control at 1 ms resolves it.
-        ClosedLoopConfig(controller=Adaptive(form="R2"), control_mode="continuous", dt_s=0.001),
+        # R2's adaptation loop is fast (omega ~ 500 rad/s): sampled forward Euler at 5 ms
+        # chatters (tests/control/test_weight_update.py); continuous control resolves it at the
+        # same step, and so does the implicit weight update.
+        ClosedLoopConfig(controller=Adaptive(form="R2"), control_mode="continuous"),
+        ClosedLoopConfig(controller=Adaptive(form="R2", update="implicit")),
         ClosedLoopConfig(controller=Adaptive(inputs="states+u")),
         ClosedLoopConfig(controller=Backstepping(include_vdot_term=True)),
         ClosedLoopConfig(speed_mode="fixed_throttle"),
     ],
-    ids=["R2", "states+u", "vdot-term", "fixed-throttle"],
+    ids=["R2-continuous", "R2-implicit", "states+u", "vdot-term", "fixed-throttle"],
 )
 def test_options_fly_the_paper_manoeuvre_with_the_exact_model(cfg):
     traj = simulate(cfg)

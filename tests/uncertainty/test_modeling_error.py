@@ -97,14 +97,22 @@ def test_forces_stay_exact():
         np.testing.assert_array_equal(np.asarray(hat[name]), np.asarray(values[name]))
 
 
-def test_average_error_definition_by_independent_sum():
-    """A recomputation of E_j from the nominal values alone (sum-normalised, not pointwise)."""
-    values = _grid_values()
-    e = me.paper().as_array()
-    for j, name in enumerate(MOMENT_COEFFICIENTS):
-        c = np.asarray(values[name]).ravel()
-        expected = 100.0 * np.abs(e[j] * c).sum() / np.abs(c).sum()
-        assert expected == pytest.approx(TABLE1[name], abs=1e-9)
+def test_average_errors_are_sum_normalised_absolute_errors_of_either_sign():
+    """E_j of the code under test against 100 |e_j|: Chat - C = e C, so the sum-normalised mean
+    absolute error is |e_j| whatever the sign of e_j or of C (a version without the absolute
+    value, or normalised pointwise where C crosses zero, fails here)."""
+    factors = {"Cl": -0.3, "Cm": 0.7, "Cmde": 0.2, "Cn": -0.45, "Clp": 0.1}
+    got = me.average_errors(me.ModelingError.from_mapping(factors))
+    for name in MOMENT_COEFFICIENTS:
+        assert got[name] == pytest.approx(100.0 * abs(factors.get(name, 0.0)), abs=1e-9), name
+
+
+def test_average_errors_use_the_morelli_fit_grid():
+    """G_j: alpha -10..45 deg (56 points) and, for (alpha, beta) functions, beta -30..30 deg."""
+    a, b = me.evaluation_points("Clp")
+    assert a.size == 56 and a.min() == -10 and a.max() == 45 and np.all(b == 0)
+    a, b = me.evaluation_points("Cl")
+    assert a.size == 56 * 61 and b.min() == -30 and b.max() == 30
 
 
 # --- grid ----------------------------------------------------------------------------------------
@@ -277,7 +285,21 @@ def test_effectiveness_eigenvalues_of_the_paper_preset_match_the_theory_note():
 
     eig = np.sort(np.real(effectiveness_eigenvalues(paper().as_array())))
     np.testing.assert_allclose(eig, [0.33, 0.40, 0.41], atol=0.005)  # printed to 2 digits
-    assert contraction_radius(paper().as_array()) == pytest.approx(1 - eig[0])
+    # The radius recomputed from its definition with the affine split at the trim, in NumPy.
+    import casadi as ca
+
+    from flightctl.analysis.affine import split_terms
+    from flightctl.analysis.trim import TrimCondition, trim
+    from flightctl.model.dynamics import F16
+    from flightctl.model.params import f16_params
+
+    plant = F16(params=f16_params(inertia_constants="exact"))
+    x = trim(plant, TrimCondition(500.0, 10000.0)).state
+    thrust = float(plant.thrust(x))
+    g2 = np.asarray(split_terms(plant, ca.DM(x), thrust).g2)
+    g2hat = np.asarray(split_terms(plant, ca.DM(x), thrust, paper().e).g2)
+    rho = np.max(np.abs(np.linalg.eigvals(np.eye(3) - np.linalg.solve(g2hat, g2))))
+    assert contraction_radius(paper().as_array()) == pytest.approx(rho, rel=1e-9)
     # The exact model: ghat2 = g2, every eigenvalue 1, radius 0.
     assert contraction_radius(np.zeros(13)) == pytest.approx(0.0, abs=1e-12)
     # Pitch is decoupled at trim (g2 has one elevator entry): its eigenvalue is 1 / (1 + e_Cmde).
