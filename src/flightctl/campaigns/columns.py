@@ -32,6 +32,7 @@ METRIC_COLUMNS = (
     "final_time_s",
     "max_weight_norm",
     "min_speed_fps",
+    "rms_surface_rate_dps",
     "contraction_rho_max",
     "d1_fraction_inside",
     "d2_fraction_inside",
@@ -69,7 +70,7 @@ def metric_row(summary: dict, lyapunov: dict | None = None) -> dict:
     )
     out["reason"] = summary["reason"]
     out["steps"] = int(summary["steps"])
-    for k in ("final_time_s", "max_weight_norm", "min_speed_fps"):
+    for k in ("final_time_s", "max_weight_norm", "min_speed_fps", "rms_surface_rate_dps"):
         out[k] = math.nan if summary[k] is None else float(summary[k])
     return {k: (math.nan if v is None else v) for k, v in out.items()}
 

@@ -14,20 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightctl.control.registry import make
+from flightctl.metrics.tracking import rms_surface_rate_dps
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.scenario import Scenario
 from flightctl.sim.simulate import simulate
 from flightctl.sim.trajectory import Trajectory
 from flightctl.uncertainty.modeling_error import ModelingError
 from flightctl.units import DEG_PER_RAD as DEG
-
-
-def rms_surface_rate_dps(traj: Trajectory) -> float:
-    """RMS over time and surfaces of the surface-command rate [deg/s] (NaN for < 2 samples)."""
-    if len(traj.time_s) < 2:
-        return math.nan
-    rates = np.diff(traj.deflections, axis=0) / np.diff(traj.time_s)[:, None]
-    return float(np.sqrt(np.mean(rates**2)) * DEG)
 
 
 def max_abs_deflection_deg(traj: Trajectory) -> float:

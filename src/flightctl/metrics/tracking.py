@@ -12,6 +12,14 @@ CHANNELS = ("alpha", "beta", "phi")
 SURFACES = ("elevator", "aileron", "rudder")
 
 
+def rms_surface_rate_dps(traj: Trajectory) -> float:
+    """RMS over time and surfaces of the surface-command rate [deg/s] (NaN for < 2 samples)."""
+    if len(traj.time_s) < 2:
+        return float("nan")
+    rates = np.diff(traj.deflections, axis=0) / np.diff(traj.time_s)[:, None]
+    return float(np.sqrt(np.mean(rates**2)) * DEG)
+
+
 def summary(traj: Trajectory, wall_time_s: float | None = None) -> dict:
     """The run summary of the CLI and campaigns (degrees, JSON-ready)."""
     err = traj.tracking_error * DEG
@@ -36,6 +44,7 @@ def summary(traj: Trajectory, wall_time_s: float | None = None) -> dict:
         "final_time_s": float(traj.time_s[-1]) if good else 0.0,
         "max_weight_norm": float(np.max(traj.weight_norm)) if good else None,
         "min_speed_fps": float(np.min(traj.states[:, X.VT])) if good else None,
+        "rms_surface_rate_dps": rms_surface_rate_dps(traj) if good else None,
     }
     if wall_time_s is not None:
         out["wall_time_s"] = float(wall_time_s)
