@@ -10,6 +10,7 @@ only in their gains share one compiled function.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
@@ -177,6 +178,66 @@ def _check_commands(cfg: ClosedLoopConfig, cmds: np.ndarray) -> None:
 _RUNS: dict = {}
 
 
+BLOCK_STEPS = 4000
+"""a run longer than this is flown as successive blocks of this many steps, each a call of
+one compiled function (``execute``): CasADi's mapaccum costs time and memory that grow faster
+than its length (100,000 steps: 65 s and 5.8 GB to build), so a long run compiles once per
+structure and block, not once per length. 4000 steps = the paper's 20 s at 5 ms."""
+
+COMPILE_BYTES_BASE = 200e6
+"""memory of building and compiling any run function [bytes] (measured: 90 MB for gcc alone)"""
+COMPILE_BYTES_PER_STATE = 40e3
+"""... plus this per closed-loop state (the step's graph grows with it: about 15 instructions
+and 8 kB while building per state, and gcc on the generated C; measured with N2 = 10 to 1000)"""
+RUN_BYTES_PER_VALUE = 24
+"""memory of a run per recorded number: the outputs, the trajectory built from them and a copy"""
+
+
+def estimate_memory_bytes(cfg: ClosedLoopConfig, steps: int, runs: int = 1) -> dict:
+    """Memory a run (or ``runs`` runs at once) needs: compiling its function, and holding its
+    outputs (``steps`` x (state + outputs) numbers per run)."""
+    nz = Layout.of(cfg).size
+    n_out = len(cfg.output_names())
+    compile_bytes = COMPILE_BYTES_BASE + COMPILE_BYTES_PER_STATE * nz
+    run_bytes = RUN_BYTES_PER_VALUE * min(steps, MAX_STEPS) * (nz + n_out) * max(1, runs)
+    return {"compile": compile_bytes, "run": run_bytes, "total": compile_bytes + run_bytes}
+
+
+def available_memory_bytes() -> float:
+    """MemAvailable of this machine [bytes] (inf where /proc/meminfo cannot be read)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return math.inf
+
+
+def check_memory(
+    cfg: ClosedLoopConfig, steps: int, runs: int = 1, max_memory_gb: float | None = None
+) -> None:
+    """Refuse, before anything is built, a run whose memory estimate exceeds the available
+    memory or the budget ``max_memory_gb`` (default: ``$FLIGHTCTL_MAX_MEMORY_GB``, else none)."""
+    if max_memory_gb is None and os.environ.get("FLIGHTCTL_MAX_MEMORY_GB"):
+        try:
+            max_memory_gb = float(os.environ["FLIGHTCTL_MAX_MEMORY_GB"])
+        except ValueError:
+            raise ValueError("FLIGHTCTL_MAX_MEMORY_GB must be a number of gigabytes") from None
+    need = estimate_memory_bytes(cfg, steps, runs)
+    limit, what = available_memory_bytes(), "the available memory"
+    if max_memory_gb is not None and max_memory_gb * 1e9 < limit:
+        limit, what = max_memory_gb * 1e9, f"the budget of {max_memory_gb:g} GB"
+    if need["total"] > limit:
+        raise ValueError(
+            f"this run needs about {need['total'] / 1e9:.1f} GB (compile "
+            f"{need['compile'] / 1e9:.1f} GB, outputs {need['run'] / 1e9:.1f} GB), more than "
+            f"{what} ({limit / 1e9:.1f} GB): use fewer steps, a smaller network or fewer runs "
+            "at once"
+        )
+
+
 def run_function(
     cfg: ClosedLoopConfig, steps: int, compiled: bool = True
 ) -> tuple[ca.Function, CompileInfo]:
@@ -216,30 +277,49 @@ def run_function(
 
 
 def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tuple:
-    """Raw (Z, OUT) arrays of one run and its wall time [s]."""
-    run, _ = run_function(cfg, setup.steps, compiled)
+    """Raw (Z, OUT) arrays of one run and its wall time [s].
+
+    A run longer than ``BLOCK_STEPS`` is flown block by block with the one compiled function of
+    ``BLOCK_STEPS`` steps, each block starting from the last state of the one before (the last
+    block padded with its last command; the padding's samples are dropped)."""
     n = setup.steps
+    block = n if n <= BLOCK_STEPS else BLOCK_STEPS
+    run, _ = run_function(cfg, block, compiled)
     z0 = np.ascontiguousarray(setup.z0, dtype=float)
-    # CasADi is column-major: a C-order (steps, k) array is a k x steps matrix, so the
-    # buffers below need no copies (a DM round trip costs ~1 ms per 26,000 numbers).
-    cmds = np.ascontiguousarray(setup.commands.T, dtype=float)
     params = np.ascontiguousarray(setup.params.vector())
     if params.size != run.size1_in(2):
         raise ValueError(
             f"the run takes {run.size1_in(2)} parameters, the setup has {params.size}: "
             "were the setup and the config made for different controllers?"
         )
-    zs = np.empty((n, run.size1_out(0)))
-    outs = np.empty((n, run.size1_out(1)))
-    t0 = time.perf_counter()
+    n_blocks = -(-n // block)
+    padded = n_blocks * block
+    # CasADi is column-major: a C-order (steps, k) array is a k x steps matrix, so the
+    # buffers below need no copies (a DM round trip costs ~1 ms per 26,000 numbers).
+    cmds = np.empty((padded, setup.commands.shape[0]))
+    cmds[:n] = setup.commands.T
+    cmds[n:] = setup.commands[:, -1]
+    zs = np.empty((padded, run.size1_out(0)))
+    outs = np.empty((padded, run.size1_out(1)))
     buf, evaluate = run.buffer()
-    for i, a in enumerate((z0, cmds, params)):
-        buf.set_arg(i, memoryview(a))
-    buf.set_res(0, memoryview(zs))
-    buf.set_res(1, memoryview(outs))
-    evaluate()
+    buf.set_arg(2, memoryview(params))
+    t0 = time.perf_counter()
+    start = z0
+    for k in range(n_blocks):
+        rows = slice(k * block, (k + 1) * block)
+        buf.set_arg(0, memoryview(start))
+        buf.set_arg(1, memoryview(cmds[rows]))
+        buf.set_res(0, memoryview(zs[rows]))
+        buf.set_res(1, memoryview(outs[rows]))
+        evaluate()
+        start = np.ascontiguousarray(zs[(k + 1) * block - 1])
+        if not np.all(np.isfinite(start)):
+            break  # diverged: the rest would be NaN; to_trajectory cuts at the failure
     wall = time.perf_counter() - t0
-    return zs.T, outs.T, wall
+    if k + 1 < n_blocks:
+        zs[(k + 1) * block :] = np.nan
+        outs[(k + 1) * block :] = np.nan
+    return zs[:n].T, outs[:n].T, wall
 
 
 def to_trajectory(
@@ -351,11 +431,16 @@ def simulate(
     modeling_error: ModelingError | None = None,
     duration_s: float | None = None,
     compiled: bool = True,
+    max_memory_gb: float | None = None,
 ) -> Trajectory:
     """Fly ``scenario`` (default: the paper's) with ``cfg`` (its controller and gains) and the
-    controller's moment model in error by ``modeling_error`` (None: exact); a ``Trajectory``."""
+    controller's moment model in error by ``modeling_error`` (None: exact); a ``Trajectory``.
+
+    A run whose memory estimate exceeds the available memory (or ``max_memory_gb``) is refused
+    before anything is built (``check_memory``)."""
     cfg = cfg or ClosedLoopConfig()
     scenario = scenario or paper_scenario()
     setup = setup_run(cfg, scenario, modeling_error, duration_s)
+    check_memory(cfg, setup.steps, 1, max_memory_gb)
     zs, outs, wall = execute(cfg, setup, compiled)
     return replace(to_trajectory(cfg, setup, zs, outs), wall_time_s=wall)
