@@ -91,8 +91,9 @@ class Controller(ABC):
         """Number of internal states (0: a static law)."""
         return 0
 
-    def initial_state(self) -> np.ndarray:
-        """Internal state at t = 0."""
+    def initial_state(self, x0=None, u0=None) -> np.ndarray:
+        """Internal state at t = 0, given the initial plant state ``x0`` (13) and surfaces ``u0``
+        [de, da, dr] [rad] (a filter may start there; None when unknown)."""
         return np.zeros(self.state_size())
 
     @abstractmethod

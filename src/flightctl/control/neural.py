@@ -190,7 +190,7 @@ class Adaptive(Controller):
         (wr, wc), (vr, vc) = self.shapes
         return wr * wc + vr * vc
 
-    def initial_state(self) -> np.ndarray:
+    def initial_state(self, x0=None, u0=None) -> np.ndarray:
         """Flattened [vec(W); vec(V)] at t = 0: W = 0, V ~ U(-r, r) from ``seed``.
 
         V(0) = 0 would give every hidden unit the same update forever (symmetry)."""

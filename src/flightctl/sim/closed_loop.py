@@ -565,7 +565,7 @@ def initial_state(
     xf = np.zeros((N_FILTER // N_CHANNELS, N_CHANNELS))
     xf[0, :] = [x0[X.ALPHA], x0[X.BETA], x0[X.PHI]]
     z[lay.filter] = xf.ravel(order="F")
-    z[lay.controller] = cfg.controller.initial_state()
+    z[lay.controller] = cfg.controller.initial_state(x0, u0_surfaces)
     z[lay.u_last] = u0_surfaces
     z[lay.throttle_held] = throttle0
     return z
