@@ -57,6 +57,9 @@ class ControlContext:
     """the 13 relative errors of the model's moment coefficients (Table 1 order)"""
     u_prev: Any
     """the surface command [de, da, dr] applied over the previous step [rad]"""
+    surfaces: Any
+    """the surfaces' positions [de, da, dr] [rad]: the actuators' states when the loop has
+    actuators, else the previous command (which the surfaces then follow exactly)"""
     period_s: float
     """the control period [s]: the RK4 step for continuous control"""
 
@@ -85,6 +88,9 @@ class Controller(ABC):
     """one line for help texts and reports"""
     diagnostic_names: ClassVar[tuple[str, ...]] = ()
     """names of the scalar diagnostics the law reports, recorded along every run"""
+    requires_actuators: ClassVar[bool] = False
+    """True: the law reads the surfaces' positions (INDI) and the loop refuses it without
+    actuators"""
     gains: GainSet
 
     def state_size(self) -> int:

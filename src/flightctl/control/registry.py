@@ -24,6 +24,7 @@ _REGISTRY: dict[str, object] = {
     "adaptive": "flightctl.control.neural:Adaptive",
     "two-timescale": "flightctl.control.two_timescale:TwoTimescale",
     "command-filtered": "flightctl.control.command_filtered:CommandFilteredBackstepping",
+    "indi": "flightctl.control.indi:INDI",
 }
 """name -> controller class, or "module:Class" for the built-ins: listing the names (CLI help,
 spec checks) must not import CasADi, so a built-in is loaded on first use."""

@@ -92,6 +92,11 @@ class ClosedLoopConfig:
             object.__setattr__(self, "controller", make_controller(self.controller))
         if not isinstance(self.controller, Controller):
             raise ValueError(f"controller must be a Controller, got {self.controller!r}")
+        if self.controller.requires_actuators and self.actuators is None:
+            raise ValueError(
+                f"controller {self.controller.name} reads the surfaces' positions and needs the "
+                "actuator model: turn actuators on (--actuators, plant.actuators = true)"
+            )
         object.__setattr__(self, "speed_mode", SpeedMode.parse(self.speed_mode, "speed mode"))
         object.__setattr__(
             self, "control_mode", ControlMode.parse(self.control_mode, "control mode")
@@ -356,7 +361,7 @@ class _Model:
         self.throttle_gains = Autothrottle.symbolic(gains[n_ctrl + len(FILTER_GAINS) :])
 
 
-def _control(m: _Model, x, ref, cstate, integral, u_last):
+def _control(m: _Model, x, ref, cstate, integral, u_last, surfaces):
     """(surface command, throttle, controller output, integral rate, diagnostics) at an instant."""
     cfg = m.cfg
     # The controller knows the engine model: thrust from the measured power state.
@@ -368,6 +373,7 @@ def _control(m: _Model, x, ref, cstate, integral, u_last):
         ref=Reference(*ref),
         moment_factors=m.factors,
         u_prev=u_last,
+        surfaces=surfaces,
         period_s=cfg.control_period_s,
     )
     out = cfg.controller.law(ctx, cstate, m.ctrl_gains)
@@ -479,7 +485,13 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
         act = zz[lay.actuators]
         if held is None:
             u, thr, out, int_dot, diag = _control(
-                m, x, ref_of(filt[stage]), zz[lay.controller], zz[lay.integral], u_last
+                m,
+                x,
+                ref_of(filt[stage]),
+                zz[lay.controller],
+                zz[lay.integral],
+                u_last,
+                act if cfg.actuators is not None else u_last,
             )
         else:
             u, thr, out, int_dot, diag = held
@@ -499,8 +511,9 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
         phase = z[lay.phase]
         sample = phase < 0.5
         cstate = z[lay.controller]
+        surfaces = z[lay.actuators] if cfg.actuators is not None else u_last
         u_new, thr_new, out_h, int_dot_h, diag_h = _control(
-            m, z[lay.plant], ref_of(filt[0]), cstate, z[lay.integral], u_last
+            m, z[lay.plant], ref_of(filt[0]), cstate, z[lay.integral], u_last, surfaces
         )
         u_h = ca.if_else(sample, u_new, u_last)
         thr_h = ca.if_else(sample, thr_new, z[lay.throttle_held])
