@@ -43,6 +43,14 @@ from flightctl.model.dynamics import F16, state_derivative
 from flightctl.model.params import f16_params
 from flightctl.model.state import NX, X
 from flightctl.sim.modes import ControlMode, SpeedMode
+from flightctl.sim.sensors import (
+    N_MEASURED,
+    N_SENSOR_PARAMS,
+    SensorLevels,
+    Sensors,
+    initial_memory,
+    measure,
+)
 
 N_SURFACES = 3
 """elevator, aileron, rudder"""
@@ -86,6 +94,11 @@ class ClosedLoopConfig:
     """sampled mode: the controller runs every this many RK4 steps (zero-order hold between)"""
     clip_surfaces: bool = True
     """saturate surface commands at the position limits (a safety net)"""
+    sensors: Sensors | None = None
+    """sensors between plant and controller (noise, bias, delay, filter); None: the controller
+    reads the plant's state exactly"""
+    sensor_levels: SensorLevels = field(default_factory=SensorLevels)
+    """the sensors' noise levels, biases and filter time constant (run inputs, like gains)"""
 
     def __post_init__(self) -> None:
         if isinstance(self.controller, str):
@@ -115,6 +128,11 @@ class ClosedLoopConfig:
         if not (self.dt_s > 0 and np.isfinite(self.dt_s)):
             raise ValueError(f"dt_s = {self.dt_s} must be a positive number of seconds")
         self.command_filter.check_step(self.dt_s)
+        if self.sensors is not None and self.control_mode is ControlMode.CONTINUOUS:
+            raise ValueError(
+                "sensors need sampled-data control (a measurement exists at the sample "
+                "instants only): use control_mode 'sampled'"
+            )
 
     @property
     def control_period_s(self) -> float:
@@ -174,7 +192,13 @@ class ClosedLoopConfig:
             controller=self.controller.structure(),
             command_filter=CommandFilter(),
             autothrottle=Autothrottle(),
+            sensor_levels=SensorLevels(),
         )
+
+    @property
+    def n_step_inputs(self) -> int:
+        """rows of the per-step input: the 3 commands, then the sensors' standard normals"""
+        return N_CHANNELS + (N_MEASURED if self.sensors is not None else 0)
 
     def output_names(self) -> tuple[str, ...]:
         """Per-step outputs of the compiled step, in order."""
@@ -215,6 +239,8 @@ class RunParams:
     """actuator time constant [s] (used with actuators only)"""
     effectiveness: tuple = (1.0, 1.0, 1.0)
     """multipliers of the truth's (elevator, aileron, rudder) effectiveness"""
+    sensor_levels: tuple = ()
+    """``SensorLevels.vector()`` when the loop has sensors, else empty"""
 
     def __post_init__(self) -> None:
         for name, want in (
@@ -238,6 +264,7 @@ class RunParams:
                 plant,
                 [self.actuator_tau_s],
                 self.effectiveness,
+                self.sensor_levels,
                 self.gains,
             ]
         ).astype(float)
@@ -267,14 +294,20 @@ N_FIXED_PARAMS = max(sl.stop for sl in PARAM_SLICES.values())
 
 
 def param_slices(cfg: ClosedLoopConfig) -> dict[str, slice]:
-    """``PARAM_SLICES`` plus ``"gains"``: the layout of a config's params input."""
+    """``PARAM_SLICES`` plus ``"sensors"`` (with sensors) and ``"gains"``: the layout of a
+    config's params input."""
     n = len(cfg.gain_names())
-    return {**PARAM_SLICES, "gains": slice(N_FIXED_PARAMS, N_FIXED_PARAMS + n)}
+    ns = N_SENSOR_PARAMS if cfg.sensors is not None else 0
+    return {
+        **PARAM_SLICES,
+        "sensors": slice(N_FIXED_PARAMS, N_FIXED_PARAMS + ns),
+        "gains": slice(N_FIXED_PARAMS + ns, N_FIXED_PARAMS + ns + n),
+    }
 
 
 def n_run_params(cfg: ClosedLoopConfig) -> int:
     """Size of the params input of a config's compiled run."""
-    return N_FIXED_PARAMS + len(cfg.gain_names())
+    return param_slices(cfg)["gains"].stop
 
 
 N_FILTER_COEFFS = 2 * (N_FILTER // N_CHANNELS) ** 2 + 2 * (N_FILTER // N_CHANNELS)
@@ -297,6 +330,8 @@ class Layout:
     throttle_held: slice
     phase: slice
     """steps since the last control sample (sampled-data control)"""
+    sensors: slice
+    """the sensors' delay register and filter state"""
     size: int
 
     @staticmethod
@@ -311,9 +346,10 @@ class Layout:
                 ("u_last", N_SURFACES),
                 ("throttle_held", 1),
                 ("phase", 1),
+                ("sensors", cfg.sensors.n_states if cfg.sensors is not None else 0),
             )
         )
-        return Layout(size=sl["phase"].stop, **sl)
+        return Layout(size=sl["sensors"].stop, **sl)
 
 
 LOOP_OUTPUTS = (
@@ -454,7 +490,8 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
     wraps this for callers that have only the params)."""
     lay = Layout.of(cfg)
     z = ca.SX.sym("z", lay.size)
-    r = ca.SX.sym("r", N_CHANNELS)
+    r_in = ca.SX.sym("r", cfg.n_step_inputs)
+    r = r_in[:N_CHANNELS]
     n_p = n_run_params(cfg)
     params_ext = ca.SX.sym("params", n_p + N_FILTER_COEFFS)
     params = params_ext[:n_p]
@@ -478,7 +515,8 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
 
     u_last = z[lay.u_last]
     no_filter_rate = ca.SX.zeros(N_FILTER)
-    no_hold_rate = ca.SX.zeros(lay.size - lay.u_last.start)
+    no_hold_rate = ca.SX.zeros(lay.sensors.start - lay.u_last.start)
+    no_sensor_rate = ca.SX.zeros(lay.sensors.stop - lay.sensors.start)
 
     def rates(zz, stage, held=None):
         x = zz[lay.plant]
@@ -496,7 +534,15 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
         else:
             u, thr, out, int_dot, diag = held
         xdot, act_dot = _plant_rates(m, x, act, u, thr)
-        parts = [xdot, act_dot, no_filter_rate, out.state_rate, int_dot, no_hold_rate]
+        parts = [
+            xdot,
+            act_dot,
+            no_filter_rate,
+            out.state_rate,
+            int_dot,
+            no_hold_rate,
+            no_sensor_rate,
+        ]
         return ca.vertcat(*parts), (u, thr, diag, xdot)
 
     if cfg.control_mode is ControlMode.CONTINUOUS:
@@ -512,8 +558,19 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
         sample = phase < 0.5
         cstate = z[lay.controller]
         surfaces = z[lay.actuators] if cfg.actuators is not None else u_last
+        x_seen = z[lay.plant]
+        if cfg.sensors is not None:
+            y, memory_next = measure(
+                cfg.sensors,
+                params[param_slices(cfg)["sensors"]],
+                dt,
+                ca.vertcat(x_seen, surfaces),
+                r_in[N_CHANNELS:],
+                z[lay.sensors],
+            )
+            x_seen, surfaces = y[:NX], y[NX:]
         u_new, thr_new, out_h, int_dot_h, diag_h = _control(
-            m, z[lay.plant], ref_of(filt[0]), cstate, z[lay.integral], u_last, surfaces
+            m, x_seen, ref_of(filt[0]), cstate, z[lay.integral], u_last, surfaces
         )
         u_h = ca.if_else(sample, u_new, u_last)
         thr_h = ca.if_else(sample, thr_new, z[lay.throttle_held])
@@ -533,6 +590,8 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
             z_next[lay.controller] = cstate + ca.if_else(sample, step, ca.SX.zeros(step.shape))
         z_next[lay.integral] = z[lay.integral] + ca.if_else(sample, period * int_dot_h, 0.0)
         z_next[lay.phase] = ca.if_else(phase + 1 >= n_hold, 0.0, phase + 1)
+        if cfg.sensors is not None:
+            z_next[lay.sensors] = memory_next
     u, thr, diag, xdot = info
     z_next[lay.filter] = ca.vec(filt[2])
     z_next[lay.u_last] = u
@@ -545,7 +604,7 @@ def build_step(cfg: ClosedLoopConfig) -> ca.Function:
     z_next, outputs = both[: lay.size], both[lay.size :]
     return ca.Function(
         "closed_loop_step",
-        [z, r, params_ext],
+        [z, r_in, params_ext],
         [z_next, outputs],
         ["z", "r", "params"],
         ["z_next", "outputs"],
@@ -557,7 +616,7 @@ def run_step(cfg: ClosedLoopConfig) -> ca.Function:
     coefficients computed inside): for tests and one-step evaluations."""
     step = build_step(cfg)
     z = ca.SX.sym("z", step.size1_in(0))
-    r = ca.SX.sym("r", N_CHANNELS)
+    r = ca.SX.sym("r", cfg.n_step_inputs)
     p = ca.SX.sym("params", n_run_params(cfg))
     zn, out = step(z, r, ca.vertcat(p, filter_coefficients(cfg, p)))
     return ca.Function(
@@ -581,4 +640,6 @@ def initial_state(
     z[lay.controller] = cfg.controller.initial_state(x0, u0_surfaces)
     z[lay.u_last] = u0_surfaces
     z[lay.throttle_held] = throttle0
+    if cfg.sensors is not None:
+        z[lay.sensors] = initial_memory(cfg.sensors, np.concatenate([x0, u0_surfaces]))
     return z

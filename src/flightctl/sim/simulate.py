@@ -35,6 +35,7 @@ from flightctl.sim.closed_loop import (
 )
 from flightctl.sim.compile import CompileInfo, compile_cached
 from flightctl.sim.scenario import Scenario, paper_scenario
+from flightctl.sim.sensors import draw_noise
 from flightctl.sim.trajectory import Trajectory
 from flightctl.uncertainty.modeling_error import ModelingError
 from flightctl.units import DEG_PER_RAD as DEG
@@ -66,6 +67,14 @@ class RunSetup:
     trim_input: np.ndarray
     steps: int
     meta: dict = field(default_factory=dict)
+    noise: np.ndarray | None = None
+    """the sensors' standard normals, N_MEASURED x steps (loops with sensors only)"""
+
+    def step_inputs(self) -> np.ndarray:
+        """The per-step input of the compiled run: commands, then the sensors' noise."""
+        if self.noise is None:
+            return self.commands
+        return np.vstack([self.commands, self.noise])
 
 
 def truth_plant(cfg: ClosedLoopConfig) -> F16:
@@ -100,9 +109,10 @@ def setup_run(
     scenario: Scenario,
     modeling_error: ModelingError | None = None,
     duration_s: float | None = None,
+    noise_seed: int = 0,
 ) -> RunSetup:
     """Trim the truth at the scenario's condition and lay out the inputs of a run (the gains
-    are ``cfg``'s)."""
+    and sensor levels are ``cfg``'s; the sensors' noise is drawn from ``noise_seed``)."""
     duration = scenario.duration_s if duration_s is None else float(duration_s)
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration {duration} s must be positive")
@@ -141,8 +151,10 @@ def setup_run(
         gains=tuple(cfg.gain_vector()),
         moment_factors=_factors(modeling_error),
         actuator_tau_s=tau,
+        sensor_levels=tuple(cfg.sensor_levels.vector()) if cfg.sensors is not None else (),
     )
     return RunSetup(
+        noise=draw_noise(noise_seed, steps) if cfg.sensors is not None else None,
         z0=z0,
         commands=cmds,
         params=params,
@@ -253,7 +265,7 @@ def run_function(
         step = build_step(cfg)
         rolled = step.mapaccum("closed_loop_steps", steps)
         z0 = ca.MX.sym("z0", step.size1_in(0))
-        cmds = ca.MX.sym("r", 3, steps)
+        cmds = ca.MX.sym("r", cfg.n_step_inputs, steps)
         params = ca.MX.sym("params", n_run_params(cfg))
         # The filter's discretisation depends on its gains only: computed once per run.
         p_sx = ca.SX.sym("p", n_run_params(cfg))
@@ -296,9 +308,10 @@ def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tu
     padded = n_blocks * block
     # CasADi is column-major: a C-order (steps, k) array is a k x steps matrix, so the
     # buffers below need no copies (a DM round trip costs ~1 ms per 26,000 numbers).
-    cmds = np.empty((padded, setup.commands.shape[0]))
-    cmds[:n] = setup.commands.T
-    cmds[n:] = setup.commands[:, -1]
+    inputs = setup.step_inputs()
+    cmds = np.empty((padded, inputs.shape[0]))
+    cmds[:n] = inputs.T
+    cmds[n:] = inputs[:, -1]
     zs = np.empty((padded, run.size1_out(0)))
     outs = np.empty((padded, run.size1_out(1)))
     buf, evaluate = run.buffer()
@@ -432,6 +445,7 @@ def simulate(
     duration_s: float | None = None,
     compiled: bool = True,
     max_memory_gb: float | None = None,
+    noise_seed: int = 0,
 ) -> Trajectory:
     """Fly ``scenario`` (default: the paper's) with ``cfg`` (its controller and gains) and the
     controller's moment model in error by ``modeling_error`` (None: exact); a ``Trajectory``.
@@ -440,7 +454,7 @@ def simulate(
     before anything is built (``check_memory``)."""
     cfg = cfg or ClosedLoopConfig()
     scenario = scenario or paper_scenario()
-    setup = setup_run(cfg, scenario, modeling_error, duration_s)
+    setup = setup_run(cfg, scenario, modeling_error, duration_s, noise_seed)
     check_memory(cfg, setup.steps, 1, max_memory_gb)
     zs, outs, wall = execute(cfg, setup, compiled)
     return replace(to_trajectory(cfg, setup, zs, outs), wall_time_s=wall)
