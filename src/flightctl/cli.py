@@ -1,56 +1,155 @@
 """The ``flightctl`` command line: thin argument parsing around the library.
 
-Each group of subcommands lives in ``flightctl.commands.<group>`` and registers itself with
-``register(subparsers)``; a subcommand's handler returns the exit code. Bad input raises
-``UsageError`` (or ``ValueError`` from the library's validation) and is reported as one line on
-stderr with exit code 2, never a traceback.
+Each subcommand is built by a module of ``flightctl.commands`` (the table
+``flightctl.commands.COMMANDS``); only the command that runs is built, so start-up imports what
+that command needs and nothing else. A subcommand's handler returns the exit code. Bad input
+raises ``UsageError`` (or ``ValueError`` from the library's validation) and is reported as one
+line on stderr with exit code 2, never a traceback; a failure of the computation or the machine
+is one line with exit code 1. Warnings raised on the way (NumPy's RuntimeWarnings, ...) are
+shown after a command that succeeds and dropped before a one-line error. Ctrl-C, SIGTERM and
+SIGHUP end a command alike: ``finally`` blocks run (an output folder's lock is released), one
+line, exit code 128 + the signal number (``flightctl.commands.on_signal``).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+import warnings
 
-from flightctl.commands import GROUPS, UsageError
+from flightctl.commands import (
+    COMMANDS,
+    UsageError,
+    build_command,
+    interrupt_for,
+    on_signal,
+    reset_signals,
+)
+
+DESCRIPTION = (
+    "Nonlinear and adaptive flight control of the F-16: the backstepping and neural-network "
+    "adaptive controllers of T. Lee and Y. Kim (J. Guidance, Control, and Dynamics 24(4), "
+    "2001) flying a six-degree-of-freedom F-16, the paper's Sec. V reproduced by one "
+    "command, and Monte Carlo robustness campaigns."
+)
+EPILOG = (
+    "Run 'flightctl COMMAND --help' for the options of a command. Every command takes --json "
+    "for machine-readable output. Exit codes: 0 done, 1 the computation failed (or a flight "
+    "diverged), 2 bad input (one line on stderr; nothing is written)."
+)
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # argparse's own errors: one line, exit 2
-        self.exit(2, f"flightctl: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="flightctl", description=__doc__.splitlines()[0])
+def _command_in(argv: list[str]) -> str | None:
+    """The subcommand named in ``argv`` (the first word that is not an option), if any."""
+    for token in argv:
+        if token in ("-h", "--help", "--version"):
+            return None
+        if not token.startswith("-"):
+            return token if token in COMMANDS else None
+    return None
+
+
+def build_parser(commands=None) -> argparse.ArgumentParser:
+    """The parser of ``flightctl``, with the arguments of ``commands`` (names of
+    ``COMMANDS``; None: every command) filled in; the others only listed."""
     from flightctl import __version__
 
-    parser.add_argument("--version", action="version", version=f"flightctl {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for register in GROUPS():
-        register(sub)
+    parser = _Parser(prog="flightctl", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument(
+        "--version",
+        action="version",
+        version=f"flightctl {__version__}",
+        help="print the version and exit",
+    )
+    sub = parser.add_subparsers(
+        dest="command", required=True, parser_class=_Parser, metavar="COMMAND", title="commands"
+    )
+    wanted = set(COMMANDS) if commands is None else set(commands)
+    for name, (_, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if name in wanted:
+            build_command(name, p)
     return parser
 
 
+def _install_signal_handlers() -> dict:
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    previous = {}
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            previous[sig] = signal.signal(sig, on_signal)
+    return previous
+
+
+_LINE_BREAKS = frozenset("\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029")
+"""the characters that ``str.splitlines`` (and terminals) take as line breaks"""
+
+
+def _one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (a newline from a file's content is escaped)."""
+    text = str(exc).replace("\r\n", "\n")
+    return "".join(repr(c)[1:-1] if c in _LINE_BREAKS else c for c in text)
+
+
+def _replay(caught) -> None:
+    """Show the warnings recorded during a command that succeeded, through the usual filters."""
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = _command_in(argv)
+    parser = build_parser(() if command is None else (command,))
     args = parser.parse_args(argv)
+    reset_signals()
+    previous = _install_signal_handlers()
     try:
-        return int(args.handler(args) or 0)
-    except (UsageError, ValueError) as exc:
-        print(f"flightctl {args.command}: error: {exc}", file=sys.stderr)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            code = int(args.handler(args) or 0)
+        _replay(caught)
+        return code
+    except BaseException as exc:
+        return _failure(args.command, exc)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _failure(command: str, exc: BaseException) -> int:
+    """The exit code of a command that raised ``exc``, after its one line on stderr."""
+    signum = interrupt_for(exc)
+    if signum is not None:
+        if signum == signal.SIGINT:
+            print(f"flightctl {command}: interrupted", file=sys.stderr)
+        else:
+            name = signal.Signals(signum).name
+            print(f"flightctl {command}: stopped by {name}", file=sys.stderr)
+        return 128 + signum
+    if isinstance(exc, (UsageError, ValueError)):
+        print(f"flightctl {command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except BrokenPipeError:
+    if isinstance(exc, BrokenPipeError):
         # The reader went away (e.g. "| head"): not an error of ours; silence the flush at exit.
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except (RuntimeError, OSError) as exc:
+    if isinstance(exc, (RuntimeError, OSError)):
         # A computation or the machine failed (not the user's input): one line, exit 1.
-        print(f"flightctl {args.command}: failed: {exc}", file=sys.stderr)
+        print(f"flightctl {command}: failed: {_one_line(exc)}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"flightctl {args.command}: interrupted", file=sys.stderr)
-        return 130
+    raise exc
 
 
 if __name__ == "__main__":  # pragma: no cover

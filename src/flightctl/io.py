@@ -1,15 +1,24 @@
-"""File output that never leaves a half-written file."""
+"""File input and output: atomic writes, one-line read errors, output checks, folder locks.
+
+- ``write_atomic``: readers see the old file or the whole new one, never half of it.
+- ``read_text`` / ``read_toml``: a missing, unreadable, non-UTF-8 or malformed file is a
+  one-line ``ValueError`` naming it.
+- ``check_output_folder``: before any work, a folder that cannot be made or written is refused.
+- ``FolderLock``: one writer per output folder (a lock file with the writer's PID).
+- ``sha256_file`` and the ``.sha256`` sidecars that record a file's checksum.
+
+A base module: it imports nothing from flightctl.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 import os
 import tempfile
+import time
 from pathlib import Path
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python < 3.11
-    import tomli as tomllib
 
 
 def write_atomic(path: Path | str, data: bytes | str) -> None:
@@ -35,19 +44,344 @@ def write_atomic(path: Path | str, data: bytes | str) -> None:
 
 def parse_toml(text: str, source: str) -> dict:
     """Parsed TOML; a syntax error becomes a one-line ``ValueError`` naming ``source``."""
+    try:  # imported here: most commands read no TOML (start-up time)
+        import tomllib
+    except ModuleNotFoundError:  # Python < 3.11
+        import tomli as tomllib
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{source}: not valid TOML ({exc})") from None
+    except RecursionError:  # a document nested thousands of levels deep
+        raise ValueError(f"{source}: not valid TOML (nested too deeply)") from None
+
+
+def read_text(path: str | Path, what: str) -> str:
+    """The text of a UTF-8 file; a missing or unreadable file, or one that is not UTF-8 text,
+    is a one-line ``ValueError`` naming ``what`` and the file."""
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"{path}: {what} not found")
+    if path.is_dir():
+        raise ValueError(f"{path}: {what} expected, found a folder")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"cannot read {what} {path}: {exc.strerror}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ValueError(
+            f"{path}: {what} is not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); "
+            "save it as UTF-8"
+        ) from None
 
 
 def read_toml(path: str | Path, what: str) -> dict:
     """Parsed TOML file; an unreadable file or bad syntax is a one-line ``ValueError``."""
+    return parse_toml(read_text(path, what), str(path))
+
+
+def is_empty_folder(path: str | Path) -> bool:
+    """``path`` is a folder that holds nothing but a (stale) lock file or leftover temporary
+    files of flightctl."""
+    path = Path(path)
+    return path.is_dir() and all(
+        p.name == LOCK_FILE or (p.name.startswith(".flightctl") and p.name.endswith(".tmp"))
+        for p in path.iterdir()
+    )
+
+
+def check_output_folder(path: str | Path) -> None:
+    """Refuse, before any work, an output folder that cannot be made or written.
+
+    The folder (and its missing parents) is made and a temporary file written in it, then
+    whatever the probe made is removed again: a ``ValueError`` such as ``"/proc/x: cannot
+    make this folder (No such file or directory)"`` when that fails, or when ``path`` is a file.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{path}: exists and is not a folder")
+    made = []
+    probe = path
+    while not probe.exists():
+        made.append(probe)
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    try:
+        if not probe.is_dir():
+            raise ValueError(f"{path}: {probe} is not a folder")
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f"{path}: cannot make this folder ({exc.strerror})") from None
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path, prefix=".flightctl-probe-", suffix=".tmp")
+        except OSError as exc:
+            raise ValueError(f"{path}: cannot write in this folder ({exc.strerror})") from None
+        os.close(fd)
+        os.unlink(tmp)
+    finally:
+        for folder in made:  # deepest first: only what the probe made, and only if empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+
+
+# ----------------------------------------------------------------------------- checksums
+SHA256_SUFFIX = ".sha256"
+"""the sidecar of ``name`` is ``name.sha256``: one line ``<hex digest>  <name>`` (the format
+of ``sha256sum``, so ``sha256sum -c name.sha256`` checks it too)"""
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def sidecar(path: str | Path) -> Path:
+    """The checksum sidecar of ``path``."""
+    path = Path(path)
+    return path.with_name(path.name + SHA256_SUFFIX)
+
+
+def write_checked(path: str | Path, data: bytes) -> None:
+    """Write ``data`` atomically, then its checksum sidecar (also atomically). A file whose
+    sidecar is missing (the writer stopped between the two) counts as unverified."""
+    path = Path(path)
+    write_atomic(path, data)
+    write_atomic(sidecar(path), f"{sha256_bytes(data)}  {path.name}\n")
+
+
+def verify_checked(path: str | Path) -> str | None:
+    """None when ``path`` matches its sidecar; else why not (a short phrase: "missing", "no
+    checksum recorded", "checksum mismatch (the file is damaged)", ...)."""
     path = Path(path)
     if not path.exists():
-        raise ValueError(f"{path}: {what} not found")
+        return "missing"
+    side = sidecar(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        recorded = side.read_text(encoding="ascii").split()
+    except FileNotFoundError:
+        return f"no checksum recorded ({side.name} missing)"
+    except (OSError, UnicodeDecodeError):
+        return f"its checksum file {side.name} is unreadable"
+    if len(recorded) != 2 or recorded[1] != path.name or len(recorded[0]) != 64:
+        return f"its checksum file {side.name} is damaged"
+    try:
+        actual = sha256_file(path)
     except OSError as exc:
-        raise ValueError(f"cannot read {what} {path}: {exc.strerror}") from None
-    return parse_toml(text, str(path))
+        return f"unreadable ({exc.strerror})"
+    if actual != recorded[0]:
+        return "checksum mismatch (the file is damaged)"
+    return None
+
+
+# ----------------------------------------------------------------------------- folder locks
+LOCK_FILE = ".flightctl.lock"
+"""the lock file of an output folder (JSON: pid, host, started, command)"""
+
+try:  # POSIX: the holder keeps an flock on the lock file, which the kernel drops when it dies
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: the PID alone tells a stale lock
+    fcntl = None
+
+
+class FolderBusy(ValueError):
+    """An output folder that another live process is writing."""
+
+    def __init__(self, folder: Path, holder: dict):
+        self.folder = folder
+        self.holder = holder
+        pid = holder.get("pid", "?")
+        since = holder.get("started")
+        when = f", since {time.strftime('%H:%M:%S', time.localtime(since))}" if since else ""
+        host = holder.get("host")
+        where = f" on {host}" if host and host != _host() else ""
+        super().__init__(
+            f"{folder} is being written by another flightctl process (PID {pid}{where}{when}); "
+            f"wait for it to finish or use another output folder (if no such process runs, "
+            f"delete {folder / LOCK_FILE})"
+        )
+
+
+def _host() -> str:
+    """This machine's name (as in a lock file)."""
+    if hasattr(os, "uname"):
+        return os.uname().nodename
+    import socket  # pragma: no cover - Windows
+
+    return socket.gethostname()  # pragma: no cover
+
+
+def _pid_alive(pid: int) -> bool:
+    if os.name == "nt":  # os.kill(pid, 0) would send CTRL_C_EVENT there: cannot tell, keep it
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, under another user
+        return True
+    except (OverflowError, ValueError):
+        return False
+    return True
+
+
+def _read_holder(fd: int) -> dict:
+    os.lseek(fd, 0, os.SEEK_SET)
+    data = b""
+    while chunk := os.read(fd, 65536):
+        data += chunk
+    try:
+        doc = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        return {}
+    return doc if isinstance(doc, dict) else {}
+
+
+def _flock(fd: int) -> bool | None:
+    """True: we hold the flock now; False: someone else does; None: not supported here."""
+    if fcntl is None:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    except OSError:  # a file system without flock
+        return None
+    return True
+
+
+class FolderLock:
+    """One writer per output folder: ``with FolderLock(folder): ...``.
+
+    Taking the lock makes ``folder`` (and its parents) and creates ``folder/.flightctl.lock``
+    exclusively (written in full to a temporary file, then hard-linked into place, which fails
+    when the name exists: the semantics of ``O_CREAT | O_EXCL``, with no moment at which the
+    file exists half written). It records the PID, host, start time and command, and the
+    holder keeps an ``flock`` on it. A second writer gets ``FolderBusy`` (a ``ValueError``
+    naming the holder's PID). A lock left behind by a process that died (SIGKILL, power
+    loss) is stale: its flock is gone and its PID no longer runs on this host; it is taken
+    over (``notice`` is told). The lock is released (the file removed) when the ``with``
+    block ends, by return or exception; the CLI turns SIGTERM into an exception so that it is
+    released then too.
+    """
+
+    def __init__(self, folder: str | Path, command: str = "", notice=None):
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK_FILE
+        self.command = command
+        self.notice = notice
+        self._fd: int | None = None
+        self._made: list[Path] = []
+
+    def __enter__(self) -> FolderLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def acquire(self) -> None:
+        probe = self.folder
+        while not probe.exists() and probe.parent != probe:
+            self._made.append(probe)
+            probe = probe.parent
+        self.folder.mkdir(parents=True, exist_ok=True)
+        info = {
+            "pid": os.getpid(),
+            "host": _host(),
+            "started": time.time(),
+            "command": self.command,
+        }
+        for _ in range(20):
+            fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".flightctl.lock.", suffix=".tmp")
+            try:
+                os.write(fd, (json.dumps(info) + "\n").encode())
+                _flock(fd)  # our own new file: granted (or unsupported)
+                try:
+                    os.link(tmp, self.path)
+                except FileExistsError:
+                    os.close(fd)
+                    fd = None
+                    self._handle_existing()
+                    continue
+                except OSError:  # no hard links here: plain O_EXCL
+                    os.close(fd)
+                    fd = None
+                    try:
+                        fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_RDWR, 0o644)
+                    except FileExistsError:
+                        self._handle_existing()
+                        continue
+                    os.write(fd, (json.dumps(info) + "\n").encode())
+                    _flock(fd)
+                self._fd, fd = fd, None
+                return
+            finally:
+                if fd is not None:
+                    os.close(fd)
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+        raise RuntimeError(f"{self.path}: cannot take the lock (it keeps changing hands)")
+
+    def _handle_existing(self) -> None:
+        """The lock file exists: raise ``FolderBusy`` if its holder lives; remove it if it is
+        stale (then the caller tries again)."""
+        try:
+            fd = os.open(self.path, os.O_RDWR)
+        except FileNotFoundError:  # released meanwhile
+            return
+        try:
+            got = _flock(fd)
+            holder = _read_holder(fd)
+            pid = holder.get("pid")
+            same_host = holder.get("host") in (None, _host())
+            alive = isinstance(pid, int) and same_host and _pid_alive(pid)
+            if got is False or alive or (got is None and not same_host):
+                # held (or, without flock and on another host, cannot tell: not taken over)
+                raise FolderBusy(self.folder, holder)
+            # Stale. Remove it only if the name still points at the file we hold.
+            try:
+                if os.stat(self.path).st_ino != os.fstat(fd).st_ino:
+                    return
+            except FileNotFoundError:
+                return
+            os.unlink(self.path)
+            if self.notice:
+                self.notice(
+                    f"took over the stale lock of PID {pid if pid is not None else '?'} "
+                    f"(no longer running) in {self.folder}"
+                )
+        finally:
+            os.close(fd)
+
+    def release(self) -> None:
+        """Remove the lock file (if it is still ours) and drop the flock."""
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        try:
+            with contextlib.suppress(OSError):
+                if os.stat(self.path).st_ino == os.fstat(fd).st_ino:
+                    os.unlink(self.path)
+        finally:
+            os.close(fd)
+        for folder in self._made:  # a folder the lock made and nothing else used
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        self._made = []
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None

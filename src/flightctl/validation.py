@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from typing import Any, NoReturn
@@ -52,19 +53,59 @@ class ParameterError(ValueError):
         return ParameterError(field, self.expected, self.got)
 
 
-def show(value) -> str:
-    """``value`` as written in TOML (strings in double quotes, ``true``/``false``)."""
+SHOW_LIMIT = 60
+"""longest value ``show`` writes out in full [characters]; longer ones are cut"""
+
+
+def _key(name) -> str:
+    """A TOML key as written: bare when it can be, else quoted (never a raw newline)."""
+    name = str(name)
+    return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else json.dumps(name)
+
+
+def _cut(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def show(value, limit: int = SHOW_LIMIT) -> str:
+    """``value`` as written in TOML (strings in double quotes, ``true``/``false``), cut to
+    about ``limit`` characters (a list of 800,000 entries is not repeated in full)."""
     if value is MISSING:
         return "no value (the key is required)"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(show(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{ " + ", ".join(f"{k} = {show(v)}" for k, v in value.items()) + " }"
-    return repr(value)
+        return _cut(json.dumps(value), limit)
+    if isinstance(value, (list, tuple, dict)):
+        items = list(value.items()) if isinstance(value, dict) else list(value)
+        parts, size = [], 0
+        for item in items:
+            if size > limit:
+                break
+            text = (
+                f"{_key(item[0])} = {show(item[1], limit)}"
+                if isinstance(value, dict)
+                else show(item, limit)
+            )
+            parts.append(text)
+            size += len(text) + 2
+        more = len(items) - len(parts)
+        if more:
+            parts.append(f"... ({len(items):,} entries)")
+        inner = ", ".join(parts)
+        return "{ " + inner + " }" if isinstance(value, dict) else "[" + inner + "]"
+    return _cut(repr(value), limit)
+
+
+def names_text(names, limit: int = 5, quote: bool = False) -> str:
+    """``names`` joined by commas, cut to the first ``limit``: ``"a, b, c and 799,997 more"``
+    (a message about 800,000 unknown keys stays one short line)."""
+    names = list(names)
+    shown = [repr(n) if quote else _key(n) for n in names[:limit]]
+    text = ", ".join(shown)
+    if len(names) > limit:
+        text += f" and {len(names) - limit:,} more"
+    return text
 
 
 def fail(field: str, expected: str, got: str) -> NoReturn:
@@ -126,7 +167,10 @@ class Interval(Constraint):
             return False
         if self.type is int and not isinstance(value, int):
             return False
-        if not math.isfinite(value):
+        try:
+            if not math.isfinite(value):
+                return False
+        except OverflowError:  # an int too large for a float
             return False
         return self.contains(value)
 
@@ -253,7 +297,7 @@ class ListOf(Constraint):
             isinstance(value, list)
             and len(value) >= self.min_len
             and all(self.item.accepts(v) for v in value)
-            and (not self.unique or len(set(map(show, value))) == len(value))
+            and (not self.unique or len({show(v, 1 << 62) for v in value}) == len(value))
         )
 
     def describe(self) -> str:
@@ -327,7 +371,7 @@ def check_table(field: str, table, keys: Mapping[str, Key]) -> dict:
         fail(
             label,
             f"a table with only the keys {', '.join(keys)}",
-            f"unknown key(s) {', '.join(map(repr, unknown))}",
+            f"unknown key(s) {names_text(unknown, quote=True)}",
         )
     out = {}
     for name, key in keys.items():
@@ -354,5 +398,6 @@ __all__ = [
     "check",
     "check_table",
     "fail",
+    "names_text",
     "show",
 ]

@@ -28,7 +28,7 @@ def _metrics(out) -> pd.DataFrame:
 
 @pytest.fixture(scope="module")
 def ref(tmp_path_factory):
-    from conftest import SMALL_SPEC
+    from tests.campaigns.conftest import SMALL_SPEC
 
     spec = from_text(SMALL_SPEC, "small.toml")
     out = tmp_path_factory.mktemp("ref") / "camp"
@@ -168,7 +168,7 @@ def test_resume_on_empty_folder_refused(ref, tmp_path):
     ],
 )
 def test_command_outside_envelope_refused_before_writing(tmp_path, old, new, message):
-    from conftest import SMALL_SPEC
+    from tests.campaigns.conftest import SMALL_SPEC
 
     text = SMALL_SPEC.replace(old, "" if new.startswith("[") else new)
     if new.startswith("["):  # the whole 20 s paper scenario: alpha steps to -2 deg at 10 s

@@ -2,21 +2,27 @@
 
 A chunk file ``DIR/chunks/chunk-0000k.parquet`` is written atomically (readers see no file or
 the whole file) and carries the spec's fingerprint in its schema metadata, so a resume reuses
-only the chunks of the same spec and code. ``assemble`` concatenates the chunks in order into
-``DIR/metrics.parquet``: the same table whatever the chunking, the workers or the backend.
+only the chunks of the same spec and code. Next to it, ``chunk-0000k.parquet.sha256`` records
+the SHA-256 of its bytes (``flightctl.io.write_checked``; ``sha256sum -c`` reads it too): a
+resume reuses only the chunks that match their checksum, and names and recomputes the others
+(damaged, unreadable, or without a checksum because the writer stopped in between).
+``assemble`` concatenates the chunks in order into ``DIR/metrics.parquet`` (checksummed the
+same way): the same table whatever the chunking, the workers or the backend. ``damaged_files``
+lists every file of a finished folder that fails its checksum (``campaign summarize``).
 
 pyarrow (the optional ``campaign`` extra) is imported inside the functions.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from flightctl.campaigns.columns import CONTRACTION_COLUMN, METRIC_COLUMNS
 from flightctl.campaigns.manifest import CHUNK_DIR, METRICS_FILE
 from flightctl.campaigns.plan import Plan
 from flightctl.campaigns.sampling import GAIN_PREFIX, PARAM_COLUMNS
-from flightctl.io import write_atomic
+from flightctl.io import verify_checked, write_checked
 
 FINGERPRINT_KEY = b"flightctl_campaign_fingerprint"
 """schema-metadata key of the spec's fingerprint"""
@@ -36,6 +42,9 @@ def _table(columns: dict, fingerprint: str):
     fields.append(pa.field(CONTRACTION_COLUMN, pa.float64()))
     # The gains each run flew with (every gain of every controller of the spec).
     fields += [pa.field(c, pa.float64()) for c in columns if c.startswith(GAIN_PREFIX)]
+    # Columns of a caller's own (``compute_chunk``'s run_metrics: the league's), typed by pyarrow.
+    named = {f.name for f in fields}
+    fields += [pa.field(c, pa.array(columns[c]).type) for c in columns if c not in named]
     schema = pa.schema(fields, metadata={FINGERPRINT_KEY: fingerprint.encode()})
     return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in fields}, schema=schema)
 
@@ -50,9 +59,10 @@ def _parquet_bytes(table) -> bytes:
 
 
 def write_chunk(out: Path, k: int, columns: dict, fingerprint: str) -> Path:
-    """Write chunk ``k`` atomically (readers see no file or the whole file)."""
+    """Write chunk ``k`` atomically (readers see no file or the whole file), then its
+    checksum."""
     path = chunk_path(out, k)
-    write_atomic(path, _parquet_bytes(_table(columns, fingerprint)))
+    write_checked(path, _parquet_bytes(_table(columns, fingerprint)))
     return path
 
 
@@ -64,27 +74,63 @@ def remove_partial(out: Path) -> None:
             stale.unlink(missing_ok=True)
 
 
-def finished_chunks(out: Path, plan: Plan) -> set[int]:
-    """Indices of the chunk files that are complete and belong to this plan."""
+def _relative(out: Path, path: Path) -> str:
+    return str(Path(path).relative_to(out)) if Path(path).is_relative_to(out) else str(path)
+
+
+def finished_chunks(out: Path, plan: Plan, notice: Callable[[str], None] | None = None) -> set[int]:
+    """Indices of the chunk files that are complete, intact and belong to this plan.
+
+    A chunk that fails its checksum, has none, cannot be read or has the wrong number of
+    rows is left out (to be recomputed) and named to ``notice``. A chunk of another campaign
+    (another fingerprint, intact) is a ``ValueError``: the folder is not this campaign's.
+    """
     import pyarrow.parquet as pq
 
+    out = Path(out)
     done = set()
     for k, (start, stop) in enumerate(plan.chunks):
         path = chunk_path(out, k)
         if not path.exists():
             continue
-        try:
-            meta = pq.read_schema(path).metadata or {}
-            rows = pq.read_metadata(path).num_rows
-        except Exception:  # unreadable: recompute it
-            continue
-        if meta.get(FINGERPRINT_KEY, b"").decode() != plan.fingerprint:
+        why = verify_checked(path)
+        if why is None:
+            try:
+                meta = pq.read_schema(path).metadata or {}
+                rows = pq.read_metadata(path).num_rows
+            except Exception as exc:  # pyarrow raises several types
+                why = f"unreadable ({type(exc).__name__})"
+        if why is None and meta.get(FINGERPRINT_KEY, b"").decode() != plan.fingerprint:
             raise ValueError(
-                f"{path} belongs to a different campaign spec; use a fresh output folder"
+                f"{path} belongs to another campaign (another spec or code); resume it with "
+                "the spec and code it was made with, or use a fresh output folder"
             )
-        if rows == (stop - start) * len(plan.configs):
-            done.add(k)
+        if why is None and rows != (stop - start) * len(plan.configs):
+            why = f"{rows} rows instead of {(stop - start) * len(plan.configs)}"
+        if why is not None:
+            if notice:
+                notice(f"{_relative(out, path)}: {why}; recomputing it")
+            continue
+        done.add(k)
     return done
+
+
+def damaged_files(out: Path, chunks: int | None) -> list[str]:
+    """Every campaign file of folder ``out`` that fails its checksum, as ``"name: why"``
+    (empty: all intact): the chunks ``0 .. chunks - 1`` (every chunk file present when
+    ``chunks`` is None) and metrics.parquet."""
+    out = Path(out)
+    if chunks is None:
+        paths = sorted((out / CHUNK_DIR).glob("chunk-*.parquet"))
+    else:
+        paths = [chunk_path(out, k) for k in range(chunks)]
+    paths.append(out / METRICS_FILE)
+    bad = []
+    for path in paths:
+        why = verify_checked(path)
+        if why is not None:
+            bad.append(f"{_relative(out, path)}: {why}")
+    return bad
 
 
 def assemble(out: Path, plan: Plan):
@@ -95,7 +141,7 @@ def assemble(out: Path, plan: Plan):
     tables = [pq.read_table(chunk_path(out, k)) for k in range(len(plan.chunks))]
     table = pa.concat_tables(tables)
     table = table.replace_schema_metadata({FINGERPRINT_KEY: plan.fingerprint.encode()})
-    write_atomic(Path(out) / METRICS_FILE, _parquet_bytes(table))
+    write_checked(Path(out) / METRICS_FILE, _parquet_bytes(table))
     return table.to_pandas()
 
 
@@ -103,6 +149,7 @@ __all__ = [
     "FINGERPRINT_KEY",
     "assemble",
     "chunk_path",
+    "damaged_files",
     "finished_chunks",
     "remove_partial",
     "write_chunk",

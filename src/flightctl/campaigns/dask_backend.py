@@ -7,6 +7,13 @@ once). Results come back to the client, which writes each chunk atomically as it
 numbers and the files are identical to the local backend; a lost worker's task is retried by
 Dask, and a lost client continues with a resume.
 
+The spec and scenario travel inside each task (they are small), not as scattered data: when
+every worker is lost at once, the nannies of a ``LocalCluster`` restart them and the tasks are
+retried, with nothing the cluster could lose. A failure Dask does not recover from is one
+``RuntimeError`` line that says to resume. The workers of a ``LocalCluster`` ignore SIGINT: a
+Ctrl-C stops the client (one line, the workers are shut down with the cluster) instead of
+printing every worker's traceback.
+
 Requires ``dask[distributed]`` (the optional ``campaign`` extra), imported inside the functions
 that use it. Workers of a remote cluster need flightctl (and a C compiler, or they fall back to
 the CasADi VM).
@@ -14,7 +21,10 @@ the CasADi VM).
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import signal
+import threading
 import uuid
 from collections.abc import Iterable, Iterator
 from functools import lru_cache
@@ -58,6 +68,25 @@ def _task(spec, scenario, fingerprint, k, workers):
     return k, compute_chunk(plan, k, workers, cache), sim_compile.source_digest()
 
 
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored meanwhile (in the main thread): processes started now inherit it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _first_line(exc: BaseException, limit: int = 200) -> str:
+    text = (str(exc).strip().splitlines() or [""])[0]
+    text = text if len(text) <= limit else text[: limit - 3] + "..."
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
 def open_cluster(
     dask_local: int | None = None, scheduler: str | None = None, processes: bool = True
 ):
@@ -67,16 +96,17 @@ def open_cluster(
 
     if dask_local is not None:
         try:
-            cluster = LocalCluster(
-                n_workers=dask_local,
-                threads_per_worker=1,
-                processes=processes,
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+            with _sigint_ignored():  # the worker processes inherit SIG_IGN (see above)
+                cluster = LocalCluster(
+                    n_workers=dask_local,
+                    threads_per_worker=1,
+                    processes=processes,
+                    dashboard_address=None,
+                    silence_logs=logging.CRITICAL,
+                )
         except Exception as exc:  # dask raises many kinds here; all mean "no cluster"
             raise RuntimeError(
-                f"dask_local = {dask_local}: cannot start a cluster ({exc})"
+                f"dask_local = {dask_local}: cannot start a cluster ({_first_line(exc)})"
             ) from None
         return Client(cluster), cluster
     try:
@@ -86,37 +116,48 @@ def open_cluster(
 
 
 def dask_chunks(
-    plan: Plan, pending: Iterable[int], workers: int, client, cluster=None
+    plan: Plan, pending: Iterable[int], workers: int, client, cluster=None, task=None
 ) -> Iterator[tuple[int, dict]]:
     """Yield ``(k, columns)`` as the chunks finish on the cluster (any order); closes the
-    client (and the cluster) at the end."""
+    client (and the cluster) at the end. ``task(k, workers) -> (k, columns, source digest)``
+    (picklable; the league's) replaces the campaign's chunk task."""
     from dask.distributed import as_completed
 
     pending = list(pending)
     futures = []
     run_id = uuid.uuid4().hex[:8]  # two identical campaigns on one scheduler must not collide
     try:
-        spec_f, scen_f = client.scatter([plan.spec, plan.scenario], broadcast=True)
-        futures = [
-            client.submit(
-                _task,
-                spec_f,
-                scen_f,
-                plan.fingerprint,
-                k,
-                workers,
-                key=f"flightctl-chunk-{plan.fingerprint}-{run_id}-{k}",
-                pure=False,
-            )
-            for k in pending
-        ]
+        try:
+            # The spec and scenario go with each task (small), not scattered: a cluster that
+            # loses every worker at once restarts them and loses nothing (module docstring).
+            args = (plan.spec, plan.scenario, plan.fingerprint) if task is None else ()
+            futures = [
+                client.submit(
+                    task or _task,
+                    *args,
+                    k,
+                    workers,
+                    key=f"flightctl-chunk-{plan.fingerprint}-{run_id}-{k}",
+                    pure=False,
+                )
+                for k in pending
+            ]
+            finished = iter(as_completed(futures))
+        except Exception as exc:  # the scheduler went away, ...
+            raise RuntimeError(
+                f"the cluster failed ({_first_line(exc)}); finished chunks are saved: "
+                "continue with --resume"
+            ) from None
         mine = sim_compile.source_digest()
-        for fut in as_completed(futures):
+        while True:
             try:
+                fut = next(finished)
                 k, columns, digest = fut.result()
+            except StopIteration:
+                break
             except Exception as exc:  # KilledWorker, CancelledError, a task's own error
                 raise RuntimeError(
-                    f"a chunk failed on the cluster ({type(exc).__name__}: {exc}); finished "
+                    f"a chunk failed on the cluster ({_first_line(exc)}); finished "
                     "chunks are saved: continue with --resume"
                 ) from None
             if digest != mine:

@@ -14,6 +14,7 @@ kind are declared once (``DISTRIBUTION_KEYS``) and checked by ``flightctl.valida
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -172,6 +173,14 @@ def parse_distribution(
     d = Distribution(kind=kind, **{k: values[k] for k in DISTRIBUTION_KEYS[kind]})
     if kind == "uniform" and d.low > d.high:
         fail(f"{where}.high", f"a number >= low ({d.low:g})", show(d.high))
+    if kind in ("uniform", "normal"):
+        lo, hi = d.support()
+        if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(hi - lo)):
+            fail(
+                where,
+                "a distribution whose values and range stay finite",
+                f"one that spans {lo:g}..{hi:g} (overflows)",
+            )
     return d
 
 

@@ -23,13 +23,16 @@ from pathlib import Path
 import flightctl.sim.compile as sim_compile
 from flightctl.campaigns.spec import CampaignSpec, load_spec
 from flightctl.io import write_atomic
-from flightctl.validation import fail
+from flightctl.validation import fail, names_text
 
 MANIFEST = "campaign.json"
 SPEC_FILE = "spec.toml"
 VERSIONS_FILE = "versions.json"
 CHUNK_DIR = "chunks"
 METRICS_FILE = "metrics.parquet"
+INTEGRITY = "sha256 sidecar per Parquet file (NAME.sha256, as written by sha256sum)"
+"""campaign.json's ``integrity``: how the folder's files are checksummed (absent in folders
+made before checksums were recorded)"""
 
 PACKAGES = (
     "flightctl",
@@ -58,13 +61,18 @@ def spec_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
     return out
 
 
+def holds_campaign(out: Path) -> bool:
+    """Folder ``out`` holds (part of) a campaign."""
+    return any((Path(out) / n).exists() for n in (MANIFEST, SPEC_FILE, CHUNK_DIR, METRICS_FILE))
+
+
 def check_out_dir(out: Path, spec: CampaignSpec, fingerprint: str, resume: bool) -> None:
     """Refuse to overwrite a campaign, or to resume one from a different spec (ValueError)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         fail("out", "a folder (new, or holding the campaign to resume)", f"the file {out}")
     manifest = out / MANIFEST
-    holds = any((out / n).exists() for n in (MANIFEST, SPEC_FILE, CHUNK_DIR, METRICS_FILE))
+    holds = holds_campaign(out)
     if not resume:
         if holds:
             raise ValueError(
@@ -82,15 +90,30 @@ def check_out_dir(out: Path, spec: CampaignSpec, fingerprint: str, resume: bool)
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"cannot resume: cannot read {manifest}: {exc}") from None
     if old.get("fingerprint") != fingerprint:
-        diff = []
+        diff = None
         try:
             diff = spec_diff(load_spec(out / SPEC_FILE).to_dict(), spec.to_dict())
         except ValueError:
             pass
-        what = f" (differs in {', '.join(diff)})" if diff else ""
+        if diff:
+            raise ValueError(
+                f"cannot resume: {out} holds a campaign from a different spec (differs in "
+                f"{names_text(diff)}); resume it with the spec it was started with, or use "
+                "another output folder"
+            )
+        # The same spec (or its spec.toml no longer reads): the code or the libraries changed.
+        built = old.get("build") if isinstance(old.get("build"), dict) else None
+        now = spec.build_info()
+        if built is not None:
+            changed = [f"{k} {built.get(k)} -> {now.get(k)}" for k in now if built.get(k) != now[k]]
+            what = f" ({names_text(changed, 3)})" if changed else ""
+        else:
+            what = ""
+        same = "the same spec, " if diff is not None else ""
         raise ValueError(
-            f"cannot resume: {out} holds a campaign from a different spec{what}; "
-            "resume it with the spec it was started with, or use another output folder"
+            f"cannot resume: {out} holds a campaign made by other code or library versions "
+            f"({same}other build{what}); its chunks cannot be mixed with new ones: use "
+            "another output folder, or resume with the version that made it"
         )
 
 
@@ -117,11 +140,13 @@ def versions() -> dict:
 
 __all__ = [
     "CHUNK_DIR",
+    "INTEGRITY",
     "MANIFEST",
     "METRICS_FILE",
     "SPEC_FILE",
     "VERSIONS_FILE",
     "check_out_dir",
+    "holds_campaign",
     "spec_diff",
     "versions",
     "write_json",

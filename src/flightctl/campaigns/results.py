@@ -6,6 +6,11 @@ tracking errors and max deflections over the runs that did *not* diverge (a dive
 metrics stop at the divergence and are not comparable), and, for each max tracking error, the
 sampled parameter with the largest |Spearman rank correlation| with it (``stats``).
 
+Degenerate campaigns are results: when every run of a controller diverged, when there is a
+single sample (or fewer than three, too few for a rank correlation) or a single controller
+(nothing to pair), the summary says so in ``notes`` (and summary.md under "Notes"), and the
+numbers it cannot give are None (``-`` in summary.md).
+
 ``write_summary`` writes summary.json and summary.md; ``read_metrics`` reads DIR/metrics.parquet
 back (one-line errors). The figures, and ``summarize`` that rebuilds everything of a folder, are
 the report layer's (``flightctl.report.campaign``).
@@ -91,7 +96,33 @@ def compute_summary(df, meta: dict | None = None) -> dict:
             "of the modeling error is a contraction (theory note Sec. 3.2 (a))",
         }
     out["paired"] = paired_summary(df, controllers, ERROR_METRICS)
+    out["notes"] = degenerate_notes(out)
     return out
+
+
+def degenerate_notes(summary: dict) -> list[str]:
+    """What a degenerate campaign's summary cannot show, in words (empty for a full one)."""
+    notes = []
+    ctrls = summary["controllers"]
+    for c, s in ctrls.items():
+        if s["runs"] and not s["completed"]:
+            every = f"all {s['runs']} runs" if s["runs"] > 1 else "its only run"
+            notes.append(
+                f"{c}: {every} diverged (divergence rate 100 %): no error quantiles, "
+                "correlations or error figures for it"
+            )
+    n = summary["samples"]
+    if n == 1:
+        notes.append("a single sample: the quantiles are that sample's values; no correlations")
+    elif n < 3:
+        notes.append(f"{n} samples: too few for rank correlations")
+    elif not summary["varying_parameters"]:
+        notes.append("no sampled parameter varies: no correlations")
+    if len(ctrls) == 1:
+        notes.append(f"a single controller ({next(iter(ctrls))}): no paired comparison")
+    elif not summary["paired"]["samples_all_completed"]:
+        notes.append("no sample was completed by every controller: no paired comparison")
+    return notes
 
 
 def _fmt(v, digits=3):
@@ -108,6 +139,8 @@ def summary_markdown(summary: dict) -> str:
         + (f"; seed {camp['seed']}" if "seed" in camp else "")
         + "."
     )
+    if summary.get("notes"):
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in summary["notes"]]
     lines += [
         "",
         "## Divergence",
@@ -117,10 +150,9 @@ def summary_markdown(summary: dict) -> str:
     ]
     for c, s in summary["controllers"].items():
         lo, hi = s["divergence_rate_wilson95"]
-        lines.append(
-            f"| {c} | {s['runs']} | {s['diverged']} | {100 * s['divergence_rate']:.1f} "
-            f"% | {100 * lo:.1f} to {100 * hi:.1f} % |"
-        )
+        rate = "-" if s["divergence_rate"] is None else f"{100 * s['divergence_rate']:.1f} %"
+        ci = "-" if lo is None or hi is None else f"{100 * lo:.1f} to {100 * hi:.1f} %"
+        lines.append(f"| {c} | {s['runs']} | {s['diverged']} | {rate} | {ci} |")
     lines += [
         "",
         "## Max tracking errors and deflections (runs that did not diverge)",
@@ -231,6 +263,7 @@ def read_metrics(out: str | Path):
 
 __all__ = [
     "compute_summary",
+    "degenerate_notes",
     "read_metrics",
     "summary_markdown",
     "write_summary",

@@ -1,12 +1,15 @@
 """Campaign runner: plan, fly the chunks, save each one, assemble, summarise.
 
 ``run_campaign`` checks everything that can refuse the run before the first write (the spec's
-plan, the output folder, the backend), then flies the missing chunks (``batch.compute_chunk``:
-locally on CasADi threads, or as Dask tasks, ``dask_backend``), writes each finished chunk
-atomically (``chunks``), so that an interrupted campaign continues with ``resume=True``
-recomputing only the chunks that are missing, assembles ``metrics.parquet`` from the chunks in
-order (identical to an uninterrupted run) and writes the summary (``results``). Figures are the
-report layer's: pass ``figures=flightctl.report.campaign.write_figures``.
+plan, the output folder, the backend), locks the folder (``flightctl.io.FolderLock``: one writer
+at a time, the second refused naming the first's PID), checks the folder again under the lock,
+then flies the missing chunks (``batch.compute_chunk``: locally on CasADi threads, or as Dask
+tasks, ``dask_backend``), writes each finished chunk atomically with its checksum (``chunks``),
+so that an interrupted campaign continues with ``resume=True`` recomputing only the chunks that
+are missing or fail their checksum, assembles ``metrics.parquet`` from the chunks in order
+(identical to an uninterrupted run) and writes the summary (``results``). campaign.json says
+"running" while it runs, then "complete", or "interrupted" / "failed" with the reason. Figures
+are the report layer's: pass ``figures=flightctl.report.campaign.write_figures``.
 
 pandas and pyarrow (the optional ``campaign`` extra) are needed when a campaign runs.
 """
@@ -22,6 +25,7 @@ from flightctl.campaigns import dask_backend
 from flightctl.campaigns.batch import BatchCache, compute_chunk, warm
 from flightctl.campaigns.chunks import assemble, finished_chunks, remove_partial, write_chunk
 from flightctl.campaigns.manifest import (
+    INTEGRITY,
     MANIFEST,
     SPEC_FILE,
     VERSIONS_FILE,
@@ -32,7 +36,7 @@ from flightctl.campaigns.manifest import (
 from flightctl.campaigns.plan import Plan, prepare
 from flightctl.campaigns.results import write_summary
 from flightctl.campaigns.spec import CampaignSpec
-from flightctl.io import write_atomic
+from flightctl.io import FolderLock, check_output_folder, write_atomic
 from flightctl.optional import require
 from flightctl.validation import Interval, Options, check
 
@@ -64,6 +68,8 @@ class CampaignResult:
     """samples flown in this call (each by every controller)"""
     timings_s: dict = field(default_factory=dict)
     """wall time of each phase [s]: prepare, build, compute, assemble, summary and figures"""
+    notes: tuple[str, ...] = ()
+    """what the run noticed on the way (damaged chunks recomputed, a stale lock taken over)"""
 
     def to_dict(self) -> dict:
         flown = self.runs_computed * len(self.controllers)
@@ -79,6 +85,7 @@ class CampaignResult:
             "runs_computed": self.runs_computed,
             "timings_s": self.timings_s,
             "runs_per_s": (flown / self.wall_time_s if flown and self.wall_time_s else None),
+            "notes": list(self.notes),
             "summary": self.summary,
         }
 
@@ -95,6 +102,8 @@ def run_campaign(
     progress: Callable[[int, int, int], None] | None = None,
     on_chunk: Callable[[int], None] | None = None,
     figures: Callable[[Path, object], object] | None = None,
+    notice: Callable[[str], None] | None = None,
+    stop_requested: Callable[[], bool] | None = None,
 ) -> CampaignResult:
     """Run (or resume) a campaign into folder ``out``; see the module docstring.
 
@@ -102,99 +111,116 @@ def run_campaign(
     workers, or the cluster at ``scheduler``; ``workers`` threads per task). ``progress(done,
     total, runs_done)`` is called after every chunk; ``on_chunk(k)`` after chunk ``k`` is saved;
     ``figures(out, metrics)`` once the summary is written (``metrics``: the pandas table), for
-    example ``flightctl.report.campaign.write_figures``; None: no figures.
+    example ``flightctl.report.campaign.write_figures``; None: no figures. ``notice(text)``
+    hears of a damaged chunk that is recomputed and of a stale lock taken over (also in
+    ``CampaignResult.notes``). Another process writing ``out`` is a ``FolderBusy``
+    (``ValueError``) naming its PID. ``stop_requested()`` is True once the caller was asked to
+    stop (a signal): the run stops after the chunk in hand (``KeyboardInterrupt``), and an
+    exception raised meanwhile counts as the interruption (status "interrupted").
     """
     require("pandas", "pyarrow")
     check("workers", workers, Interval(int, 1, None))
     check("backend", backend, Options(BACKENDS))
     t0 = time.perf_counter()
     out = Path(out)
+    notes: list[str] = []
+
+    def note(text: str) -> None:
+        notes.append(text)
+        if notice:
+            notice(text)
+
     fingerprint = spec.fingerprint()
     check_out_dir(out, spec, fingerprint, resume)
+    try:
+        check_output_folder(out)
+    except ValueError as exc:
+        raise ValueError(f"out: {exc}") from None
     plan = prepare(spec, fingerprint=fingerprint)  # validates everything before any write
     timings = {"prepare_s": time.perf_counter() - t0}
     # Everything that can refuse the run does so before the first write.
-    done = finished_chunks(out, plan) if resume else set()
     cluster = client = None
     if backend == "dask":
         client, cluster = dask_backend.open_cluster(dask_local, scheduler, dask_processes)
-
-    out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        write_atomic(out / SPEC_FILE, spec.to_toml())
-    manifest = {
-        "fingerprint": fingerprint,
-        "name": spec.name,
-        "runs": spec.runs,
-        "controllers": list(spec.controllers),
-        "chunks": len(plan.chunks),
-        "status": "running",
-    }
-    write_json(out / MANIFEST, manifest)
-    if not (out / VERSIONS_FILE).exists():  # the record of what made the first chunks
-        write_json(out / VERSIONS_FILE, versions())
-    remove_partial(out)
-
-    pending = [k for k in range(len(plan.chunks)) if k not in done]
-    total = len(plan.chunks)
-    runs_done = sum(plan.chunks[k][1] - plan.chunks[k][0] for k in done)
-    runs_reused = runs_done
-    if progress:
-        progress(len(done), total, runs_done)
-    build = 0.0
-    if client is not None and not pending:  # nothing left to fly: release the cluster
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    if pending:
-        if backend == "local":
-            cache = BatchCache()
-            build = warm(plan, workers, cache)
-            stream = local_chunks(plan, pending, workers, cache)
-        else:
-            stream = dask_backend.dask_chunks(plan, pending, workers, client, cluster)
-        finished = len(done)
-        t_compute = time.perf_counter()
-        try:
-            for k, columns in stream:
-                write_chunk(out, k, columns, fingerprint)
-                finished += 1
-                runs_done += plan.chunks[k][1] - plan.chunks[k][0]
-                if progress:
-                    progress(finished, total, runs_done)
-                if on_chunk:
-                    on_chunk(k)
-        finally:
-            close = getattr(stream, "close", None)
-            if close:
-                close()
-        timings["build_s"] = build
-        timings["compute_s"] = time.perf_counter() - t_compute
-    t_out = time.perf_counter()
-    df = assemble(out, plan)
-    timings["assemble_s"] = time.perf_counter() - t_out
-    t_out = time.perf_counter()
-    summary = write_summary(out, df, spec)
-    if figures:
-        figures(out, df)
-    timings["summary_and_figures_s"] = time.perf_counter() - t_out
-    wall = time.perf_counter() - t0
-    manifest.update(
-        status="complete",
-        wall_time_s=wall,
-        build_time_s=build,
-        timings_s=timings,
-        chunks_computed=len(pending),
-        chunks_reused=len(done),
-        backend=backend,
-        workers=workers,
-    )
-    write_json(out / MANIFEST, manifest)
+    manifest: dict = {}
+    try:
+        with FolderLock(out, command=f"campaign run {spec.name}", notice=note):
+            try:
+                # Under the lock, again: another writer may have made a campaign here meanwhile.
+                check_out_dir(out, spec, fingerprint, resume)
+                done = finished_chunks(out, plan, note) if resume else set()
+                if not resume:
+                    write_atomic(out / SPEC_FILE, spec.to_toml())
+                manifest.update(
+                    fingerprint=fingerprint,
+                    name=spec.name,
+                    runs=spec.runs,
+                    controllers=list(spec.controllers),
+                    chunks=len(plan.chunks),
+                    status="running",
+                    integrity=INTEGRITY,
+                    build=spec.build_info(),
+                )
+                write_json(out / MANIFEST, manifest)
+                if not (out / VERSIONS_FILE).exists():  # what made the first chunks
+                    write_json(out / VERSIONS_FILE, versions())
+                remove_partial(out)
+                pending, build = _fly(
+                    plan,
+                    out,
+                    done,
+                    workers,
+                    backend,
+                    client,
+                    cluster,
+                    progress,
+                    on_chunk,
+                    timings,
+                    stop_requested,
+                )
+                client = cluster = None  # the stream closed them
+                t_out = time.perf_counter()
+                df = assemble(out, plan)
+                timings["assemble_s"] = time.perf_counter() - t_out
+                t_out = time.perf_counter()
+                summary = write_summary(out, df, spec)
+                if figures:
+                    figures(out, df)
+                timings["summary_and_figures_s"] = time.perf_counter() - t_out
+                wall = time.perf_counter() - t0
+                manifest.update(
+                    status="complete",
+                    wall_time_s=wall,
+                    build_time_s=build,
+                    timings_s=timings,
+                    chunks_computed=len(pending),
+                    chunks_reused=len(done),
+                    backend=backend,
+                    workers=workers,
+                )
+                if notes:
+                    manifest["notes"] = notes
+                write_json(out / MANIFEST, manifest)
+            except BaseException as exc:  # still under the lock: say how it ended
+                stopped = _interrupt_of(exc) is not None or bool(
+                    stop_requested and stop_requested()
+                )
+                _mark_stopped(out, manifest, exc, stopped)
+                raise
+    except BaseException as exc:
+        _close(client, cluster)
+        # Ctrl-C or SIGTERM raised while CasADi called back into Python can arrive wrapped in
+        # a SystemError ("... returned a result with an exception set"): unwrap it.
+        interrupt = _interrupt_of(exc)
+        if interrupt is not None and interrupt is not exc:
+            raise interrupt from None
+        raise
+    runs_reused = sum(plan.chunks[k][1] - plan.chunks[k][0] for k in done)
     return CampaignResult(
         out=out,
         runs=spec.runs,
         controllers=spec.controllers,
-        chunks_total=total,
+        chunks_total=len(plan.chunks),
         chunks_computed=len(pending),
         chunks_reused=len(done),
         wall_time_s=wall,
@@ -202,7 +228,84 @@ def run_campaign(
         summary=summary,
         runs_computed=spec.runs - runs_reused,
         timings_s=timings,
+        notes=tuple(notes),
     )
+
+
+def _mark_stopped(out: Path, manifest: dict, exc: BaseException, stopped: bool) -> None:
+    """campaign.json of a run that was "running": "interrupted" or "failed" (with why)."""
+    if manifest.get("status") != "running":
+        return
+    manifest.update(
+        status="interrupted" if stopped else "failed",
+        reason="interrupted" if stopped else f"{type(exc).__name__}: {exc}"[:500],
+    )
+    try:
+        write_json(out / MANIFEST, manifest)
+    except OSError:
+        pass
+
+
+def _interrupt_of(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt (Ctrl-C, or SIGTERM as raised by the CLI) behind ``exc``, if any."""
+    seen = 0
+    while exc is not None and seen < 5:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        if not isinstance(exc, SystemError):
+            return None
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return None
+
+
+def _close(client, cluster) -> None:
+    for thing in (client, cluster):
+        if thing is not None:
+            try:
+                thing.close()
+            except Exception:  # closing a broken cluster: nothing more to do
+                pass
+
+
+def _fly(
+    plan, out, done, workers, backend, client, cluster, progress, on_chunk, timings, stop_requested
+):
+    """Fly and save the chunks not in ``done``; (pending chunk indices, build time [s])."""
+    pending = [k for k in range(len(plan.chunks)) if k not in done]
+    total = len(plan.chunks)
+    runs_done = sum(plan.chunks[k][1] - plan.chunks[k][0] for k in done)
+    if progress:
+        progress(len(done), total, runs_done)
+    build = 0.0
+    if not pending:  # nothing left to fly: release the cluster
+        _close(client, cluster)
+        return pending, build
+    if backend == "local":
+        cache = BatchCache()
+        build = warm(plan, workers, cache)
+        stream = local_chunks(plan, pending, workers, cache)
+    else:
+        stream = dask_backend.dask_chunks(plan, pending, workers, client, cluster)
+    finished = len(done)
+    t_compute = time.perf_counter()
+    try:
+        for k, columns in stream:
+            write_chunk(out, k, columns, plan.fingerprint)
+            finished += 1
+            runs_done += plan.chunks[k][1] - plan.chunks[k][0]
+            if progress:
+                progress(finished, total, runs_done)
+            if on_chunk:
+                on_chunk(k)
+            if stop_requested and stop_requested():  # a signal whose exception was lost
+                raise KeyboardInterrupt()
+    finally:
+        close = getattr(stream, "close", None)
+        if close:
+            close()
+    timings["build_s"] = build
+    timings["compute_s"] = time.perf_counter() - t_compute
+    return pending, build
 
 
 __all__ = ["BACKENDS", "CampaignResult", "local_chunks", "run_campaign"]

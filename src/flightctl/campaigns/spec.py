@@ -42,7 +42,8 @@ from flightctl.campaigns.distributions import (
     parse_factor_spec,
 )
 from flightctl.control import registry
-from flightctl.io import parse_toml
+from flightctl.io import parse_toml, read_text
+from flightctl.model.actuators import Actuators
 from flightctl.model.aero import AERO_MODELS
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.modes import ControlMode, SpeedMode
@@ -66,7 +67,13 @@ CONTROL_MODES = ControlMode.names()
 SPEED_MODES = SpeedMode.names()
 DEFAULT_CHUNK_RUNS = 50
 MAX_RUNS = 10_000_000
-MAX_CHUNK_RUNS = 100_000
+MAX_CHUNK_RUNS = 1_000
+"""samples per chunk at most: a chunk is flown in one batched call that holds every run's
+trajectory in memory (a 20-s adaptive run about 4 MB, so 1,000 samples about 4 GB); larger
+chunks gain nothing (the batch is already long) and exhaust the memory"""
+MAX_GAIN = 1e6
+"""largest |gain| a [gains] entry may give: the controllers' own intervals are open above,
+but a gain of 1e300 only overflows the compiled run"""
 MAX_SEED = 2**63 - 1
 MAX_DT_S = 0.05
 
@@ -231,6 +238,18 @@ class CampaignSpec:
         """The spec as TOML text that ``from_text`` reads back to an equal spec."""
         return "# flightctl campaign spec (as run)\n\n" + tomli_w.dumps(self.to_dict())
 
+    def build_info(self) -> dict:
+        """What besides the spec determines the numbers: the flightctl source, the numerical
+        libraries' versions and whether C is compiled (part of ``fingerprint``; recorded in
+        campaign.json, so that a refused resume can say what changed)."""
+        return {
+            "flightctl_source": sim_compile.source_digest(),
+            "casadi": casadi.__version__,
+            "numpy": numpy.__version__,
+            "scipy": scipy.__version__,
+            "compiled": sim_compile.c_compiler() is not None,
+        }
+
     def fingerprint(self) -> str:
         """A hash of everything that determines the results: the spec, the scenario data, the
         flightctl source, the numerical libraries' versions and whether C is compiled."""
@@ -241,13 +260,7 @@ class CampaignSpec:
         doc["campaign"] = {k: v for k, v in doc["campaign"].items() if k != "name"}
         # The numbers also depend on the code and on how it was built: a resume after an
         # upgrade, or on a machine without a C compiler, must not mix old and new chunks.
-        doc["build"] = {
-            "flightctl_source": sim_compile.source_digest(),
-            "casadi": casadi.__version__,
-            "numpy": numpy.__version__,
-            "scipy": scipy.__version__,
-            "compiled": sim_compile.c_compiler() is not None,
-        }
+        doc["build"] = self.build_info()
         text = json.dumps(doc, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -310,7 +323,10 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
 
 def loop_gain_names(controllers) -> dict[str, tuple[str, ...]]:
     """controller -> the gains of its closed loop (``ClosedLoopConfig.gain_names``)."""
-    return {c: ClosedLoopConfig(controller=c).gain_names() for c in controllers}
+    # With actuators: a loop's gains do not depend on them, and INDI refuses a loop without.
+    return {
+        c: ClosedLoopConfig(controller=c, actuators=Actuators()).gain_names() for c in controllers
+    }
 
 
 def _parse_gains(table: dict, controllers, dt_s: float) -> tuple[tuple[str, Distribution], ...]:
@@ -328,12 +344,21 @@ def _parse_gains(table: dict, controllers, dt_s: float) -> tuple[tuple[str, Dist
         else:
             number = check(where, value, Interval(float, None, None))
             d = Distribution("fixed", value=number)
+        lo, hi = d.support()
+        if max(abs(lo), abs(hi)) > MAX_GAIN:
+            fail(
+                where,
+                f"values of magnitude at most {MAX_GAIN:g}",
+                f"one that can give {hi:g}" if abs(hi) >= abs(lo) else f"one that can give {lo:g}",
+            )
         for c in controllers:
             if name not in owners[c]:
                 continue
             for v in d.support():
                 try:
-                    ClosedLoopConfig(controller=c, dt_s=dt_s).with_gains({name: float(v)})
+                    ClosedLoopConfig(controller=c, dt_s=dt_s, actuators=Actuators()).with_gains(
+                        {name: float(v)}
+                    )
                 except ValueError as exc:
                     fail(where, f"values admissible for {c}", f"{v:g} ({exc})")
         out.append((name, d))
@@ -352,10 +377,10 @@ def from_text(text: str, source: str = "spec", base_dir: Path | None = None) -> 
 def load_spec(path: str | Path) -> CampaignSpec:
     """Read a spec file (a relative scenario path is taken relative to the spec's folder)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"cannot read campaign spec {path}: {exc.strerror}") from None
+    if not path.is_file():
+        why = "a folder" if path.is_dir() else "no such file"
+        raise ValueError(f"cannot read campaign spec {path}: {why}")
+    text = read_text(path, "campaign spec")  # one line for unreadable or non-UTF-8 files
     return from_text(text, str(path), path.resolve().parent)
 
 

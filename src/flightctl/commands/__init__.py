@@ -1,36 +1,189 @@
-"""Subcommand groups of the ``flightctl`` CLI (one module per group)."""
+"""Subcommands of the ``flightctl`` CLI (one module per group) and what they share.
+
+``COMMANDS`` lists every subcommand with the module that builds it and its one-line help. The
+top-level parser is built from this table alone; a command's own arguments are added (its
+module imported) only when that command runs or its ``--help`` is asked for, so that
+``flightctl --help`` and one-line answers to bad input do not wait for CasADi, SciPy or
+matplotlib. Each module has ``build(name, parser)`` that fills in the parser of command
+``name`` (description, arguments, ``handler``).
+"""
 
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sys
+from pathlib import Path
 
-from flightctl.io import write_atomic
+from flightctl.io import check_output_folder, is_empty_folder, write_atomic
 
-__all__ = ["GROUPS", "UsageError", "emit_json", "write_atomic"]
+__all__ = [
+    "COMMANDS",
+    "Status",
+    "Terminated",
+    "UsageError",
+    "build_command",
+    "check_out_file",
+    "check_out_folder",
+    "emit_json",
+    "interrupt_for",
+    "on_signal",
+    "reset_signals",
+    "stop_requested",
+    "write_atomic",
+]
 
 
 class UsageError(Exception):
     """Bad input at the CLI: reported in one line with exit code 2."""
 
 
-def GROUPS():
-    """The register functions of every subcommand group, imported lazily."""
-    from flightctl.commands import plant
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised in the main thread (``flightctl.cli``) so that cleanup runs
+    as for Ctrl-C (a handler that catches ``KeyboardInterrupt`` sees it too)."""
 
-    groups = [plant.register]
-    for name in ("control", "assumptions", "campaign"):
-        try:
-            module = __import__(f"flightctl.commands.{name}", fromlist=["register"])
-        except ModuleNotFoundError as exc:
-            if exc.name != f"flightctl.commands.{name}":
-                raise
-            continue
-        groups.append(module.register)
-    return groups
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+_RECEIVED: list[int] = []
+"""the stop signals received during the current command (``on_signal``)"""
+
+
+def on_signal(signum, frame) -> None:
+    """Signal handler of the CLI for SIGINT, SIGTERM and SIGHUP: note the signal, raise
+    ``KeyboardInterrupt`` (SIGINT) or ``Terminated`` so that ``finally`` blocks run."""
+    _RECEIVED.append(signum)
+    raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+
+
+def stop_requested() -> bool:
+    """A stop signal arrived during this command."""
+    return bool(_RECEIVED)
+
+
+def reset_signals() -> None:
+    _RECEIVED.clear()
+
+
+def interrupt_for(exc: BaseException) -> int | None:
+    """The signal number when ``exc`` is how a stop signal surfaced, else None.
+
+    That is ``exc`` itself (``KeyboardInterrupt``, ``Terminated``), or any exception raised
+    after a stop signal arrived: an exception raised by a signal handler while a C extension
+    (CasADi's SWIG wrappers, pyarrow) runs Python code comes back wrapped or replaced, as
+    ``SystemError: ... returned a result with an exception set`` or a ``TypeError``.
+    """
+    if isinstance(exc, Terminated):
+        return exc.signum
+    if isinstance(exc, KeyboardInterrupt):
+        return _RECEIVED[0] if _RECEIVED else signal.SIGINT
+    return _RECEIVED[0] if _RECEIVED else None
+
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    "reproduce": ("control", "the paper's Sec. V: Figs. 3 and 4, Table 1, report"),
+    "simulate": ("control", "fly a scenario with one controller"),
+    "controllers": ("control", "list the registered controllers, their gains and options"),
+    "check-assumptions": ("assumptions", "Lemma 1 and Assumptions 5-7 of Lee & Kim (2001)"),
+    "trim": ("plant", "steady-flight trim (level, climb, turn, pull-up)"),
+    "derivative": ("plant", "state derivative at a given state and input"),
+    "linearize": ("plant", "A, B, C, D about a trim"),
+    "campaign": ("campaign", "Monte Carlo robustness campaigns (example, check, run, summarize)"),
+    "tune": ("tune", "tune a controller's gains by exact gradients over sampled modeling errors"),
+    "scenarios": ("scenarios", "list the shipped scenario library"),
+    "league": ("league", "the controller league: controllers x scenarios x flight conditions"),
+}
+"""command -> (module of ``flightctl.commands`` that builds it, one-line help)"""
+
+
+def build_command(name: str, parser) -> None:
+    """Fill in ``parser`` for command ``name`` (imports the command's module)."""
+    module = __import__(f"flightctl.commands.{COMMANDS[name][0]}", fromlist=["build"])
+    module.build(name, parser)
 
 
 def emit_json(obj) -> None:
     """Write ``obj`` as JSON on stdout."""
     json.dump(obj, sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")
+
+
+def _is_cwd(path: Path) -> bool:
+    try:
+        return path.resolve() == Path.cwd().resolve()
+    except OSError:
+        return False
+
+
+def check_out_folder(out, flag: str = "--out", new_or_empty: bool = False) -> Path | None:
+    """The output folder of ``flag``, checked before any work (``None`` stays ``None``).
+
+    Refused with a one-line ``UsageError``: an empty string; the current folder (``.``) unless
+    it is empty; a file; a place where no folder can be made (``/proc/x``, a read-only file
+    system: probed by making it and removing it again); with ``new_or_empty``, a folder that
+    holds anything.
+    """
+    if out is None:
+        return None
+    text = str(out)
+    if not text.strip():
+        raise UsageError(f"{flag} must name a folder; got an empty string")
+    path = Path(text)
+    busy = path.is_dir() and not is_empty_folder(path)
+    if busy and _is_cwd(path):
+        raise UsageError(
+            f"{flag} {text} is the current folder, which is not empty: name a new folder"
+        )
+    if busy and new_or_empty:
+        raise UsageError(f"{flag} {text} holds other files: name a new or an empty folder")
+    try:
+        check_output_folder(path)
+    except ValueError as exc:
+        raise UsageError(f"{flag} {exc}") from None
+    return path
+
+
+def check_out_file(out, flag: str = "--out") -> Path | None:
+    """The output file of ``flag``, checked before any work: not empty, not a folder, in a
+    folder that can be made and written (probed; nothing is left behind)."""
+    if out is None:
+        return None
+    text = str(out)
+    if not text.strip():
+        raise UsageError(f"{flag} must name a file; got an empty string")
+    path = Path(text)
+    if path.is_dir():
+        raise UsageError(f"{flag} {text} is a folder; name a file in it")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UsageError(f"{flag} {text}: the file cannot be overwritten (permission denied)")
+    try:
+        check_output_folder(path.parent if str(path.parent) else Path("."))
+    except ValueError as exc:
+        raise UsageError(f"{flag} {text}: {exc}") from None
+    return path
+
+
+class Status:
+    """A one-line status on stderr that only a terminal sees: each ``show`` overwrites the
+    line, ``clear`` erases it (before the result, or before a one-line error). On a pipe or
+    a file nothing is written, so an error is the only line there."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.active = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.shown = False
+
+    def show(self, text: str) -> None:
+        if self.active:
+            self.stream.write(f"\r{text}\x1b[K")
+            self.stream.flush()
+            self.shown = True
+
+    def clear(self) -> None:
+        if self.active and self.shown:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
+            self.shown = False

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import math
 
-from flightctl.analysis.assumptions import MAX_GRID_POINTS, MIN_GRID_STEP_DEG, EnvelopeGrid
 from flightctl.commands import UsageError, emit_json
 
 THETA_MAX_LIMIT_DEG = 89.0
@@ -27,18 +26,17 @@ def _number(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
-def register(subparsers) -> None:
-    """Add ``check-assumptions`` to the ``flightctl`` command line."""
+def build(name: str, p) -> None:
+    """Fill in the parser of ``check-assumptions``."""
+    from flightctl.analysis.assumptions import EnvelopeGrid
+
     d = EnvelopeGrid()
-    p = subparsers.add_parser(
-        "check-assumptions",
-        help="Lemma 1 and Assumptions 5-7 of Lee & Kim (2001)",
-        description="Evaluate Lemma 1 (g1 invertible), Assumption 5 (c_g1a c_g1^-1 < 1; the "
-        "paper: < 0.13), Assumption 6 (g2 invertible) and Assumption 7 (h1 u "
-        "negligible) along the paper's manoeuvre (a backstepping run, exact model) "
-        "and over an (alpha, beta, theta) envelope grid at the scenario's airspeed "
-        "and altitude. Exit code 0 when evaluated (see the holds flags), 2 for bad "
-        "input.",
+    p.description = (
+        "Evaluate Lemma 1 (g1 invertible), Assumption 5 (c_g1a c_g1^-1 < 1; the paper: < "
+        "0.13), Assumption 6 (g2 invertible) and Assumption 7 (h1 u negligible) along the "
+        "paper's manoeuvre (a backstepping run, exact model) and over an (alpha, beta, theta) "
+        "envelope grid at the scenario's airspeed and altitude. Exit code 0 when evaluated "
+        "(see the holds flags), 2 for bad input."
     )
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     p.add_argument(
@@ -101,6 +99,8 @@ def _range(flag: str, pair, lo_rad: float, hi_rad: float) -> tuple[float, float]
 
 def grid_from_args(args, aero):
     """The validated ``EnvelopeGrid`` of the flags (``aero``: the controller's model)."""
+    from flightctl.analysis.assumptions import MAX_GRID_POINTS, MIN_GRID_STEP_DEG, EnvelopeGrid
+
     alpha = _range("--alpha-range-deg", args.alpha_range_deg, *aero.alpha_range_rad)
     beta = _range("--beta-range-deg", args.beta_range_deg, *aero.beta_range_rad)
     t = args.theta_max_deg

@@ -1,25 +1,31 @@
-"""Campaign subcommands: ``campaign example``, ``campaign run`` and ``campaign summarize``.
+"""Campaign subcommands: ``campaign example``, ``check``, ``run`` and ``summarize``.
 
 Thin: parse the flags, load and validate the spec (one-line error, exit 2, nothing written),
 call ``flightctl.campaigns.runner.run_campaign`` / ``flightctl.report.campaign.summarize``, print
 the answer. The library names a bad value by its field (``campaign.runs``, ``workers``); the
 errors of the fields that are flags here are reported under the flag's name (``FLAGS``). A
-progress bar goes to stderr only when stderr is a terminal.
+progress bar goes to stderr only when stderr is a terminal, and is erased before the result or
+an error. Notes of the library (a damaged chunk recomputed, a stale lock taken over) are lines
+``flightctl campaign run: note: ...`` on stderr.
+
+The library is imported inside the handlers (start-up time: see ``flightctl.commands``).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import time
 
-from flightctl.campaigns.runner import run_campaign
-from flightctl.campaigns.spec import example_spec, load_spec
-from flightctl.commands import UsageError, emit_json
-from flightctl.optional import require
-from flightctl.report.campaign import summarize, write_figures
-from flightctl.validation import ParameterError
+from flightctl.commands import (
+    UsageError,
+    check_out_folder,
+    emit_json,
+    interrupt_for,
+    stop_requested,
+)
 
 FLAGS = {
     "campaign.runs": "--runs",
@@ -45,23 +51,55 @@ def _positive_int(flag: str):
     return parse
 
 
-def register(subparsers) -> None:
-    """Add the ``campaign`` group to the ``flightctl`` command line."""
-    p = subparsers.add_parser(
-        "campaign",
-        help="Monte Carlo robustness campaigns",
-        description="Monte Carlo robustness campaigns: many closed-loop "
-        "flights under sampled model errors.",
+def build(name: str, p) -> None:
+    """Fill in the parser of the ``campaign`` group."""
+    p.description = (
+        "Monte Carlo robustness campaigns: many closed-loop flights under sampled model "
+        "errors. 'campaign example' prints a spec that runs as it is; 'campaign check' "
+        "validates a spec without flying; 'campaign run' flies it into a folder (one writer "
+        "at a time; every chunk checksummed; --resume continues); 'campaign summarize' "
+        "verifies the folder and rebuilds its summary and figures."
     )
     sub = p.add_subparsers(
-        dest="campaign_command", required=True, parser_class=subparsers._parser_class
+        dest="campaign_command", required=True, parser_class=type(p), metavar="SUBCOMMAND"
     )
-    ex = sub.add_parser("example", help="print a commented example spec that runs as it is")
+    ex = sub.add_parser(
+        "example",
+        help="print a commented example spec that runs as it is",
+        description="Print a commented campaign spec (TOML) that runs as it is: save it, edit "
+        "it, run it with 'flightctl campaign run FILE.toml --out DIR'.",
+    )
+    ex.add_argument(
+        "--json",
+        action="store_true",
+        help="print {text, spec}: the spec's text and its tables as JSON",
+    )
     ex.set_defaults(handler=_example)
 
-    run = sub.add_parser("run", help="run (or --resume) a campaign from a TOML spec")
+    chk = sub.add_parser(
+        "check",
+        help="validate a spec and show the plan, without flying or writing anything",
+        description="Validate a campaign spec as 'campaign run' does (every key, the trim, "
+        "the command envelope) and show what it would fly; nothing is flown or written. "
+        "Exit code 0 for a valid spec, 2 otherwise.",
+    )
+    chk.add_argument("spec", help="campaign spec (.toml); see 'flightctl campaign example'")
+    chk.add_argument(
+        "--runs", type=_positive_int("--runs"), help="number of samples (overrides campaign.runs)"
+    )
+    chk.add_argument("--json", action="store_true", help="machine-readable plan on stdout")
+    chk.set_defaults(handler=_check)
+
+    run = sub.add_parser(
+        "run",
+        help="run (or --resume) a campaign from a TOML spec",
+        description="Fly a campaign into --out: a new or empty folder (or, with --resume, "
+        "the folder of an interrupted campaign of the same spec and code). The folder is "
+        "locked while the campaign writes; chunks carry checksums, and a damaged chunk is "
+        "named and recomputed on --resume.",
+    )
     run.add_argument("spec", help="campaign spec (.toml); see 'flightctl campaign example'")
-    run.add_argument("--out", required=True, help="output folder (created; never overwritten)")
+    run.add_argument("--out", required=True, help="output folder (new or empty; never overwritten)")
     run.add_argument(
         "--runs", type=_positive_int("--runs"), help="number of samples (overrides campaign.runs)"
     )
@@ -89,12 +127,19 @@ def register(subparsers) -> None:
         help="continue an interrupted campaign in --out (same spec)",
     )
     run.add_argument("--json", action="store_true", help="machine-readable result on stdout")
+    run.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="skip the figures ('campaign summarize' draws them later)",
+    )
     run.set_defaults(handler=_run)
 
     summ = sub.add_parser(
         "summarize",
-        help="rebuild summary.json, summary.md and the figures "
-        "of a campaign folder from its metrics.parquet",
+        help="verify a campaign folder and rebuild summary.json, summary.md and the figures",
+        description="Verify the checksums of a finished campaign folder (every chunk and "
+        "metrics.parquet; a damaged file is named in one line, exit code 1) and rebuild "
+        "summary.json, summary.md and the figures from its metrics.parquet.",
     )
     summ.add_argument("dir", help="campaign folder")
     summ.add_argument("--json", action="store_true", help="print summary.json on stdout")
@@ -103,7 +148,14 @@ def register(subparsers) -> None:
 
 
 def _example(args) -> int:
-    sys.stdout.write(example_spec())
+    from flightctl.campaigns.spec import example_spec
+    from flightctl.io import parse_toml
+
+    text = example_spec()
+    if args.json:
+        emit_json({"text": text, "spec": parse_toml(text, "campaign_example.toml")})
+        return 0
+    sys.stdout.write(text)
     return 0
 
 
@@ -116,6 +168,7 @@ class _Progress:
         self.t0 = time.perf_counter()
         self.start_runs: int | None = None
         self.active = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.shown = False
 
     def __call__(self, done: int, total: int, runs: int) -> None:
         if not self.active:
@@ -135,30 +188,104 @@ class _Progress:
             f"{runs} samples, {rate:.0f} samples/s{eta}   "
         )
         self.stream.flush()
+        self.shown = True
 
     def close(self) -> None:
-        if self.active:
+        """End the bar's line (after a finished campaign)."""
+        if self.active and self.shown:
             self.stream.write("\n")
             self.stream.flush()
+            self.shown = False
+
+    def erase(self) -> None:
+        """Erase the bar (before an error or a note: one line each)."""
+        if self.active and self.shown:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
+            self.shown = False
 
 
-def _flag_error(exc: ParameterError) -> Exception:
+def _flag_error(exc) -> Exception:
     """``exc`` under the flag's name when its field is one of ``FLAGS``."""
-    return UsageError(str(exc.renamed(FLAGS[exc.field]))) if exc.field in FLAGS else exc
+    field = getattr(exc, "field", None)
+    return UsageError(str(exc.renamed(FLAGS[field]))) if field in FLAGS else exc
 
 
-def _run(args) -> int:
+def _load(args):
+    """The spec of ``args.spec`` (with ``--runs``), validated; one-line errors."""
+    from flightctl.campaigns.spec import load_spec
+    from flightctl.validation import ParameterError
+
     if not str(args.spec).endswith(".toml"):
         raise UsageError(
             f"spec {args.spec!r} must be a .toml file (see 'flightctl campaign example')"
         )
-    require("pandas", "pyarrow")
     spec = load_spec(args.spec)
-    backend = "dask" if (args.dask_local or args.scheduler) else "local"
-    progress = _Progress()
     try:
-        if args.runs is not None:
-            spec = spec.with_runs(args.runs)
+        return spec.with_runs(args.runs) if args.runs is not None else spec
+    except ParameterError as exc:
+        raise _flag_error(exc) from None
+
+
+def _check(args) -> int:
+    from flightctl.campaigns.plan import prepare
+    from flightctl.campaigns.sampling import varying_columns
+
+    spec = _load(args)
+    plan = prepare(spec)
+    steps = {c: s.steps for c, s in plan.setups.items()}
+    report = {
+        "valid": True,
+        "name": spec.name,
+        "samples": spec.runs,
+        "controllers": list(spec.controllers),
+        "runs": spec.runs * len(spec.controllers),
+        "chunks": len(plan.chunks),
+        "chunk_runs": spec.chunk_runs,
+        "steps_per_run": steps,
+        "dt_s": spec.dt_s,
+        "varying_parameters": varying_columns(spec),
+        "fingerprint": plan.fingerprint,
+    }
+    if args.json:
+        emit_json(report)
+        return 0
+    print(
+        f"{args.spec}: valid. {spec.runs} samples x {len(spec.controllers)} controllers "
+        f"({', '.join(spec.controllers)}) in {len(plan.chunks)} chunks of up to "
+        f"{spec.chunk_runs}; {max(steps.values())} steps of {spec.dt_s * 1e3:g} ms per run"
+    )
+    varying = report["varying_parameters"]
+    print(f"  varying: {', '.join(varying) if varying else 'nothing (every sample is nominal)'}")
+    return 0
+
+
+def _run(args) -> int:
+    from flightctl.optional import require
+    from flightctl.validation import ParameterError
+
+    spec = _load(args)
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise UsageError("--scheduler must be an address such as tcp://10.0.0.5:8786; got ''")
+    # The folder: new or empty, or (--resume) the campaign's; writable. Checked before any work
+    # (a folder that holds a campaign gets the library's message: resume it or choose another).
+    from flightctl.campaigns.manifest import holds_campaign
+
+    check_out_folder(
+        args.out, "--out", new_or_empty=not args.resume and not holds_campaign(args.out)
+    )
+    require("pandas", "pyarrow")
+    from flightctl.campaigns.runner import run_campaign
+    from flightctl.report.campaign import write_figures
+
+    backend = "dask" if (args.dask_local is not None or args.scheduler is not None) else "local"
+    progress = _Progress()
+
+    def note(text: str) -> None:
+        progress.erase()
+        print(f"flightctl campaign run: note: {text}", file=sys.stderr, flush=True)
+
+    try:
         res = run_campaign(
             spec,
             args.out,
@@ -168,20 +295,29 @@ def _run(args) -> int:
             dask_local=args.dask_local,
             scheduler=args.scheduler,
             progress=progress,
-            figures=write_figures,
+            figures=None if args.no_figures else write_figures,
+            notice=note,
+            stop_requested=stop_requested,
         )
-    except ParameterError as exc:
-        progress.close()
-        raise _flag_error(exc) from None
-    except KeyboardInterrupt:
-        progress.close()
+    except BaseException as exc:
+        progress.erase()
+        signum = interrupt_for(exc)  # Ctrl-C or SIGTERM, however it surfaced
+        if signum is None:
+            if isinstance(exc, ParameterError):
+                raise _flag_error(exc) from None
+            raise
+        how = (
+            "interrupted"
+            if signum == signal.SIGINT
+            else f"stopped by {signal.Signals(signum).name}"
+        )
         print(
-            f"flightctl campaign: interrupted; finished chunks are saved in {args.out}; "
+            f"flightctl campaign: {how}; finished chunks are saved in {args.out}; "
             f"continue with: flightctl campaign run {args.spec} --out {args.out} --resume"
             + (f" --runs {args.runs}" if args.runs else ""),
             file=sys.stderr,
         )
-        return 130
+        return 128 + signum
     progress.close()
     if args.json:
         emit_json(_clean(res.to_dict()))
@@ -212,6 +348,10 @@ def _print_result(res) -> None:
     print(f"results in {res.out}/ (metrics.parquet, summary.json, summary.md, figures/)")
 
 
+def _pct(v) -> str:
+    return "-" if v is None else f"{100 * v:.1f}"
+
+
 def _print_summary(summary: dict) -> None:
     for c, s in summary["controllers"].items():
         lo, hi = s["divergence_rate_wilson95"]
@@ -223,20 +363,30 @@ def _print_summary(summary: dict) -> None:
 
         print(
             f"  {c:14s} diverged {s['diverged']}/{s['runs']} "
-            f"({100 * s['divergence_rate']:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %); "
+            f"({_pct(s['divergence_rate'])} %, 95 % CI {_pct(lo)}-{_pct(hi)} %); "
             f"max error median/p95 [deg]: alpha {q('max_abs_error_alpha_deg')}, "
             f"beta {q('max_abs_error_beta_deg')}, phi {q('max_abs_error_phi_deg')}"
         )
+    for note in summary.get("notes", []):
+        print(f"  note: {note}")
 
 
 def _summarize(args) -> int:
-    summary = summarize(args.dir, figures=not args.no_figures)
+    from flightctl.optional import require
+
+    require("pandas", "pyarrow")
+    from flightctl.report.campaign import summarize
+
+    def note(text: str) -> None:
+        print(f"flightctl campaign summarize: note: {text}", file=sys.stderr, flush=True)
+
+    summary = summarize(args.dir, figures=not args.no_figures, notice=note)
     if args.json:
         emit_json(_clean(summary))
         return 0
     _print_summary(summary)
     print(
-        f"rebuilt {args.dir}/summary.json, summary.md"
+        f"verified and rebuilt {args.dir}/summary.json, summary.md"
         + ("" if args.no_figures else " and figures/")
     )
     return 0

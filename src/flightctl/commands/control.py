@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from flightctl.commands import UsageError, emit_json, write_atomic
+from flightctl.commands import Status, UsageError, check_out_folder, emit_json, write_atomic
 
 # CLI flag -> controller option (a flag given for a controller without that option is an error).
 OPTION_FLAGS = {
@@ -18,16 +18,22 @@ OPTION_FLAGS = {
 }
 
 
-def register(sub) -> None:
+def build(name: str, p) -> None:
+    """Fill in the parser of ``simulate``, ``reproduce`` or ``controllers``."""
+    {"simulate": _build_simulate, "reproduce": _build_reproduce, "controllers": _build_controllers}[
+        name
+    ](p)
+
+
+def _build_simulate(p) -> None:
     from flightctl.control.registry import names
     from flightctl.model.aero import AERO_MODELS
     from flightctl.sim.modes import ControlMode, SpeedMode
 
-    p = sub.add_parser(
-        "simulate",
-        help="fly a scenario with one controller",
-        description="Fly a scenario (default: the paper's Sec. V) with a registered "
-        "controller; the defaults are the paper's controller, gains and condition.",
+    p.description = (
+        "Fly a scenario (default: the paper's Sec. V) with a registered controller; the "
+        "defaults are the paper's controller, gains and condition. Exit code 0 when the "
+        "flight completes, 1 when it diverges (the summary says when and why), 2 for bad input."
     )
     p.add_argument(
         "--controller",
@@ -125,10 +131,12 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=_simulate)
 
-    r = sub.add_parser(
-        "reproduce",
-        help="the paper's Sec. V: Figs. 3 and 4, Table 1, report",
-        description="Reproduce Lee & Kim (2001) Sec. V in one go.",
+
+def _build_reproduce(r) -> None:
+    r.description = (
+        "Reproduce Lee & Kim (2001) Sec. V in one go: the trim, the runs of Figs. 3 and 4, "
+        "Table 1, the ablations and a report of each claim (exit code 0 when it ran; a claim "
+        "that does not hold is a finding, listed in report.md)."
     )
     r.add_argument(
         "--out",
@@ -140,12 +148,12 @@ def register(sub) -> None:
     r.add_argument("--json", action="store_true", help="print summary.json on stdout")
     r.set_defaults(handler=_reproduce)
 
-    c = sub.add_parser(
-        "controllers",
-        help="list the registered controllers, their gains and options",
-        description="The controllers flightctl knows (the registry), each with its gains "
-        "(default, unit, admissible interval) and structural options; the loop's own gains "
-        "(command filter, autothrottle) follow.",
+
+def _build_controllers(c) -> None:
+    c.description = (
+        "The controllers flightctl knows (the registry), each with its gains (default, unit, "
+        "admissible interval) and structural options; the loop's own gains (command filter, "
+        "autothrottle) follow."
     )
     c.add_argument("--json", action="store_true", help="print the list as JSON")
     c.set_defaults(handler=_controllers)
@@ -174,8 +182,7 @@ def _control_period(args) -> int:
 
 
 def _check_out(out) -> None:
-    if out is not None and Path(out).exists() and not Path(out).is_dir():
-        raise UsageError(f"--out {out} exists and is not a folder")
+    check_out_folder(out, "--out")
 
 
 def _controller_options(args) -> dict:
@@ -330,11 +337,16 @@ def _reproduce(args) -> int:
     _check_out(args.out)
     out = Path(args.out)
 
+    status = Status()  # progress on a terminal only, erased before the result or an error
+
     def progress(msg):
         if not args.json:
-            print(f"  {msg}", file=sys.stderr)
+            status.show(f"  {msg}")
 
-    result = reproduce(out, dt_s=args.dt_s, progress=progress)
+    try:
+        result = reproduce(out, dt_s=args.dt_s, progress=progress)
+    finally:
+        status.clear()
     if args.json:
         emit_json(result)
         return 0

@@ -7,9 +7,9 @@ the package units (ft, ft/s, rad, rad/s, percent, throttle 0..1); text output sh
 The checks the library makes itself (xcg, the ``--out`` suffix) are the library's: its
 ``ValueError`` becomes a ``UsageError`` naming the flag.
 
-``flightctl.analysis.trim`` is imported inside the handlers, after the flags are checked: it loads
-SciPy, which would otherwise slow every start of ``flightctl`` (the parser of every subcommand is
-built each time) and every one-line answer to bad input.
+The library is imported inside the functions, and ``flightctl.analysis.trim`` (SciPy) only after
+the flags are checked: the parser of a command is built on every start of ``flightctl`` that
+runs it, and a one-line answer to bad input should not wait for SciPy.
 """
 
 from __future__ import annotations
@@ -19,20 +19,12 @@ import math
 import re
 import sys
 from dataclasses import replace
-from pathlib import Path
 
-import numpy as np
+from flightctl.commands import UsageError, check_out_file, emit_json
 
-from flightctl.analysis.linearize import check_outputs, file_format, linearize
-from flightctl.commands import UsageError, emit_json
-from flightctl.model.aero import AERO_MODELS, aero_model
-from flightctl.model.atmosphere import ATMOSPHERES
-from flightctl.model.dynamics import F16, state_derivative
-from flightctl.model.params import f16_params
-from flightctl.model.state import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS, U, X
-
-AERO_CHOICES = AERO_MODELS
-ATMOSPHERE_CHOICES = tuple(ATMOSPHERES)
+MAX_SPEED_FPS = 3000.0
+"""largest --speed-fps accepted [ft/s] (about Mach 2.7 at sea level): beyond it the trim's
+dynamic pressure is meaningless for the subsonic F-16 data (and overflows near 1e154)"""
 _ANGLES = ("alpha", "beta", "phi", "theta", "psi")
 _RATES = ("p", "q", "r")
 _SURFACES = ("elevator", "aileron", "rudder")
@@ -65,10 +57,13 @@ def _number(accepted: str):
 
 
 def _add_plant_flags(p: argparse.ArgumentParser) -> None:
+    from flightctl.model.aero import AERO_MODELS
+    from flightctl.model.atmosphere import ATMOSPHERES
+
     p._negative_number_matcher = _NEGATIVE_NUMBER  # see _NEGATIVE_NUMBER
     p.add_argument(
         "--aero",
-        choices=AERO_CHOICES,
+        choices=AERO_MODELS,
         default="morelli",
         help="aerodynamic model: Morelli (1998) polynomials or S&L tables (default: morelli)",
     )
@@ -80,7 +75,7 @@ def _add_plant_flags(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--atmosphere",
-        choices=ATMOSPHERE_CHOICES,
+        choices=tuple(ATMOSPHERES),
         default="us76",
         help="US-1976 standard atmosphere or the S&L adc law (default: us76)",
     )
@@ -90,7 +85,10 @@ def _add_plant_flags(p: argparse.ArgumentParser) -> None:
 def _add_trim_flags(p: argparse.ArgumentParser) -> None:
     _add_plant_flags(p)
     p.add_argument(
-        "--speed-fps", type=_number("ft/s, > 0"), required=True, help="true airspeed [ft/s], > 0"
+        "--speed-fps",
+        type=_number("ft/s, > 0"),
+        required=True,
+        help=f"true airspeed [ft/s], in (0, {MAX_SPEED_FPS:g}]",
     )
     p.add_argument(
         "--altitude-ft",
@@ -112,21 +110,24 @@ def _add_trim_flags(p: argparse.ArgumentParser) -> None:
     )
 
 
-def register(subparsers) -> None:
-    """Add ``trim``, ``derivative`` and ``linearize`` to the ``flightctl`` command line."""
-    p = subparsers.add_parser(
-        "trim",
-        help="steady-flight trim (level, climb, turn, pull-up)",
-        description="Trim the F-16 (Stevens & Lewis Sec. 3.6).",
+def build(name: str, p: argparse.ArgumentParser) -> None:
+    """Fill in the parser of ``trim``, ``derivative`` or ``linearize``."""
+    {"trim": _build_trim, "derivative": _build_derivative, "linearize": _build_linearize}[name](p)
+
+
+def _build_trim(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Trim the F-16 (Stevens & Lewis Sec. 3.6): level flight, a climb, a coordinated turn "
+        "or a pull-up. Exit code 1 when it does not trim."
     )
     _add_trim_flags(p)
     p.set_defaults(handler=run_trim)
 
-    p = subparsers.add_parser(
-        "derivative",
-        help="state derivative at a given state and input",
-        description="Time derivative of the 13 states (alt rate positive "
-        "up) at --state and --input, in the package units.",
+
+def _build_derivative(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Time derivative of the 13 states (alt rate positive up) at --state and --input, "
+        "in the package units."
     )
     _add_plant_flags(p)
     p.add_argument(
@@ -147,11 +148,9 @@ def register(subparsers) -> None:
     )
     p.set_defaults(handler=run_derivative)
 
-    p = subparsers.add_parser(
-        "linearize",
-        help="A, B, C, D about a trim",
-        description="Trim, then linearise exactly (CasADi Jacobians).",
-    )
+
+def _build_linearize(p: argparse.ArgumentParser) -> None:
+    p.description = "Trim, then linearise exactly (CasADi Jacobians): A, B, C, D and the modes."
     _add_trim_flags(p)
     p.add_argument(
         "--out", metavar="FILE", help="write A, B, C, D, names and units to FILE (.npz or .json)"
@@ -181,8 +180,13 @@ def _flag_error(exc: ValueError, field: str, flag: str) -> UsageError:
     return UsageError(named if named != text else f"{flag}: {text}")
 
 
-def _plant(args) -> F16:
+def _plant(args):
     """The F16 plant named by --aero, --atmosphere, --xcg (validated by the library)."""
+    from flightctl.model.aero import aero_model
+    from flightctl.model.atmosphere import ATMOSPHERES
+    from flightctl.model.dynamics import F16
+    from flightctl.model.params import f16_params
+
     try:
         params = f16_params(xcg=args.xcg)
     except ValueError as exc:
@@ -195,6 +199,11 @@ def _condition(args, plant):
     speed = _finite("--speed-fps", args.speed_fps, "a positive speed in ft/s")
     if speed <= 0.0:
         raise UsageError(f"--speed-fps = {speed:g} must be a positive speed in ft/s")
+    if speed > MAX_SPEED_FPS:
+        raise UsageError(
+            f"--speed-fps = {speed:g} is too fast for the F-16 model: accepted 0 < speed <= "
+            f"{MAX_SPEED_FPS:g} ft/s"
+        )
     alt = _finite("--altitude-ft", args.altitude_ft, "an altitude in ft")
     lo, hi = plant.atmosphere.altitude_range_ft
     if not lo <= alt <= hi:
@@ -286,6 +295,8 @@ def _condition_json(cond, args) -> dict:
 
 
 def _trim_json(result, plant, args) -> dict:
+    from flightctl.model.state import INPUT_UNITS, STATE_UNITS
+
     out = {
         "converged": bool(result.converged),
         "residual": float(result.residual),
@@ -314,6 +325,8 @@ def _trim_json(result, plant, args) -> dict:
 
 
 def _print_trim(result, plant, args) -> None:
+    from flightctl.model.state import STATE_UNITS
+
     print(f"trim: {_condition_text(result.condition, args)}")
     print(f"converged: yes (max |residual| {result.residual:.2e})")
     print("state:")
@@ -331,7 +344,13 @@ def _solve_trim(args):
     cond = _condition(args, plant)
     from flightctl.analysis.trim import trim
 
-    return plant, cond, trim(plant, cond)
+    try:
+        return plant, cond, trim(plant, cond)
+    except ValueError as exc:  # the solver's own complaints name no flag
+        raise UsageError(
+            f"--speed-fps {cond.speed_fps:g}, --altitude-ft {cond.altitude_ft:g}: cannot "
+            f"trim there ({exc})"
+        ) from None
 
 
 def _warn(notes) -> None:
@@ -354,6 +373,11 @@ def run_trim(args) -> int:
 
 
 def run_derivative(args) -> int:
+    import numpy as np
+
+    from flightctl.model.dynamics import state_derivative
+    from flightctl.model.state import INPUT_NAMES, STATE_NAMES, STATE_UNITS, X
+
     x = np.array(_vector("--state", args.state, STATE_NAMES))
     u = np.array(_vector("--input", args.input, INPUT_NAMES))
     if x[X.VT] <= 0.0:
@@ -398,10 +422,12 @@ def run_derivative(args) -> int:
 
 
 def run_linearize(args) -> int:
-    out = Path(args.out) if args.out else None
+    from flightctl.analysis.linearize import check_outputs, file_format, linearize
+
+    out = check_out_file(args.out, "--out")  # before the trim: a bad place fails at once
     if out is not None:
         try:
-            file_format(out)  # before the trim: a bad name fails at once
+            file_format(out)
         except ValueError as exc:
             raise UsageError(f"--out {exc}") from None
     try:
@@ -430,6 +456,10 @@ def run_linearize(args) -> int:
 
 
 def _print_linear(lin, result, args, out) -> None:
+    import numpy as np
+
+    from flightctl.model.state import U, X
+
     x, u = result.state, result.input
     print(f"linearised about the trim: {_condition_text(result.condition, args)}")
     print(

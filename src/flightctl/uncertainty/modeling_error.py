@@ -41,12 +41,17 @@ from flightctl.io import read_toml
 from flightctl.model.aero.morelli import MorelliAero
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
+from flightctl.validation import names_text, show
 
 CONTROL_DERIVATIVES = ("Clda", "Cldr", "Cmde", "Cnda", "Cndr")
 """control derivatives: their factors must keep ghat2 close enough to g2 (theory Sec. 6)"""
 
 CONTROL_FACTOR_MIN = -0.5
 """control-derivative factors must be > this: at e <= -0.5, rho(I - ghat2^-1 g2) >= 1"""
+
+MAX_FACTOR = 100.0
+"""largest relative factor accepted (+10,000 %): beyond it the controller's model is not a
+model of this aircraft, and factors such as 1e300 overflow the compiled run"""
 
 PRESETS = ("none", "paper")
 """named sets accepted by ``preset`` (besides a path to a .toml file)"""
@@ -59,11 +64,15 @@ def _check_number(name: str, value) -> None:
     """Raise ``ValueError`` unless ``value`` is a finite real number (not a bool)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise ValueError(
-            f"factor for {name} must be a number, got {type(value).__name__} {value!r}"
+            f"factor for {name} must be a number, got {type(value).__name__} {show(value)}"
         )
-    if not math.isfinite(value):
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an int too large for a float
+        finite = False
+    if not finite:
         raise ValueError(
-            f"factor for {name} is {value}; give a finite relative error (e.g. 0.5 for +50 %)"
+            f"factor for {name} is {show(value)}; give a finite relative error (e.g. 0.5 for +50 %)"
         )
 
 
@@ -76,6 +85,11 @@ def check_factor(name: str, value: float) -> None:
         raise ValueError(
             f"factor for {name} is {value} <= -1: (1 + e) <= 0 zeroes or flips the "
             "coefficient; use e > -1 (e.g. -0.5 halves it)"
+        )
+    if value > MAX_FACTOR:
+        raise ValueError(
+            f"factor for {name} is {value:g} > {MAX_FACTOR:g} (more than +10,000 %): not a "
+            f"modeling error of this aircraft; use -1 < e <= {MAX_FACTOR:g}"
         )
     if name in CONTROL_DERIVATIVES and value <= CONTROL_FACTOR_MIN:
         raise ValueError(
@@ -130,7 +144,7 @@ class ModelingError:
         unknown = [k for k in factors if k not in MOMENT_COEFFICIENTS]
         if unknown:
             raise ValueError(
-                f"unknown coefficient name(s) {', '.join(map(repr, unknown))}; "
+                f"unknown coefficient name(s) {names_text(unknown, quote=True)}; "
                 f"accepted names: {_NAMES}"
             )
         values = []
@@ -162,15 +176,15 @@ def from_toml(path: str | Path) -> ModelingError:
     if "modeling_error" not in doc or extra:
         raise ValueError(
             f"{where}expected exactly one table [modeling_error]"
-            + (f", found unknown key(s) {', '.join(map(repr, extra))}" if extra else "")
+            + (f", found unknown key(s) {names_text(extra, quote=True)}" if extra else "")
         )
     table = doc["modeling_error"]
     if not isinstance(table, dict):
-        raise ValueError(f"{where}modeling_error must be a table")
+        raise ValueError(f"{where}modeling_error must be a table, got {show(table)}")
     unknown = [k for k in table if k not in ("name", "factors", "percent")]
     if unknown:
         raise ValueError(
-            f"{where}unknown key(s) {', '.join(map(repr, unknown))} in "
+            f"{where}unknown key(s) {names_text(unknown, quote=True)} in "
             "[modeling_error]; accepted: name, factors, percent"
         )
     given = [k for k in ("factors", "percent") if k in table]
@@ -187,7 +201,7 @@ def from_toml(path: str | Path) -> ModelingError:
         )
     name = table.get("name", path.stem)
     if not isinstance(name, str):
-        raise ValueError(f"{where}modeling_error.name must be a string, got {name!r}")
+        raise ValueError(f"{where}modeling_error.name must be a string, got {show(name)}")
     try:
         return ModelingError.from_mapping(
             table[key], name, "relative" if key == "factors" else "percent"
