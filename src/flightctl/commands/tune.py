@@ -1,0 +1,311 @@
+"""``flightctl tune``: a controller's gains tuned by exact gradients over sampled modeling errors.
+
+Thin: parse the flags, check every input before any work (one line on stderr, exit 2, nothing
+written), draw the training and validation samples from the spec, call
+``flightctl.tuning.solver.tune``, validate start and tuned gains, write the files
+(``flightctl.tuning.report.write_outputs``, each atomically). Progress goes to stderr only when
+it is a terminal and ``--json`` is not given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from flightctl.commands import UsageError, emit_json
+
+HELP = "tune a controller's gains by exact gradients over sampled modeling errors"
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def register(subparsers) -> None:
+    """Add ``tune`` to the ``flightctl`` command line (group interface)."""
+    build("tune", subparsers.add_parser("tune", help=HELP, description=HELP))
+
+
+def build(name: str, p) -> None:
+    """Fill in the parser of ``tune`` (command-table interface)."""
+    from flightctl.control.registry import names
+
+    p.description = (
+        "Tune the numeric gains of a controller: minimise the mean, CVaR or maximum of a "
+        "smooth run cost (tracking error, surface rate, limit penalty) over training samples "
+        "drawn from a campaign spec's uncertainty, with SciPy SLSQP and the exact gradients "
+        "of the compiled runs, under a bound on the RMS surface-command rate and the surface "
+        "limits; then compare start and tuned gains on validation samples of another seed."
+    )
+    p.add_argument("--controller", required=True, choices=names(), help="the controller")
+    p.add_argument(
+        "--spec",
+        default="table1",
+        metavar="SPEC.toml",
+        help="campaign spec whose [uncertainty] the samples are drawn from, and whose [plant] "
+        "and [scenario] are flown (default: table1, the README's Table-1 campaign)",
+    )
+    p.add_argument(
+        "--samples", required=True, type=_positive_int, metavar="N", help="training samples"
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument(
+        "--gains", default=None, metavar="START.toml", help="start gains (default: the paper's)"
+    )
+    p.add_argument(
+        "--bounds",
+        default=None,
+        metavar="FILE.toml",
+        help="[bounds] gain = [low, high] (the gains to tune; default: the controller's own, "
+        "start/10 .. start*10), [constraints], [cost]",
+    )
+    p.add_argument(
+        "--objective",
+        default="mean",
+        metavar="mean|cvar:0.9|max",
+        help="how the samples' costs are combined (default: mean)",
+    )
+    p.add_argument(
+        "--max-iter", type=_positive_int, default=30, metavar="K", help="SLSQP iterations (30)"
+    )
+    p.add_argument(
+        "--max-rms-rate-dps",
+        type=float,
+        default=None,
+        metavar="X",
+        help="bound on the RMS surface-command rate over the training set [deg/s] (default: "
+        "the start gains')",
+    )
+    p.add_argument(
+        "--validation-samples",
+        type=_positive_int,
+        default=200,
+        metavar="M",
+        help="validation samples (default 200)",
+    )
+    p.add_argument(
+        "--validation-seed",
+        type=_seed,
+        default=None,
+        metavar="S",
+        help="seed of the validation samples (default: the spec's seed + 1)",
+    )
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a structural option of the controller (repeatable)",
+    )
+    p.add_argument(
+        "--workers", type=_positive_int, default=2, help="CasADi threads over the samples (2)"
+    )
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(handler=_tune)
+
+
+class _Progress:
+    """One status line on stderr, only on a terminal."""
+
+    def __init__(self, active: bool, controller: str, max_iter: int):
+        self.active = active and hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
+        self.controller = controller
+        self.max_iter = max_iter
+        self.shown = False
+
+    def __call__(self, rec: dict) -> None:
+        if not self.active:
+            return
+        sys.stderr.write(
+            f"\r\x1b[K[tune {self.controller}] iteration {rec['iteration']}/{self.max_iter}  "
+            f"objective {rec['objective_rel']:.4f} of start  |grad| {rec['grad_norm']:.2e}  "
+            f"effort {rec['rms_rate_dps']:.3f}/{rec['effort_limit_dps']:.3f} deg/s  "
+            f"{rec['wall_s']:.0f} s"
+        )
+        sys.stderr.flush()
+        self.shown = True
+
+    def status(self, text: str) -> None:
+        if self.active:
+            sys.stderr.write(f"\r\x1b[K[tune {self.controller}] {text}")
+            sys.stderr.flush()
+            self.shown = True
+
+    def close(self) -> None:
+        if self.active and self.shown:
+            sys.stderr.write("\r\x1b[K")
+            sys.stderr.flush()
+
+
+def _options(args) -> dict:
+    from flightctl.control.registry import controller_class
+
+    known = controller_class(args.controller).option_names()
+    out = {}
+    for item in args.option:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--option {item!r}: write NAME=VALUE, e.g. --option hidden=20")
+        if key not in known:
+            raise UsageError(
+                f"--option {key}: controller {args.controller} has no such option "
+                f"(its options: {', '.join(known) or 'none'})"
+            )
+        out[key] = value
+    return out
+
+
+def prepare(args):
+    """Every input checked, nothing run or written: (spec, problem, train, validation)."""
+    import math
+    from pathlib import Path
+
+    from flightctl.control.gain_file import read_gains
+    from flightctl.control.registry import make
+    from flightctl.tuning.objective import Objective
+    from flightctl.tuning.problem import make_problem, read_tuning_file
+    from flightctl.tuning.samples import (
+        check_spec_for_tuning,
+        draw_samples,
+        loop_config,
+        tuning_spec,
+    )
+
+    out = Path(args.out)
+    if not str(args.out).strip():
+        raise UsageError("--out must name a folder; got an empty string")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out} exists and is not a folder")
+    objective = Objective.parse(args.objective)
+    if args.max_rms_rate_dps is not None and not (
+        math.isfinite(args.max_rms_rate_dps) and args.max_rms_rate_dps > 0
+    ):
+        raise UsageError(
+            f"--max-rms-rate-dps must be a positive number of deg/s, got {args.max_rms_rate_dps}"
+        )
+    spec = tuning_spec(args.spec)
+    check_spec_for_tuning(spec)
+    cfg = loop_config(spec, make(args.controller, **_options(args)))
+    fixed = {n: d.value for n, d in spec.gains if n in cfg.gain_names()}
+    if fixed:
+        cfg = cfg.with_gains(fixed)
+    if args.gains is not None:
+        file = read_gains(args.gains)
+        if file.controller is not None and file.controller != args.controller:
+            raise UsageError(
+                f"--gains {args.gains} is for controller {file.controller}, not {args.controller}"
+            )
+        try:
+            cfg = cfg.with_gains(file.gains)
+        except ValueError as exc:
+            raise UsageError(f"--gains {args.gains}: {exc}") from None
+    tfile = read_tuning_file(args.bounds) if args.bounds is not None else None
+    try:
+        problem = make_problem(
+            cfg,
+            tfile,
+            objective,
+            max_iter=args.max_iter,
+            max_rms_rate_dps=args.max_rms_rate_dps,
+            workers=args.workers,
+        )
+    except ValueError as exc:
+        where = f"--bounds {args.bounds}: " if args.bounds is not None else ""
+        raise UsageError(f"{where}{exc}") from None
+    v_seed = spec.seed + 1 if args.validation_seed is None else args.validation_seed
+    if v_seed == spec.seed:
+        raise UsageError(
+            f"--validation-seed {v_seed} is the training seed: validation needs other samples"
+        )
+    train = draw_samples(spec, cfg, args.samples)
+    val = draw_samples(spec, cfg, args.validation_samples, seed=v_seed)
+    return spec, problem, train, val
+
+
+def _tune(args) -> int:
+    from flightctl.tuning.report import json_ready, write_outputs
+    from flightctl.tuning.solver import tune
+    from flightctl.tuning.validate import validate
+
+    t0 = time.perf_counter()
+    spec, problem, train, val = prepare(args)
+    progress = _Progress(not args.json, args.controller, args.max_iter)
+    try:
+        progress.status("building the sensitivities (compiled once per structure)")
+        result = tune(problem, train, progress)
+        progress.status(f"validating on {val.size} samples")
+        before = validate(problem.cfg, val, problem.weights, args.workers)
+        after = validate(result.config(), val, problem.weights, args.workers)
+    finally:
+        progress.close()
+    paths = write_outputs(args.out, result, before, after, args.spec, spec.seed)
+    wall = time.perf_counter() - t0
+    if args.json:
+        emit_json(
+            json_ready(
+                {
+                    **result.to_dict(),
+                    "spec": args.spec,
+                    "train_seed": spec.seed,
+                    "validation_start": before.summary(),
+                    "validation_tuned": after.summary(),
+                    "files": [str(p) for p in paths],
+                    "total_wall_s": wall,
+                }
+            )
+        )
+        return 0
+    _print(result, before, after, args, spec, paths, wall)
+    return 0
+
+
+def _print(result, before, after, args, spec, paths, wall) -> None:
+    p = result.problem
+    rel = 100 * (result.objective_final / result.objective_start - 1)
+    print(
+        f"tuned {args.controller} over {result.samples} samples of {args.spec} (seed "
+        f"{spec.seed}, objective {p.objective}) in {wall:.1f} s: {result.iterations} "
+        f"iterations, {result.evaluations} evaluations; {result.message}"
+    )
+    print(
+        f"  objective            {result.objective_start:.5g} -> {result.objective_final:.5g} "
+        f"({rel:+.1f} %)"
+    )
+    print(
+        f"  RMS surface rate     {result.effort_start_dps:.4f} -> {result.effort_final_dps:.4f} "
+        f"deg/s (bound {result.effort_limit_dps:.4f})"
+    )
+    print(
+        "  gains                "
+        + ", ".join(f"{n} {result.start_gains[n]:.4g} -> {result.gains[n]:.4g}" for n in p.tuned)
+    )
+    b95 = before.quantile("max_abs_error_phi_deg", 0.95)
+    a95 = after.quantile("max_abs_error_phi_deg", 0.95)
+    print(
+        f"  validation           {val_text(before)}: p95 max |phi error| {b95:.3f} -> {a95:.3f} "
+        f"deg, median {before.quantile('max_abs_error_phi_deg', 0.5):.3f} -> "
+        f"{after.quantile('max_abs_error_phi_deg', 0.5):.3f} deg; diverged "
+        f"{int(before.diverged.sum())} -> {int(after.diverged.sum())}"
+    )
+    print(f"  wrote                {', '.join(str(x) for x in paths)}")
+
+
+def val_text(v) -> str:
+    return f"{v.size} samples (seed {v.seed})"

@@ -1,0 +1,293 @@
+"""What a tuning writes: gains.toml, history.csv, convergence.png, report.md, result.json.
+
+The convergence figure is drawn on its own Agg canvas (``matplotlib.figure.Figure`` +
+``FigureCanvasAgg``: the user's pyplot backend and state are never touched). Every file is
+written atomically (``flightctl.io.write_atomic``): an interrupted run leaves either the old or
+the whole new file.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+
+from flightctl.control.gain_file import gains_toml
+from flightctl.io import write_atomic
+from flightctl.tuning.compare import paired
+from flightctl.tuning.solver import TuningResult
+from flightctl.tuning.validate import Validation
+
+HISTORY_COLUMNS = (
+    "iteration",
+    "evaluations",
+    "wall_s",
+    "objective",
+    "objective_rel",
+    "grad_norm",
+    "projected_grad_norm",
+    "rms_rate_dps",
+    "effort_limit_dps",
+    "max_deflection_frac",
+    "feasible",
+)
+"""history.csv: these columns, then one ``gain_<name>`` column per tuned gain"""
+
+REPORT_METRICS = (
+    ("max_abs_error_alpha_deg", "max abs alpha error [deg]"),
+    ("max_abs_error_beta_deg", "max abs beta error [deg]"),
+    ("max_abs_error_phi_deg", "max abs phi error [deg]"),
+    ("rms_error_phi_deg", "rms phi error [deg]"),
+    ("rms_surface_rate_dps", "RMS surface rate [deg/s]"),
+    ("max_deflection_frac", "max abs deflection / limit"),
+    ("cost", "cost J"),
+)
+
+
+def history_csv(result: TuningResult) -> str:
+    """The iteration history as CSV text."""
+    tuned = result.problem.tuned
+    lines = [",".join((*HISTORY_COLUMNS, *(f"gain_{n}" for n in tuned)))]
+    for h in result.history:
+        cells = [_cell(h[c]) for c in HISTORY_COLUMNS]
+        cells += [_cell(h["gains"][n]) for n in tuned]
+        lines.append(",".join(cells))
+    return "\n".join(lines) + "\n"
+
+
+def _cell(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    return repr(float(v))
+
+
+def convergence_png(result: TuningResult) -> bytes:
+    """The convergence figure (objective, gradient norm, effort against iteration) as PNG."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 3.2), dpi=100)
+    FigureCanvasAgg(fig)
+    h = result.history
+    it = [r["iteration"] for r in h]
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    ax1.semilogy(it, [r["objective_rel"] for r in h], "o-", ms=3)
+    ax1.set_xlabel("iteration")
+    ax1.set_ylabel("objective / start")
+    ax1.set_title(f"{result.problem.cfg.controller.name}: {result.problem.objective}")
+    ax2.semilogy(
+        it, [max(r["grad_norm"], 1e-300) for r in h], "o-", ms=3, color="C1", label="objective"
+    )
+    ax2.semilogy(
+        it,
+        [max(r["projected_grad_norm"], 1e-300) for r in h],
+        "s--",
+        ms=3,
+        color="C3",
+        label="projected on the active bounds",
+    )
+    ax2.set_xlabel("iteration")
+    ax2.set_ylabel("|gradient| (log gains)")
+    ax2.legend(fontsize=7)
+    ax3.plot(it, [r["rms_rate_dps"] for r in h], "o-", ms=3, color="C2", label="training set")
+    ax3.axhline(result.effort_limit_dps, color="k", ls="--", lw=1, label="bound")
+    ax3.set_xlabel("iteration")
+    ax3.set_ylabel("RMS surface rate [deg/s]")
+    ax3.legend(fontsize=8)
+    for ax in (ax1, ax2, ax3):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def _f(v, digits: int = 3) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    return f"{v:.{digits}g}"
+
+
+def validation_table(before: Validation, after: Validation) -> str:
+    """Median and 95th percentile of each metric, start against tuned gains (Markdown)."""
+    lines = [
+        "| metric | start median | tuned median | start p95 | tuned p95 |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for key, label in REPORT_METRICS:
+        lines.append(
+            f"| {label} | {_f(before.quantile(key, 0.5))} | {_f(after.quantile(key, 0.5))} | "
+            f"{_f(before.quantile(key, 0.95))} | {_f(after.quantile(key, 0.95))} |"
+        )
+    lines.append(
+        f"| diverged runs | {int(before.diverged.sum())} of {before.size} | "
+        f"{int(after.diverged.sum())} of {after.size} | | |"
+    )
+    return "\n".join(lines)
+
+
+def paired_table(rows: list[dict], a_label: str, b_label: str) -> str:
+    """Paired statistics (``compare.paired``) as a Markdown table."""
+    lines = [
+        f"| metric | samples | median {a_label} | median {b_label} | median ratio "
+        f"{a_label}/{b_label} (95 % CI) | p95 ratio (95 % CI) | {a_label} lower on | "
+        "Wilcoxon p |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        if "median_a" not in r:
+            continue
+        lo, hi = r["median_ratio_ci95"]
+        plo, phi = r["p95_ratio_ci95"]
+        lines.append(
+            f"| {r['metric']} | {r['samples']} | {_f(r['median_a'])} | {_f(r['median_b'])} | "
+            f"{_f(r['median_ratio'], 4)} ({_f(lo, 4)}-{_f(hi, 4)}) | {_f(r['p95_ratio'], 4)} "
+            f"({_f(plo, 4)}-{_f(phi, 4)}) | {100 * r['fraction_a_lower']:.1f} % | "
+            f"{_f(r['wilcoxon_p'], 2)} |"
+        )
+    return "\n".join(lines)
+
+
+def report_md(
+    result: TuningResult,
+    before: Validation,
+    after: Validation,
+    source: str,
+    train_seed: int,
+) -> str:
+    """The tuning report (Markdown)."""
+    p = result.problem
+    name = p.cfg.controller.name
+    lines = [
+        f"# Tuning of `{name}`",
+        "",
+        f"Objective **{p.objective}** of the run cost over **{result.samples}** training samples "
+        f"of `{source}` (seed {train_seed}); validation on **{before.size}** other samples "
+        f"(seed {before.seed}). Solver: SciPy SLSQP with the exact gradients (reverse-mode AD "
+        f"through the compiled run): {result.iterations} iterations, {result.evaluations} "
+        f"evaluations of all training samples, {result.wall_s:.1f} s. {result.message}.",
+        "",
+        "## Constraints and cost",
+        "",
+        f"- RMS surface-command rate over the training set at most "
+        f"**{result.effort_limit_dps:.4g} deg/s** (start {result.effort_start_dps:.4g}, "
+        f"tuned {result.effort_final_dps:.4g}).",
+        f"- Largest |deflection| / position limit at most {p.max_deflection_frac:g} on every "
+        f"training sample (smooth upper bound); tuned: {result.deflection_final_frac:.3g}.",
+        f"- Cost weights: `{json.dumps(p.weights.to_dict())}`.",
+        "",
+        "## Gains",
+        "",
+        "| gain | start | tuned | bounds |",
+        "|---|---:|---:|---|",
+    ]
+    bounds = dict(zip(p.tuned, zip(p.lower, p.upper)))
+    for g in p.cfg.gain_names():
+        b = bounds.get(g)
+        btxt = f"[{b[0]:.4g}, {b[1]:.4g}]" if b else "fixed"
+        lines.append(f"| {g} | {result.start_gains[g]:.6g} | {result.gains[g]:.6g} | {btxt} |")
+    lines += [
+        "",
+        "## Training objective",
+        "",
+        f"{result.objective_start:.6g} at the start, {result.objective_final:.6g} tuned "
+        f"({100 * (result.objective_final / result.objective_start - 1):+.1f} %).",
+        "",
+        "![convergence](convergence.png)",
+        "",
+        "## Validation: start against tuned gains",
+        "",
+        validation_table(before, after),
+        "",
+        "Paired, sample by sample (only samples both completed):",
+        "",
+        paired_table(
+            [paired(after, before, m) for m, _ in REPORT_METRICS if m != "cost"]
+            + [paired(after, before, "cost")],
+            "tuned",
+            "start",
+        ),
+        "",
+        "Files: `gains.toml` (for `flightctl simulate --gains`, campaign specs), `history.csv` "
+        "(objective, gradient norm, effort and gains per iteration), `convergence.png`, "
+        "`result.json`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def gains_file_text(result: TuningResult, source: str) -> str:
+    """gains.toml: every gain of the loop after tuning (``flightctl simulate --gains``)."""
+    p = result.problem
+    comment = (
+        f"flightctl tune: {p.cfg.controller.name}, objective {p.objective}, "
+        f"{result.samples} training samples of {source};\n"
+        f"RMS surface rate <= {result.effort_limit_dps:.6g} deg/s over the training set"
+    )
+    return gains_toml(result.gains, p.cfg.controller.name, comment)
+
+
+def write_outputs(
+    out: str | Path,
+    result: TuningResult,
+    before: Validation,
+    after: Validation,
+    source: str,
+    train_seed: int,
+) -> list[Path]:
+    """Write every output file of a tuning into ``out`` (created); returns the paths."""
+    out = Path(out)
+    files = {
+        "gains.toml": gains_file_text(result, source),
+        "history.csv": history_csv(result),
+        "convergence.png": convergence_png(result),
+        "report.md": report_md(result, before, after, source, train_seed),
+        "result.json": json.dumps(
+            json_ready(
+                {
+                    **result.to_dict(),
+                    "history": result.history,
+                    "validation_start": before.summary(),
+                    "validation_tuned": after.summary(),
+                    "source": source,
+                    "train_seed": train_seed,
+                }
+            ),
+            indent=2,
+            allow_nan=False,
+        )
+        + "\n",
+    }
+    paths = []
+    for name, data in files.items():
+        path = out / name
+        write_atomic(path, data)
+        paths.append(path)
+    return paths
+
+
+def json_ready(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
+        return json_ready(obj.item())
+    return obj
+
+
+__all__ = [
+    "HISTORY_COLUMNS",
+    "convergence_png",
+    "gains_file_text",
+    "history_csv",
+    "paired_table",
+    "report_md",
+    "validation_table",
+    "write_outputs",
+]

@@ -1,0 +1,175 @@
+"""Training and validation samples of a tuning: runs drawn from a campaign spec's uncertainty.
+
+Sample ``i`` of seed ``s`` is the campaign's sample ``i`` of seed ``s``
+(``flightctl.campaigns.sampling.draw``: the same numbers as ``flightctl campaign run``), turned
+into the inputs of one structure's compiled run by ``flightctl.campaigns.batch.run_inputs``. The
+training set and the validation set differ by their seed only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from flightctl.campaigns.batch import run_inputs
+from flightctl.campaigns.plan import Plan, check_command_envelope, configs_of
+from flightctl.campaigns.sampling import draw, varying_columns
+from flightctl.campaigns.spec import CampaignSpec, from_text, load_spec
+from flightctl.sim.closed_loop import ClosedLoopConfig, nominal_plant_params, param_slices
+from flightctl.sim.scenario import scenario as load_scenario
+from flightctl.sim.simulate import RunSetup, setup_run
+from flightctl.validation import fail
+
+TABLE1_SPEC = """\
+# The Table 1 campaign (examples/campaign_table1.toml): each of the 13 moment-coefficient
+# errors of random size up to its Table 1 value, a random sign wherever the negative value is
+# admissible; the truth nominal; the paper's commands.
+[campaign]
+name = "table1-random"
+runs = 1000
+seed = 2001
+controllers = ["backstepping", "adaptive"]
+chunk_runs = 50
+
+[scenario]
+source = "paper"
+
+[plant]
+aero = "morelli"
+actuators = false
+dt_s = 0.005
+control_mode = "sampled"
+speed_mode = "autothrottle"
+
+[uncertainty.moment_factors]
+distribution = "table1"
+scale = 1.0
+signs = "random"
+magnitude = "uniform"
+"""
+"""the default spec of a tuning: the README's Table-1 campaign"""
+
+
+def tuning_spec(source: str = "table1") -> CampaignSpec:
+    """``"table1"`` (the built-in Table-1 campaign) or the path of a campaign spec (.toml)."""
+    if source == "table1":
+        return from_text(TABLE1_SPEC, "table1")
+    if not str(source).endswith(".toml"):
+        raise ValueError(f"spec {source!r} must be table1 or a campaign spec .toml file")
+    return load_spec(source)
+
+
+@dataclass(frozen=True)
+class SampleSet:
+    """The inputs of n runs of one structure (the gains rows hold the config's gains)."""
+
+    seed: int
+    """the campaign seed the samples were drawn with"""
+    indices: tuple[int, ...]
+    """sample indices"""
+    z0s: np.ndarray
+    """initial closed-loop states, nz x n"""
+    commands: np.ndarray
+    """commands of the runs side by side, 3 x (n * steps)"""
+    params: np.ndarray
+    """run parameters, n_params x n (``RunParams.vector`` layout)"""
+    steps: int
+    base: RunSetup
+    """the nominal run (trim, commands, steps) the samples perturb"""
+    columns: dict
+    """the sampled parameters (``flightctl.campaigns.sampling.draw``)"""
+
+    @property
+    def size(self) -> int:
+        return len(self.indices)
+
+    def params_with(self, cfg: ClosedLoopConfig, gain_vector) -> np.ndarray:
+        """``params`` with every run's gains replaced by ``gain_vector`` (``gain_names``
+        order)."""
+        p = np.array(self.params, dtype=float, copy=True)
+        sl = param_slices(cfg)["gains"]
+        p[sl, :] = np.asarray(gain_vector, dtype=float)[:, None]
+        return p
+
+    def run_inputs(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(z0, commands 3 x steps, params) of run ``i``."""
+        sl = slice(i * self.steps, (i + 1) * self.steps)
+        return self.z0s[:, i], self.commands[:, sl], self.params[:, i]
+
+
+def loop_config(spec: CampaignSpec, controller) -> ClosedLoopConfig:
+    """The closed loop of ``controller`` (a name or a ``Controller``) with the spec's plant
+    options (aero, actuators, step, modes)."""
+    name = controller if isinstance(controller, str) else controller.name
+    cfg = configs_of(replace(spec, controllers=(name,)))[name]
+    return cfg if isinstance(controller, str) else replace(cfg, controller=controller)
+
+
+def check_spec_for_tuning(spec: CampaignSpec) -> None:
+    """A spec a tuning can use: some uncertainty to sample, and no sampled gains (the gains are
+    what the tuning chooses). ``ParameterError`` naming the table otherwise."""
+    sampled_gains = [n for n, d in spec.gains if d.varies()]
+    if sampled_gains:
+        fail(
+            f"gains.{sampled_gains[0]}",
+            "a fixed number in a spec used for tuning (the tuning chooses the gains)",
+            "a distribution",
+        )
+    varying = [c for c in varying_columns(spec) if not c.startswith("gain_")]
+    if not varying:
+        fail(
+            "uncertainty",
+            "at least one sampled quantity (a tuning over samples needs a modeling error or "
+            "a dispersion to sample)",
+            "a spec without uncertainty",
+        )
+
+
+def draw_samples(
+    spec: CampaignSpec, cfg: ClosedLoopConfig, n: int, seed: int | None = None, start: int = 0
+) -> SampleSet:
+    """Samples ``start .. start + n - 1`` of the spec's uncertainty with ``seed`` (default: the
+    spec's), as inputs of ``cfg``'s compiled run with ``cfg``'s gains."""
+    if int(n) < 1:
+        raise ValueError(f"need at least one sample, got {n}")
+    seed = spec.seed if seed is None else int(seed)
+    spec = replace(spec, seed=seed)
+    scen = load_scenario(spec.scenario_source)
+    setup = setup_run(cfg, scen, duration_s=spec.duration_s)
+    check_command_envelope(spec, cfg, setup)
+    name = cfg.controller.name
+    plan = Plan(
+        spec=spec,
+        scenario=scen,
+        configs={name: cfg},
+        setups={name: setup},
+        nominal_plant=nominal_plant_params(),
+        fingerprint="tuning",
+    )
+    indices = tuple(range(int(start), int(start) + int(n)))
+    cols = draw(spec, indices, plan.nominal_plant)
+    z0s, rs, ps, _ = run_inputs(plan, name, cols)
+    # The spec's fixed [gains] are the caller's business (start values); every run here flies
+    # the config's gains.
+    sample_set = SampleSet(
+        seed=seed,
+        indices=indices,
+        z0s=z0s,
+        commands=rs,
+        params=ps,
+        steps=setup.steps,
+        base=setup,
+        columns=cols,
+    )
+    return replace(sample_set, params=sample_set.params_with(cfg, cfg.gain_vector()))
+
+
+__all__ = [
+    "TABLE1_SPEC",
+    "SampleSet",
+    "check_spec_for_tuning",
+    "draw_samples",
+    "loop_config",
+    "tuning_spec",
+]

@@ -1,0 +1,176 @@
+"""Exact sensitivities of a run: the reverse-mode gradient equals central differences, the
+compiled function equals the virtual machine, and the cost equals the same cost computed in
+NumPy from the flown trajectory."""
+
+import numpy as np
+import pytest
+
+from flightctl.control.registry import make, names
+from flightctl.metrics.effort import rms_surface_rate_dps
+from flightctl.model.actuators import Actuators
+from flightctl.sim import compile as compile_mod
+from flightctl.sim.closed_loop import ClosedLoopConfig, param_slices
+from flightctl.sim.scenario import paper_scenario
+from flightctl.sim.sensitivity import (
+    OUTPUTS,
+    VALUE_NAMES,
+    CostWeights,
+    evaluate,
+    trajectory_values,
+)
+from flightctl.sim.simulate import setup_run, simulate
+from flightctl.uncertainty.modeling_error import paper
+
+RTOL_FD = 1e-5
+"""the issue's tolerance: gradient against central differences, relative"""
+FD_STEP_REL = 1e-6
+"""central-difference step, relative to the gain. The cost of a run is smooth only piecewise:
+the autothrottle's anti-windup switch (the throttle reaches 0 in the paper's descent) and the
+surface clip act at whole steps, so a step that moves a switch by one sample sees a small jump
+(at 1e-4 it does on the 20 s run: d cost / d filter_omega_rps off by 3.5e-4). At 1e-6 no
+switch moves, truncation is ~1e-12 and rounding ~1e-10 relative."""
+SHORT_S = 3.0
+"""the default suite flies 3 s of the paper's manoeuvre (the bank step at 1 s included)"""
+WEIGHTS = CostWeights(smooth_max_per_deg=0.5)
+"""every term of the cost switched on"""
+
+HANDFUL = {
+    "backstepping": ("k1", "k2", "filter_omega_rps", "filter_zeta"),
+    "adaptive": ("k1", "k2", "kappa", "gamma_w", "eps", "filter_omega_rps"),
+    "two-timescale": ("k1", "k2", "filter_omega_rps"),
+}
+"""a handful of gains per controller (another registered controller: its own gains and the
+filter's omega)"""
+
+
+def _setup(name, duration_s):
+    ctrl = make(name)
+    # a controller that reads the surface positions flies with the actuator model
+    act = Actuators() if getattr(ctrl, "requires_actuators", False) else None
+    cfg = ClosedLoopConfig(controller=ctrl, actuators=act)
+    return cfg, setup_run(cfg, paper_scenario(), paper(), duration_s=duration_s)
+
+
+def _check_against_central_differences(cfg, setup, gains, compiled):
+    p = setup.params.vector()
+    sl = param_slices(cfg)["gains"]
+    all_names = cfg.gain_names()
+    res = evaluate(cfg, setup.z0, setup.commands, p, WEIGHTS, OUTPUTS, compiled=compiled)
+    bad = []
+    for g in gains:
+        i = all_names.index(g)
+        h = FD_STEP_REL * abs(p[sl][i])
+        plus, minus = p.copy(), p.copy()
+        plus[sl.start + i] += h
+        minus[sl.start + i] -= h
+        fp = evaluate(cfg, setup.z0, setup.commands, plus, WEIGHTS, OUTPUTS, compiled=compiled)
+        fm = evaluate(cfg, setup.z0, setup.commands, minus, WEIGHTS, OUTPUTS, compiled=compiled)
+        for out in OUTPUTS:
+            fd = (fp.values[out][0] - fm.values[out][0]) / (2 * h)
+            ad = res.gradients[out][0][i]
+            rel = abs(ad - fd) / abs(fd)
+            if not rel <= RTOL_FD:
+                bad.append(
+                    f"d {out} / d {g}: reverse mode {ad:.10g}, central differences {fd:.10g} (rel {rel:.1e})"
+                )
+    return bad
+
+
+@pytest.mark.parametrize("name", names())
+def test_gradient_equals_central_differences_for_every_controller(name):
+    cfg, setup = _setup(name, SHORT_S)
+    gains = HANDFUL.get(name) or (*cfg.controller.gains.names(), "filter_omega_rps")
+    bad = _check_against_central_differences(cfg, setup, gains, compiled=False)
+    assert not bad, f"{name}:\n" + "\n".join(bad)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", names())
+def test_gradient_of_the_20s_paper_run_equals_central_differences_compiled(name):
+    cfg, setup = _setup(name, None)
+    gains = (*cfg.controller.gains.names(), "filter_omega_rps", "filter_zeta")
+    bad = _check_against_central_differences(cfg, setup, gains, compiled=True)
+    assert not bad, f"{name}:\n" + "\n".join(bad)
+
+
+def test_compiled_function_equals_the_virtual_machine():
+    if compile_mod.c_compiler() is None:
+        pytest.skip("no C compiler")
+    # the default weights: the function the tuning tests compile (one compilation for both)
+    cfg, setup = _setup("backstepping", SHORT_S)
+    p = setup.params.vector()
+    w = CostWeights()
+    c = evaluate(cfg, setup.z0, setup.commands, p, w, OUTPUTS, compiled=True)
+    v = evaluate(cfg, setup.z0, setup.commands, p, w, OUTPUTS, compiled=False)
+    for k in VALUE_NAMES:
+        np.testing.assert_allclose(c.values[k], v.values[k], rtol=1e-10, atol=1e-14, err_msg=k)
+    for k in OUTPUTS:
+        np.testing.assert_allclose(c.gradients[k], v.gradients[k], rtol=1e-9, atol=1e-14, err_msg=k)
+
+
+@pytest.mark.parametrize("name", ["backstepping", "adaptive"])
+def test_cost_equals_the_numpy_cost_of_the_flown_trajectory(name):
+    cfg = ClosedLoopConfig(controller=make(name)).with_gains({"k2": 12.0})
+    setup = setup_run(cfg, paper_scenario(), paper(), duration_s=SHORT_S)
+    res = evaluate(cfg, setup.z0, setup.commands, setup.params.vector(), WEIGHTS, compiled=False)
+    traj = simulate(cfg, modeling_error=paper(), duration_s=SHORT_S, compiled=False)
+    want = trajectory_values(traj, WEIGHTS)
+    bad = [
+        f"{k}: compiled cost {res.values[k][0]:.12g}, NumPy {want[k]:.12g}"
+        for k in VALUE_NAMES
+        if not np.isclose(res.values[k][0], want[k], rtol=1e-9, atol=1e-13)
+    ]
+    assert not bad, "\n".join(bad)
+    # the effort is exactly the effort metric of the README's fair comparison
+    assert res.values["rms_surface_rate_dps"][0] == pytest.approx(
+        rms_surface_rate_dps(traj), rel=1e-12
+    )
+    # and the smooth deflection bound is an upper bound of the exact largest deflection
+    assert want["smooth_max_deflection_frac"] >= want["max_deflection_frac"]
+
+
+def test_a_batch_of_runs_on_threads_equals_the_runs_one_by_one():
+    cfg, setup = _setup("backstepping", 1.0)
+    p = setup.params.vector()
+    ps = np.column_stack([p, p, p])
+    sl = param_slices(cfg)["gains"]
+    ps[sl.start + 1, 1] = 12.0  # k2 of run 1
+    ps[sl.start, 2] = 4.0  # k1 of run 2
+    z0s = np.column_stack([setup.z0] * 3)
+    cmds = np.hstack([setup.commands] * 3)
+    batch = evaluate(cfg, z0s, cmds, ps, WEIGHTS, workers=2, compiled=False)
+    for i in range(3):
+        one = evaluate(cfg, setup.z0, setup.commands, ps[:, i], WEIGHTS, compiled=False)
+        for k in OUTPUTS:
+            np.testing.assert_array_equal(batch.gradients[k][i], one.gradients[k][0], err_msg=k)
+            np.testing.assert_array_equal(batch.values[k][i], one.values[k][0], err_msg=k)
+    assert batch.values["cost"][1] != batch.values["cost"][0]
+
+
+def test_the_cost_gradient_alone_equals_its_row_of_the_full_jacobian():
+    cfg, setup = _setup("backstepping", 1.0)
+    p = setup.params.vector()
+    full = evaluate(cfg, setup.z0, setup.commands, p, WEIGHTS, OUTPUTS, compiled=False)
+    cost = evaluate(cfg, setup.z0, setup.commands, p, WEIGHTS, ("cost",), compiled=False)
+    np.testing.assert_allclose(cost.gradients["cost"], full.gradients["cost"], rtol=1e-12)
+    assert set(cost.gradients) == {"cost"}
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"rate_per_dps2": -1.0}, "rate_per_dps2 must be a finite number >= 0"),
+        ({"limit_power": 3}, "limit_power must be an even whole number"),
+        ({"error_per_deg2": (1.0, 1.0)}, "error_per_deg2 needs 3 finite weights"),
+        ({"deflection_beta": 0.0}, "deflection_beta must be a positive number"),
+    ],
+)
+def test_bad_cost_weights_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        CostWeights(**kwargs)
+
+
+def test_unknown_output_is_refused():
+    cfg, setup = _setup("backstepping", 1.0)
+    with pytest.raises(ValueError, match="choose one or more distinct of cost, effort, deflection"):
+        evaluate(cfg, setup.z0, setup.commands, setup.params.vector(), outputs=("torque",))
