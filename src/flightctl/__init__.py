@@ -29,6 +29,8 @@ LAYERS = (
     ("sim",),
     ("metrics",),
     ("campaigns",),
+    ("league",),
+    ("tuning",),
     ("plots",),
     ("report",),
     ("commands", "cli"),

@@ -164,8 +164,14 @@ def _sample_gains(cfg: ClosedLoopConfig, cols: dict, i: int) -> tuple:
     return tuple(cfg.with_gains(values).gain_vector()) if values else tuple(cfg.gain_vector())
 
 
-def compute_chunk(plan: Plan, k: int, workers: int, cache: BatchCache) -> dict:
-    """Fly chunk ``k`` with every controller: columns (lists), rows sample-major."""
+def compute_chunk(
+    plan: Plan, k: int, workers: int, cache: BatchCache, run_metrics=None, lyapunov: bool = True
+) -> dict:
+    """Fly chunk ``k`` with every controller: columns (lists), rows sample-major.
+
+    ``run_metrics(cfg, traj, params) -> dict``, if given, adds the columns it returns (the same
+    names for every run) after ``METRIC_COLUMNS``: the league's performance metrics.
+    ``lyapunov=False`` leaves the Lyapunov monitors out (NaN; they cost more than the flight)."""
     samples = plan.chunk_samples(k)
     cols = draw(plan.spec, samples, plan.nominal_plant)
     n = len(samples)
@@ -183,9 +189,11 @@ def compute_chunk(plan: Plan, k: int, workers: int, cache: BatchCache) -> dict:
             setup = replace(base, z0=z0[:keep], commands=cmds, params=params)
             traj = to_trajectory(cfg, setup, zs[:, sl], outs[:, sl])
             error = ModelingError(params.moment_factors)
-            rows.append(
-                metric_row(summary(traj), lyapunov_report(cfg, traj, error, LYAPUNOV_EVERY))
-            )
+            ly = lyapunov_report(cfg, traj, error, LYAPUNOV_EVERY) if lyapunov else None
+            row = metric_row(summary(traj), ly)
+            if run_metrics is not None:
+                row.update(run_metrics(cfg, traj, params))
+            rows.append(row)
         per_ctrl[c] = rows
     out: dict = {"sample": [], "controller": []}
     names = [k_ for k_ in cols if k_ != "sample" and not k_.startswith(GAIN_PREFIX)]
@@ -197,7 +205,9 @@ def compute_chunk(plan: Plan, k: int, workers: int, cache: BatchCache) -> dict:
     }
     for name in names:
         out[name] = []
-    for name in METRIC_COLUMNS:
+    first = next(iter(per_ctrl.values()))[0] if n else {}
+    metric_names = (*METRIC_COLUMNS, *(m for m in first if m not in METRIC_COLUMNS))
+    for name in metric_names:
         out[name] = []
     out[CONTRACTION_COLUMN] = []
     for g in all_gains:
@@ -211,7 +221,7 @@ def compute_chunk(plan: Plan, k: int, workers: int, cache: BatchCache) -> dict:
             out["controller"].append(c)
             for name in names:
                 out[name].append(float(cols[name][i]))
-            for name in METRIC_COLUMNS:
+            for name in metric_names:
                 out[name].append(per_ctrl[c][i][name])
             out[CONTRACTION_COLUMN].append(rho[i])
             for g in all_gains:

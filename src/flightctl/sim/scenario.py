@@ -26,9 +26,14 @@ from pathlib import Path
 import numpy as np
 
 from flightctl.io import parse_toml, read_toml
+from flightctl.validation import names_text, show
 
 _TOP_KEYS = {"name": str, "speed_fps": float, "altitude_ft": float, "duration_s": float}
 _CMD_KEYS = ("time_s", "alpha_deg", "beta_deg", "phi_deg")
+
+MAX_SPEED_FPS = 3000.0
+"""fastest trim airspeed accepted [ft/s] (about Mach 2.7 at sea level): far beyond the
+subsonic F-16 data already, and short of where the trim's dynamic pressure overflows"""
 
 
 @dataclass(frozen=True)
@@ -55,6 +60,11 @@ class Scenario:
     def __post_init__(self) -> None:
         if not (self.speed_fps > 0 and math.isfinite(self.speed_fps)):
             raise ValueError(f"scenario speed_fps = {self.speed_fps} must be positive")
+        if self.speed_fps > MAX_SPEED_FPS:
+            raise ValueError(
+                f"scenario speed_fps = {self.speed_fps:g} is too fast for the F-16 model: "
+                f"accepted 0 < speed_fps <= {MAX_SPEED_FPS:g}"
+            )
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
             raise ValueError(f"scenario duration_s = {self.duration_s} must be positive")
         if not self.commands or self.commands[0].time_s != 0.0:
@@ -62,6 +72,12 @@ class Scenario:
         times = [c.time_s for c in self.commands]
         if any(b <= a for a, b in zip(times, times[1:])):
             raise ValueError("scenario command times must increase strictly")
+        late = [t for t in times if t >= self.duration_s]
+        if late:
+            raise ValueError(
+                f"scenario command at time_s = {late[0]:g} is at or after the end of the "
+                f"scenario (duration_s = {self.duration_s:g}): it would never be flown"
+            )
 
     def command_history(self, dt: float, steps: int, alpha_trim_rad: float) -> np.ndarray:
         """Commands [alpha, beta, phi] in rad at t_k = k dt, k = 0..steps-1 (3 x steps)."""
@@ -75,30 +91,44 @@ class Scenario:
         return out
 
 
+def _finite_number(value) -> bool:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond the floats (TOML allows any size here)
+        return False
+
+
 def _check_number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{where} must be a finite number, got {value!r}")
+    if not _finite_number(value):
+        raise ValueError(f"{where} must be a finite number, got {show(value)}")
     return float(value)
 
 
 def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
     """Validate a parsed TOML document (``{"scenario": {...}}``) into a ``Scenario``."""
     if set(data) != {"scenario"}:
-        extra = ", ".join(sorted(set(data) - {"scenario"})) or "(none)"
+        extra = names_text(sorted(set(data) - {"scenario"})) or "(none)"
         raise ValueError(f"{source}: expected one [scenario] table; found keys {extra}")
     sc = data["scenario"]
+    if not isinstance(sc, dict):
+        raise ValueError(
+            f"{source}: scenario must be a table ([scenario] with name, speed_fps, ...), "
+            f"got {show(sc)}"
+        )
     allowed = set(_TOP_KEYS) | {"command"}
     unknown = set(sc) - allowed
     if unknown:
         raise ValueError(
-            f"{source}: unknown key(s) {', '.join(sorted(unknown))} in [scenario]; "
+            f"{source}: unknown key(s) {names_text(sorted(unknown))} in [scenario]; "
             f"allowed: {', '.join(sorted(allowed))}"
         )
     missing = [k for k in (*_TOP_KEYS, "command") if k not in sc]
     if missing:
         raise ValueError(f"{source}: missing key(s) {', '.join(missing)} in [scenario]")
     if not isinstance(sc["name"], str):
-        raise ValueError(f"{source}: scenario.name must be a string")
+        raise ValueError(f"{source}: scenario.name must be a string, got {show(sc['name'])}")
     top = {
         k: (sc[k] if k == "name" else _check_number(sc[k], f"{source}: scenario.{k}"))
         for k in _TOP_KEYS
@@ -114,7 +144,7 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
         missing = [k for k in _CMD_KEYS if k not in c]
         if unknown:
             raise ValueError(
-                f"{where}: unknown key(s) {', '.join(sorted(unknown))}; "
+                f"{where}: unknown key(s) {names_text(sorted(unknown))}; "
                 f"allowed: {', '.join(_CMD_KEYS)}"
             )
         if missing:
@@ -130,7 +160,10 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
                 phi_deg=_check_number(c["phi_deg"], f"{where}.phi_deg"),
             )
         )
-    return Scenario(commands=tuple(steps), **top)
+    try:
+        return Scenario(commands=tuple(steps), **top)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -144,10 +177,34 @@ def paper_scenario() -> Scenario:
     return scenario_from_dict(parse_toml(text, "paper_scenario.toml"), "paper_scenario.toml")
 
 
+LIBRARY_FOLDER = "scenarios"
+"""folder of ``flightctl/data`` holding the shipped scenario library, one ``NAME.toml`` each
+(``flightctl scenarios`` lists them; the paper's is ``paper_scenario.toml`` beside it)"""
+
+
+def library_scenarios() -> dict[str, str]:
+    """The shipped scenarios: name -> the text of its TOML file ("paper" first, then the files
+    of ``flightctl/data/scenarios`` by name)."""
+    data = resources.files("flightctl.data")
+    out = {"paper": data.joinpath("paper_scenario.toml").read_text("utf-8")}
+    files = [f for f in data.joinpath(LIBRARY_FOLDER).iterdir() if f.name.endswith(".toml")]
+    for f in sorted(files, key=lambda f: f.name):
+        out[f.name.removesuffix(".toml")] = f.read_text("utf-8")
+    return out
+
+
 def scenario(name_or_path: str) -> Scenario:
-    """``"paper"`` or a TOML file path."""
+    """A scenario of the library by name (``library_scenarios``: "paper", "bank-to-bank", ...)
+    or a TOML file path."""
     if name_or_path == "paper":
         return paper_scenario()
     if not str(name_or_path).endswith(".toml"):
-        raise ValueError(f"unknown scenario {name_or_path!r}: use 'paper' or a .toml file")
+        library = library_scenarios()
+        if name_or_path not in library:
+            raise ValueError(
+                f"unknown scenario {name_or_path!r}: use one of {', '.join(library)} "
+                "or a .toml file"
+            )
+        source = f"{LIBRARY_FOLDER}/{name_or_path}.toml"
+        return scenario_from_dict(parse_toml(library[name_or_path], source), source)
     return load_scenario(name_or_path)

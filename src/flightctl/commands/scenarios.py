@@ -1,0 +1,78 @@
+"""The ``scenarios`` command: list the shipped scenario library (``flightctl scenarios``).
+
+Each scenario is a TOML file of ``flightctl/data`` (``flightctl.sim.scenario.library_scenarios``);
+its description is the comment at the top of its file. Any of them is accepted by name wherever a
+scenario is (``simulate --scenario``, league specs).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from flightctl.commands import emit_json
+
+
+def build(name: str, p) -> None:
+    """Fill in the parser of the ``scenarios`` command."""
+    p.description = (
+        "List the shipped scenarios (the paper's manoeuvre and the league's library): name, "
+        "duration, the flight condition of the file, the command steps and what it is for. "
+        "A league flies each of them from a fresh trim at every point of its condition grid."
+    )
+    p.add_argument("--json", action="store_true", help="machine-readable list on stdout")
+    p.set_defaults(handler=_list)
+
+
+def _description(text: str) -> str:
+    lines = []
+    for line in text.splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line.lstrip("#").strip())
+    return " ".join(x for x in lines if x)
+
+
+def _angle(value) -> str:
+    return value if value == "trim" else f"{value:g}"
+
+
+def _steps(sc) -> list[dict]:
+    return [
+        {"time_s": c.time_s, "alpha_deg": c.alpha_deg, "beta_deg": c.beta_deg, "phi_deg": c.phi_deg}
+        for c in sc.commands
+    ]
+
+
+def _list(args) -> int:
+    from flightctl.sim.scenario import library_scenarios, scenario
+
+    out = []
+    for name, text in library_scenarios().items():
+        sc = scenario(name)
+        out.append(
+            {
+                "name": name,
+                "duration_s": sc.duration_s,
+                "speed_fps": sc.speed_fps,
+                "altitude_ft": sc.altitude_ft,
+                "description": _description(text),
+                "commands": _steps(sc),
+            }
+        )
+    if args.json:
+        emit_json({"scenarios": out})
+        return 0
+    for s in out:
+        steps = "; ".join(
+            f"{c['time_s']:g} s: alpha {_angle(c['alpha_deg'])}, beta {c['beta_deg']:g}, "
+            f"phi {c['phi_deg']:g}"
+            for c in s["commands"]
+        )
+        sys.stdout.write(
+            f"{s['name']}\n"
+            f"  {s['duration_s']:g} s; written at {s['speed_fps']:g} ft/s, "
+            f"{s['altitude_ft']:g} ft\n"
+            f"  {s['description']}\n"
+            f"  commands [deg]: {steps}\n"
+        )
+    return 0

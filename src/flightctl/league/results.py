@@ -1,0 +1,339 @@
+"""League results: per-cell statistics, paired comparisons, rankings and the failed cells.
+
+For every cell (scenario x condition) and controller: the number of runs; how many failed (a
+run fails when it diverged or left the flight envelope, ``flightctl.metrics.performance``) and
+the failure rate with its 95 % Wilson interval; the controller **fails the cell** when its
+failure rate exceeds ``league.max_failure_rate``; the failure reasons (counted, numbers
+replaced by ``#``); and the median, mean and 95th percentile (numpy's linear interpolation) of
+the metrics over the runs that did **not diverge** (a diverged run's metrics stop at the
+divergence; a run that left the envelope was flown to the end and keeps its numbers). The
+cell's **value** for a controller is the report statistic of the report metric; the **best**
+controller of a cell has the lowest value among those that do not fail it. ``paired``:
+``flightctl.campaigns.stats.paired_summary`` on the cell's samples that every controller
+completed (the same sampled uncertainty flown by each).
+
+Over the league, per controller: cells won, cells failed, the mean rank (by value within each
+flown cell; a controller that fails a cell, or has no value in it, ranks last there) and the
+median of its values. ``failed_cells`` lists every (cell, controller) that failed and every
+cell that could not be flown, with the reasons.
+
+``write_results`` writes league.json and league.md; the heat map is ``league.figures``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from flightctl.campaigns.stats import finite_or_none, paired_summary, wilson_interval
+from flightctl.io import write_atomic
+from flightctl.league.plan import LeaguePlan
+
+SUMMARY_METRICS = (
+    "rms_norm_error_deg",
+    "max_norm_error_deg",
+    "max_abs_error_alpha_deg",
+    "max_abs_error_beta_deg",
+    "max_abs_error_phi_deg",
+    "overshoot_alpha_pct",
+    "overshoot_phi_pct",
+    "settling_alpha_s",
+    "settling_phi_s",
+    "rms_surface_rate_dps",
+    "time_at_limit_s",
+    "nz_max_g",
+    "min_speed_fps",
+)
+"""the metrics summarised per cell and controller (and the report metric)"""
+PAIRED_METRICS = ("rms_norm_error_deg", "max_norm_error_deg", "rms_surface_rate_dps")
+"""compared sample by sample per cell (and the report metric)"""
+
+
+def _statistic(values: np.ndarray, statistic: str) -> float:
+    v = values[~np.isnan(values)]
+    if not v.size:
+        return math.nan
+    if statistic == "median":
+        return float(np.median(v))
+    if statistic == "mean":
+        return float(np.mean(v))
+    with np.errstate(invalid="ignore"):  # inf (a step that never settled) is a value here
+        q = float(np.percentile(v, 95))
+    return math.inf if math.isnan(q) else q
+
+
+def _quantiles(values: np.ndarray) -> dict:
+    return {s: finite_or_none(_statistic(values, s)) for s in ("median", "mean", "p95")}
+
+
+def failure_key(row) -> str:
+    """A failed run's reason with its measured values replaced by ``#`` (so that like reasons
+    count together): "diverged: ..." or "left the envelope (the limits broken)"."""
+    if row["diverged"]:
+        text = str(row["reason"]).split(": ", 1)[-1]
+        # The measured values vary from run to run; the limits they are compared with do not.
+        text = re.sub(r"[-+]?\d+\.\d+(e[-+]?\d+)?", "#", text)
+        return "diverged: " + re.sub(r"fell to \d+", "fell to #", text)
+    return f"left the envelope ({row['envelope_limits_violated']})"
+
+
+def _cell_controller(d, statistic: str, metric: str, max_rate: float) -> dict:
+    n = int(len(d))
+    failed = d["failed"].astype(bool)
+    diverged = d["diverged"].astype(bool)
+    k = int(failed.sum())
+    lo, hi = wilson_interval(k, n)
+    good = d[~diverged]
+    metrics = {
+        m: _quantiles(good[m].to_numpy(dtype=float))
+        for m in dict.fromkeys((metric, *SUMMARY_METRICS))
+    }
+    reasons: dict[str, int] = {}
+    for _, row in d[failed].iterrows():
+        key = failure_key(row)
+        reasons[key] = reasons.get(key, 0) + 1
+    rate = k / n if n else math.nan
+    value = _statistic(good[metric].to_numpy(dtype=float), statistic)
+    return {
+        "runs": n,
+        "failed": k,
+        "diverged": int(diverged.sum()),
+        "left_envelope": int((~d["envelope_ok"].astype(bool)).sum()),
+        "failure_rate": rate,
+        "failure_rate_wilson95": [lo, hi],
+        "fails_cell": bool(rate > max_rate) if n else True,
+        "value": finite_or_none(value),
+        "metrics": metrics,
+        "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
+    }
+
+
+def compute_results(df, plan: LeaguePlan) -> dict:
+    """The results dict of a league's metrics table (see the module docstring)."""
+    spec = plan.spec
+    metric, statistic = spec.report_metric, spec.report_statistic
+    controllers = list(spec.controllers)
+    paired_metrics = tuple(dict.fromkeys((metric, *PAIRED_METRICS)))
+    cells, failed_cells = [], []
+    for cell in plan.cells:
+        c = cell.condition
+        entry = {
+            "cell": cell.index,
+            "scenario": cell.scenario,
+            "condition": c.key,
+            "condition_label": c.label,
+            "speed_fps": c.speed_fps,
+            "altitude_ft": c.altitude_ft,
+            "xcg": c.xcg,
+        }
+        if not cell.ok:
+            entry.update(flown=False, reason=cell.reason)
+            cells.append(entry)
+            failed_cells.append(
+                {"scenario": cell.scenario, "condition": c.key, "controller": "all",
+                 "failure_rate": None, "reasons": [f"not flown: {cell.reason}"]}
+            )  # fmt: skip
+            continue
+        d = df[df["cell"] == cell.index]
+        per = {
+            ctrl: _cell_controller(
+                d[d["controller"] == ctrl], statistic, metric, spec.max_failure_rate
+            )
+            for ctrl in controllers
+        }
+        ranked = sorted(
+            (
+                ctrl
+                for ctrl in controllers
+                if not per[ctrl]["fails_cell"] and per[ctrl]["value"] is not None
+            ),
+            key=lambda ctrl: per[ctrl]["value"],
+        )
+        for ctrl in controllers:
+            per[ctrl]["rank"] = (ranked.index(ctrl) + 1) if ctrl in ranked else len(controllers)
+            if per[ctrl]["fails_cell"]:
+                s = per[ctrl]
+                failed_cells.append(
+                    {
+                        "scenario": cell.scenario,
+                        "condition": c.key,
+                        "controller": ctrl,
+                        "failure_rate": s["failure_rate"],
+                        "reasons": [f"{r} ({k})" for r, k in s["failure_reasons"].items()],
+                    }
+                )
+        entry.update(
+            flown=True,
+            alpha_trim_deg=finite_or_none(cell.alpha_trim_deg),
+            best=ranked[0] if ranked else None,
+            controllers=per,
+            paired=paired_summary(d, controllers, paired_metrics),
+        )
+        cells.append(entry)
+    flown = [e for e in cells if e["flown"]]
+    overall = {}
+    for ctrl in controllers:
+        values = [e["controllers"][ctrl]["value"] for e in flown]
+        values = np.array([math.nan if v is None else v for v in values], dtype=float)
+        overall[ctrl] = {
+            "cells_flown": len(flown),
+            "cells_won": sum(e["best"] == ctrl for e in flown),
+            "cells_failed": sum(e["controllers"][ctrl]["fails_cell"] for e in flown),
+            "mean_rank": finite_or_none(np.mean([e["controllers"][ctrl]["rank"] for e in flown]))
+            if flown
+            else None,
+            "median_value": finite_or_none(_statistic(values, "median")),
+            "runs": int(sum(e["controllers"][ctrl]["runs"] for e in flown)),
+            "runs_failed": int(sum(e["controllers"][ctrl]["failed"] for e in flown)),
+        }
+    return {
+        "league": {
+            "name": spec.name,
+            "samples": spec.samples,
+            "seed": spec.seed,
+            "controllers": controllers,
+            "scenarios": [plan.spec.scenario_name(s) for s in spec.scenarios],
+            "conditions": [c.key for c in spec.conditions()],
+            "fingerprint": plan.fingerprint,
+            "max_failure_rate": spec.max_failure_rate,
+        },
+        "report": {
+            "metric": metric,
+            "statistic": statistic,
+            "over": "runs that did not diverge",
+            "percentile_method": "numpy linear interpolation",
+        },
+        "overall": overall,
+        "cells": cells,
+        "failed_cells": failed_cells,
+    }
+
+
+def _fmt(v, digits: int = 3) -> str:
+    return "-" if v is None else f"{v:.{digits}g}"
+
+
+def league_markdown(results: dict) -> str:
+    """league.md text: the ranking, the table of cells, the failed cells, the paired
+    comparisons."""
+    lg, rep = results["league"], results["report"]
+    ctrls = lg["controllers"]
+    lines = [f"# League {lg['name']}".rstrip(), ""]
+    lines.append(
+        f"{len(ctrls)} controllers x {len(lg['scenarios'])} scenarios x "
+        f"{len(lg['conditions'])} flight conditions x {lg['samples']} samples (seed "
+        f"{lg['seed']}); every sample is the same sampled uncertainty in every cell and for "
+        "every controller."
+    )
+    lines.append(
+        f"Value of a cell: the {rep['statistic']} of `{rep['metric']}` over the runs that did "
+        "not diverge (lower is better). A run fails when it diverges or leaves the AeroBench "
+        "flight envelope; a controller fails a cell when more than "
+        f"{100 * lg['max_failure_rate']:g} % of its runs there fail (marked FAIL with the "
+        "failure rate). **Bold**: the best of the cell among those that do not fail it."
+    )
+    lines += [
+        "",
+        "## Ranking",
+        "",
+        "| controller | cells won | cells failed | mean rank | median value | runs failed |",
+        "|---|---|---|---|---|---|",
+    ]
+    order = sorted(ctrls, key=lambda c: results["overall"][c]["mean_rank"] or math.inf)
+    for c in order:
+        o = results["overall"][c]
+        lines.append(
+            f"| {c} | {o['cells_won']} / {o['cells_flown']} | {o['cells_failed']} | "
+            f"{_fmt(o['mean_rank'])} | {_fmt(o['median_value'])} | "
+            f"{o['runs_failed']} / {o['runs']} |"
+        )
+    lines += [
+        "",
+        f"## Cells: {rep['statistic']} `{rep['metric']}`",
+        "",
+        "| scenario | condition | " + " | ".join(ctrls) + " | best |",
+        "|---|---|" + "---|" * len(ctrls) + "---|",
+    ]
+    for e in results["cells"]:
+        head = f"| {e['scenario']} | {e['condition_label']} |"
+        if not e["flown"]:
+            lines.append(head + " not flown |" * len(ctrls) + " - |")
+            continue
+        cells = []
+        for c in ctrls:
+            s = e["controllers"][c]
+            text = _fmt(s["value"])
+            if s["fails_cell"]:
+                text = f"FAIL {100 * s['failure_rate']:.0f} % ({text})"
+            elif c == e["best"]:
+                text = f"**{text}**"
+            cells.append(text)
+        lines.append(head + " " + " | ".join(cells) + f" | {e['best'] or '-'} |")
+    lines += ["", "## Failed cells", ""]
+    if not results["failed_cells"]:
+        lines.append("None: every controller passed every cell.")
+    for f in results["failed_cells"]:
+        rate = "" if f["failure_rate"] is None else f", {100 * f['failure_rate']:.0f} % of runs"
+        lines.append(
+            f"- {f['scenario']} at {f['condition']}, {f['controller']}{rate}: "
+            + "; ".join(f["reasons"][:3])
+            + (f"; and {len(f['reasons']) - 3} more" if len(f["reasons"]) > 3 else "")
+        )
+    lines += [
+        "",
+        f"## Paired: `{rep['metric']}`, on the samples every controller completed",
+        "",
+        "P(a < b): the fraction of those samples on which a's value is below b's, for the best "
+        "of the cell against each other controller.",
+        "",
+        "| scenario | condition | samples | best | P(best < other) |",
+        "|---|---|---|---|---|",
+    ]
+    for e in results["cells"]:
+        if not e["flown"] or e["best"] is None:
+            continue
+        lower = e["paired"]["fraction_lower"]
+        keys = {o: f"{e['best']} < {o}" for o in ctrls if o != e["best"]}
+        pairs = [f"{o} {lower[k][rep['metric']]:.2f}" for o, k in keys.items() if k in lower]
+        p = e["paired"]
+        lines.append(
+            f"| {e['scenario']} | {e['condition_label']} | {p['samples_all_completed']} | "
+            f"{e['best']} | {', '.join(pairs) or '-'} |"
+        )
+    lines += ["", "Figure: figures/heatmap.png. Every number: league.json, metrics.parquet.", ""]
+    return "\n".join(lines)
+
+
+def _json_ready(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_ready(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return _json_ready(obj.item())
+    return obj
+
+
+def write_results(out: str | Path, df, plan: LeaguePlan) -> dict:
+    """Write league.json and league.md into ``out``; returns the results."""
+    out = Path(out)
+    results = _json_ready(compute_results(df, plan))
+    write_atomic(out / "league.json", json.dumps(results, indent=2, allow_nan=False) + "\n")
+    write_atomic(out / "league.md", league_markdown(results))
+    return results
+
+
+__all__ = [
+    "PAIRED_METRICS",
+    "SUMMARY_METRICS",
+    "compute_results",
+    "failure_key",
+    "league_markdown",
+    "write_results",
+]

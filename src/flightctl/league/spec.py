@@ -1,0 +1,475 @@
+"""League specs: a TOML file, validated into a frozen ``LeagueSpec``.
+
+A league flies every controller of the spec through every scenario at every point of a
+flight-condition grid, under sampled uncertainty, and ranks them per cell (scenario x
+condition). The tables of a spec::
+
+    [league]        name, samples (per cell; each flown by every controller), seed, chunk_runs,
+                    controllers (registry names, or labels defined in [controller.LABEL]),
+                    scenarios (library names, see ``flightctl scenarios``, or .toml files),
+                    duration_s (optional: every scenario cut or stretched to it),
+                    alpha_relative_to_trim (scenarios whose numeric alpha commands are
+                    re-based at each condition's trim), max_failure_rate
+    [conditions]    speed_fps, altitude_ft, xcg: lists; the grid is every combination
+    [plant]         as a campaign's (aero, actuators, dt_s, control_mode, speed_mode), except
+                    that actuators default to true (INDI needs them)
+    [uncertainty]   as a campaign's: the distributions of model error, truth and actuators
+    [gains]         as a campaign's: fixed or sampled gains of every controller that has them
+    [controller.LABEL]  type (a registered controller; default LABEL), options (structural),
+                    gains_file (a ``flightctl tune`` gains.toml, relative to the spec), gains
+                    (numbers; over the file's): one entry of ``league.controllers``
+    [report]        metric and statistic of the heat map and the ranking
+
+The [plant], [uncertainty] and [gains] tables are validated by the campaign spec's own code
+(``flightctl.campaigns.spec.from_dict``), with the same keys and messages. Every key is declared
+once (``LEAGUE_KEYS``, ``CONDITION_KEYS``, ``CONTROLLER_KEYS``, ``REPORT_KEYS``) and a bad value
+is one line in the form of ``flightctl.validation``, before anything is run or written::
+
+    league.samples must be an int in [1, 10000000]; got 0.
+
+A ``[sensors]`` table (noise, bias, delay and filter of the measurements) will join these when
+the closed loop has sensors: it will be one more entry of ``TOP_KEYS`` passed to the template
+campaign spec like [uncertainty], and one more part of ``to_dict`` and the fingerprint.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, replace
+from importlib import resources
+from pathlib import Path
+
+import tomli_w
+
+from flightctl.campaigns import spec as campaign_spec
+from flightctl.campaigns.columns import DEFLECTION_METRICS, ERROR_METRICS, RMS_METRICS
+from flightctl.campaigns.spec import CampaignSpec
+from flightctl.control import registry
+from flightctl.control.gain_file import read_gains
+from flightctl.io import parse_toml, read_text
+from flightctl.metrics.tracking import CHANNELS
+from flightctl.model.actuators import Actuators
+from flightctl.model.aero import aero_model
+from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.scenario import MAX_SPEED_FPS, Scenario, library_scenarios, load_scenario
+from flightctl.sim.scenario import scenario as load_named_scenario
+from flightctl.validation import (
+    Interval,
+    Key,
+    ListOf,
+    Options,
+    String,
+    Table,
+    check,
+    check_table,
+    fail,
+    show,
+)
+
+DEFAULT_CHUNK_RUNS = 25
+MAX_ALTITUDE_FT = 100_000.0
+"""highest condition altitude [ft] (the US-1976 model ends at 104,987 ft)"""
+STATISTICS = ("median", "mean", "p95")
+"""how a cell's runs are summarised into one number (p95: the 95th percentile)"""
+
+REPORT_METRICS = (
+    "rms_norm_error_deg",
+    "max_norm_error_deg",
+    *ERROR_METRICS,
+    *RMS_METRICS,
+    *DEFLECTION_METRICS,
+    "rms_surface_rate_dps",
+    *(f"overshoot_{c}_pct" for c in CHANNELS),
+    *(f"settling_{c}_s" for c in CHANNELS),
+    "time_at_limit_s",
+    "time_at_rate_limit_s",
+    "time_at_position_limit_s",
+)
+"""per-run metrics a league can rank by (lower is better for each)"""
+
+_POSITIVE = Interval(float, 0, None, closed="neither")
+_NAMES = String(what="a name")
+
+LEAGUE_KEYS = {
+    "name": Key(String(), "league"),
+    "samples": Key(Interval(int, 1, campaign_spec.MAX_RUNS)),
+    "seed": Key(Interval(int, 0, campaign_spec.MAX_SEED)),
+    "chunk_runs": Key(Interval(int, 1, campaign_spec.MAX_CHUNK_RUNS), DEFAULT_CHUNK_RUNS),
+    "controllers": Key(ListOf(_NAMES)),
+    "scenarios": Key(ListOf(_NAMES)),
+    "duration_s": Key(_POSITIVE, None),
+    "alpha_relative_to_trim": Key(ListOf(_NAMES, min_len=0), []),
+    "max_failure_rate": Key(Interval(float, 0.0, 1.0, closed="left"), 0.0),
+}
+"""[league]: who flies what, how many samples per cell, and when a controller fails a cell"""
+
+CONDITION_KEYS = {
+    "speed_fps": Key(
+        ListOf(Interval(float, 0, MAX_SPEED_FPS, closed="right")), [350.0, 500.0, 800.0]
+    ),
+    "altitude_ft": Key(ListOf(Interval(float, 0, MAX_ALTITUDE_FT)), [5000.0, 25000.0]),
+    "xcg": Key(ListOf(Interval(float, 0, 1, closed="neither")), [0.35]),
+}
+"""[conditions]: the grid (every combination) of trim airspeed [ft/s], altitude [ft] and the
+truth's c.g. [fraction of the mean chord]"""
+
+CONTROLLER_KEYS = {
+    "type": Key(Options(lambda: registry.names()), None),
+    "options": Key(Table(), {}),
+    "gains_file": Key(String(".toml", "a .toml gain file"), None),
+    "gains": Key(Table(), {}),
+}
+"""[controller.LABEL]: a league entry's controller, structural options and gains"""
+
+REPORT_KEYS = {
+    "metric": Key(Options(REPORT_METRICS), "rms_norm_error_deg"),
+    "statistic": Key(Options(STATISTICS), "median"),
+}
+"""[report]: the metric and statistic of the heat map and of the ranking"""
+
+TOP_KEYS = {
+    "league": Key(Table()),
+    "conditions": Key(Table(), {}),
+    "plant": Key(Table(), {}),
+    "uncertainty": Key(Table(), {}),
+    "gains": Key(Table(), {}),
+    "controller": Key(Table(), {}),
+    "report": Key(Table(), {}),
+}
+"""the tables of a league spec"""
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A point of the flight-condition grid: the trim of every scenario flown there."""
+
+    speed_fps: float
+    altitude_ft: float
+    xcg: float
+    """the truth's c.g. [fraction of cbar] (the controllers' model keeps the nominal 0.35)"""
+
+    @property
+    def label(self) -> str:
+        """``"350 ft/s, 5000 ft, xcg 0.35"``"""
+        return f"{self.speed_fps:g} ft/s, {self.altitude_ft:g} ft, xcg {self.xcg:g}"
+
+    @property
+    def key(self) -> str:
+        """``"V350-h5000-cg0.35"`` (the ``condition`` column)"""
+        return f"V{self.speed_fps:g}-h{self.altitude_ft:g}-cg{self.xcg:g}"
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One contestant: a label, its registered controller, options and gains."""
+
+    label: str
+    type: str
+    options: tuple[tuple[str, object], ...] = ()
+    gains: tuple[tuple[str, float], ...] = ()
+    """the inline [controller.LABEL] gains (over the file's)"""
+    gains_file: str | None = None
+    """absolute path of its gain file"""
+    file_gains: tuple[tuple[str, float], ...] = ()
+    """the gains read from ``gains_file``"""
+
+    def all_gains(self) -> dict[str, float]:
+        return {**dict(self.file_gains), **dict(self.gains)}
+
+    def to_dict(self) -> dict:
+        out: dict = {}
+        if self.type != self.label:
+            out["type"] = self.type
+        if self.options:
+            out["options"] = dict(self.options)
+        if self.gains_file:
+            out["gains_file"] = self.gains_file
+        if self.gains:
+            out["gains"] = dict(self.gains)
+        return out
+
+
+@dataclass(frozen=True)
+class LeagueSpec:
+    """A validated league spec (see the module docstring and ``example_spec()``)."""
+
+    name: str
+    samples: int
+    seed: int
+    entries: tuple[Entry, ...]
+    scenarios: tuple[str, ...]
+    """library names or absolute paths of scenario files"""
+    template: CampaignSpec
+    """the campaign spec every cell shares: seed, samples (as runs), chunk_runs, plant,
+    uncertainty and [gains] (its controllers: the entries' registered types)"""
+    speeds_fps: tuple[float, ...] = (350.0, 500.0, 800.0)
+    altitudes_ft: tuple[float, ...] = (5000.0, 25000.0)
+    xcgs: tuple[float, ...] = (0.35,)
+    chunk_runs: int = DEFAULT_CHUNK_RUNS
+    duration_s: float | None = None
+    alpha_relative_to_trim: tuple[str, ...] = ()
+    max_failure_rate: float = 0.0
+    report_metric: str = "rms_norm_error_deg"
+    report_statistic: str = "median"
+
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        """the entries' labels, in order"""
+        return tuple(e.label for e in self.entries)
+
+    def conditions(self) -> tuple[Condition, ...]:
+        """The grid: altitude-major, then speed, then c.g."""
+        return tuple(
+            Condition(v, h, cg)
+            for h in self.altitudes_ft
+            for v in self.speeds_fps
+            for cg in self.xcgs
+        )
+
+    def scenario(self, source: str) -> Scenario:
+        """The scenario of ``scenarios`` entry ``source``."""
+        return load_named_scenario(source)
+
+    def scenario_name(self, source: str) -> str:
+        """The name a scenario entry is reported under (its ``name``)."""
+        return self.scenario(source).name
+
+    def configs(self) -> dict[str, ClosedLoopConfig]:
+        """label -> closed loop (plant options of [plant], the entry's options and gains)."""
+        t = self.template
+        out = {}
+        for e in self.entries:
+            cfg = ClosedLoopConfig(
+                controller=registry.make(e.type, **dict(e.options)),
+                plant_aero=aero_model(t.aero),
+                actuators=Actuators() if t.actuators else None,
+                dt_s=t.dt_s,
+                control_mode=t.control_mode,
+                speed_mode=t.speed_mode,
+            )
+            out[e.label] = cfg.with_gains(e.all_gains()) if e.all_gains() else cfg
+        return out
+
+    def with_samples(self, samples: int) -> LeagueSpec:
+        """The spec with ``league.samples`` replaced (checked like the TOML key)."""
+        n = check("league.samples", samples, LEAGUE_KEYS["samples"].constraint)
+        return replace(self, samples=n, template=replace(self.template, runs=n))
+
+    # -- files and fingerprint ---------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """The spec as a plain dict (the TOML structure, defaults filled in)."""
+        camp = self.template.to_dict()
+        league = {
+            "name": self.name,
+            "samples": self.samples,
+            "seed": self.seed,
+            "chunk_runs": self.chunk_runs,
+            "controllers": list(self.controllers),
+            "scenarios": list(self.scenarios),
+            "alpha_relative_to_trim": list(self.alpha_relative_to_trim),
+            "max_failure_rate": self.max_failure_rate,
+        }
+        if self.duration_s is not None:
+            league["duration_s"] = self.duration_s
+        controllers = {e.label: e.to_dict() for e in self.entries if e.to_dict()}
+        return {
+            "league": league,
+            "conditions": {
+                "speed_fps": list(self.speeds_fps),
+                "altitude_ft": list(self.altitudes_ft),
+                "xcg": list(self.xcgs),
+            },
+            "plant": camp["plant"],
+            "uncertainty": camp["uncertainty"],
+            **({"gains": camp["gains"]} if "gains" in camp else {}),
+            **({"controller": controllers} if controllers else {}),
+            "report": {"metric": self.report_metric, "statistic": self.report_statistic},
+        }
+
+    def to_toml(self) -> str:
+        """The spec as TOML text that ``from_text`` reads back to an equal spec."""
+        return "# flightctl league spec (as run)\n\n" + tomli_w.dumps(self.to_dict())
+
+    def build_info(self) -> dict:
+        """What besides the spec determines the numbers (the campaign's ``build_info``)."""
+        return self.template.build_info()
+
+    def fingerprint(self) -> str:
+        """A hash of everything that determines the results: the spec, the scenarios' data,
+        the gain files' gains, the flightctl source and the numerical libraries."""
+        doc = self.to_dict()
+        doc["league"] = {k: v for k, v in doc["league"].items() if k != "name"}
+        doc.pop("report")  # the report does not change a number of metrics.parquet
+        doc["scenario_data"] = [asdict(self.scenario(s)) for s in self.scenarios]
+        doc["file_gains"] = {e.label: dict(e.file_gains) for e in self.entries}
+        doc["build"] = self.build_info()
+        text = json.dumps(doc, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# ----------------------------------------------------------------------------- parsing
+def _scenario_source(where: str, name: str, base_dir: Path | None) -> str:
+    """A library name as it is; a .toml file resolved (relative to the spec) and validated."""
+    if not name.endswith(".toml"):
+        library = library_scenarios()
+        if name not in library:
+            fail(where, f"a library scenario ({', '.join(library)}) or a .toml file", show(name))
+        return name
+    path = Path(name)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    if not path.is_file():
+        fail(where, "a library scenario or a readable .toml file", f"{show(name)} (no such file)")
+    load_scenario(path)  # one-line ValueError naming the file
+    return str(path.resolve())
+
+
+def _entry(label: str, table, base_dir: Path | None) -> Entry:
+    where = f"controller.{label}"
+    t = check_table(where, table if table is not None else {}, CONTROLLER_KEYS)
+    ctype = t["type"] or label
+    if ctype not in registry.names():
+        fail(
+            f"league.controllers[{label}]" if table is None else f"{where}.type",
+            f"a registered controller ({', '.join(registry.names())}) or a label with a "
+            "[controller.LABEL] table giving its type",
+            show(ctype),
+        )
+    gains_file, file_gains = None, ()
+    if t["gains_file"] is not None:
+        path = Path(t["gains_file"])
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        gf = read_gains(path)  # one-line ValueError naming the file
+        if gf.controller is not None and gf.controller != ctype:
+            fail(f"{where}.gains_file", f"a gain file made for {ctype}", f"one for {gf.controller}")
+        gains_file, file_gains = str(path.resolve()), tuple(sorted(gf.gains.items()))
+    inline = []
+    for name, value in t["gains"].items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            fail(f"{where}.gains.{name}", "a number", show(value))
+        inline.append((name, float(value)))
+    entry = Entry(
+        label=label,
+        type=ctype,
+        options=tuple(sorted(t["options"].items())),
+        gains=tuple(inline),
+        gains_file=gains_file,
+        file_gains=file_gains,
+    )
+    try:
+        ctrl = registry.make(ctype, **dict(entry.options))
+    except (ValueError, TypeError) as exc:
+        fail(f"{where}.options", f"options of {ctype}", f"{show(t['options'])} ({exc})")
+    if entry.all_gains():
+        try:
+            ClosedLoopConfig(controller=ctrl).with_gains(entry.all_gains())
+        except ValueError as exc:
+            fail(f"{where}.gains", f"gains of {ctype}", str(exc))
+    return entry
+
+
+def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
+    """Validate a parsed TOML document into a ``LeagueSpec``."""
+    top = check_table("", doc, TOP_KEYS)
+    lg = check_table("league", top["league"], LEAGUE_KEYS)
+    cond = check_table("conditions", top["conditions"], CONDITION_KEYS)
+    rep = check_table("report", top["report"], REPORT_KEYS)
+    tables = top["controller"]
+    unused = [k for k in tables if k not in lg["controllers"]]
+    if unused:
+        fail("controller", "tables of entries of league.controllers", f"[controller.{unused[0]}]")
+    entries = tuple(_entry(c, tables.get(c), base_dir) for c in lg["controllers"])
+    scenarios = tuple(
+        _scenario_source(f"league.scenarios[{i}]", s, base_dir)
+        for i, s in enumerate(lg["scenarios"])
+    )
+    names = [load_named_scenario(s).name for s in scenarios]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        fail("league.scenarios", "scenarios of distinct names", f"{dup[0]} twice")
+    relative = tuple(lg["alpha_relative_to_trim"])
+    for s in relative:
+        if s not in lg["scenarios"] and s not in names:
+            fail("league.alpha_relative_to_trim", "entries of league.scenarios", show(s))
+    plant = {"actuators": True, **top["plant"]}
+    types = list(dict.fromkeys(e.type for e in entries))
+    camp_doc = {
+        "campaign": {
+            "name": lg["name"],
+            "runs": lg["samples"],
+            "seed": lg["seed"],
+            "controllers": types,
+            "chunk_runs": lg["chunk_runs"],
+        },
+        "plant": plant,
+        "uncertainty": top["uncertainty"],
+        "gains": top["gains"],
+    }
+    template = campaign_spec.from_dict(camp_doc, base_dir)
+    needs = [e.label for e in entries if registry.controller_class(e.type)().requires_actuators]
+    if needs and not template.actuators:
+        fail("plant.actuators", f"true: {needs[0]} reads the surfaces' positions", "false")
+    return LeagueSpec(
+        name=lg["name"],
+        samples=lg["samples"],
+        seed=lg["seed"],
+        entries=entries,
+        scenarios=scenarios,
+        template=template,
+        speeds_fps=tuple(cond["speed_fps"]),
+        altitudes_ft=tuple(cond["altitude_ft"]),
+        xcgs=tuple(cond["xcg"]),
+        chunk_runs=lg["chunk_runs"],
+        duration_s=lg["duration_s"],
+        alpha_relative_to_trim=tuple(
+            s if s in lg["scenarios"] else scenarios[names.index(s)] for s in relative
+        ),
+        max_failure_rate=lg["max_failure_rate"],
+        report_metric=rep["metric"],
+        report_statistic=rep["statistic"],
+    )
+
+
+def from_text(text: str, source: str = "spec", base_dir: Path | None = None) -> LeagueSpec:
+    """Parse and validate TOML text; errors start with ``source``."""
+    doc = parse_toml(text, source)
+    try:
+        return from_dict(doc, base_dir)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+
+
+def load_spec(path: str | Path) -> LeagueSpec:
+    """Read a league spec file (relative scenario and gain files are relative to its folder)."""
+    path = Path(path)
+    if not path.is_file():
+        why = "a folder" if path.is_dir() else "no such file"
+        raise ValueError(f"cannot read league spec {path}: {why}")
+    text = read_text(path, "league spec")
+    return from_text(text, str(path), path.resolve().parent)
+
+
+def example_spec() -> str:
+    """The default league, commented: a spec that runs as it is (``flightctl league
+    example``; the file ``flightctl/league/default_league.toml``)."""
+    return resources.files("flightctl.league").joinpath("default_league.toml").read_text("utf-8")
+
+
+__all__ = [
+    "CONDITION_KEYS",
+    "CONTROLLER_KEYS",
+    "LEAGUE_KEYS",
+    "REPORT_KEYS",
+    "REPORT_METRICS",
+    "STATISTICS",
+    "TOP_KEYS",
+    "Condition",
+    "Entry",
+    "LeagueSpec",
+    "example_spec",
+    "from_dict",
+    "from_text",
+    "load_spec",
+]
