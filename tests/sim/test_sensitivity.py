@@ -69,7 +69,10 @@ def _check_against_central_differences(cfg, setup, gains, compiled):
             fd = (fp.values[out][0] - fm.values[out][0]) / (2 * h)
             ad = res.gradients[out][0][i]
             rel = abs(ad - fd) / abs(fd)
-            if not rel <= RTOL_FD:
+            # the central difference's own rounding error, ~eps |f| / h: it dominates for a
+            # derivative that is tiny next to its output (d deflection / d eps ~ 4e-4)
+            fd_noise = 10 * np.finfo(float).eps * abs(res.values[out][0]) / h
+            if not abs(ad - fd) <= RTOL_FD * abs(fd) + fd_noise:
                 bad.append(
                     f"d {out} / d {g}: reverse mode {ad:.10g}, central differences {fd:.10g} (rel {rel:.1e})"
                 )
