@@ -9,17 +9,21 @@ only in their gains share one compiled function.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 import time
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from flightctl.analysis.components import MOMENT_COEFFICIENTS
 from flightctl.analysis.trim import TrimCondition, trim
+from flightctl.io import write_atomic
 from flightctl.model.actuators import Actuators
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
@@ -33,7 +37,7 @@ from flightctl.sim.closed_loop import (
     initial_state,
     n_run_params,
 )
-from flightctl.sim.compile import CompileInfo, compile_cached
+from flightctl.sim.compile import CompileInfo, cache_dir, compile_cached, source_digest
 from flightctl.sim.scenario import Scenario, paper_scenario
 from flightctl.sim.sensors import draw_noise
 from flightctl.sim.trajectory import Trajectory
@@ -86,11 +90,32 @@ def truth_plant(cfg: ClosedLoopConfig) -> F16:
 
 @lru_cache(maxsize=32)
 def _trim_cached(cfg_key, speed, alt):
+    """The trimmed state and input at (speed, alt), from the disk cache when a process has
+    trimmed the same plant before (the solver and SciPy's optimize cost ~0.4 s of start-up);
+    JSON keeps every float exactly."""
     cfg = cfg_key
+    key = hashlib.sha256(f"{cfg!r}|{speed!r}|{alt!r}|{source_digest()}".encode()).hexdigest()[:20]
+    path = cache_dir() / f"trim_{key}.json"
+    try:
+        rec = json.loads(path.read_text())
+        return TrimPoint(np.array(rec["state"], dtype=float), np.array(rec["input"], dtype=float))
+    except (OSError, ValueError, KeyError):
+        pass
     res = trim(truth_plant(cfg), TrimCondition(speed, alt))
     if not res.converged:
         raise ValueError(f"the scenario's initial condition does not trim: {res.message}")
-    return res
+    try:
+        write_atomic(path, json.dumps({"state": res.state.tolist(), "input": res.input.tolist()}))
+    except OSError:
+        pass  # a read-only cache only costs the next process the trim
+    return TrimPoint(np.asarray(res.state, dtype=float), np.asarray(res.input, dtype=float))
+
+
+class TrimPoint(NamedTuple):
+    """A converged trim: the state (13) and the input [throttle, de, da, dr]."""
+
+    state: np.ndarray
+    input: np.ndarray
 
 
 def _factors(modeling_error) -> tuple[float, ...]:
