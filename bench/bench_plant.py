@@ -8,8 +8,9 @@ Figures: derivative evaluations per second for one state (NumPy path of ``state_
 the CasADi SX virtual machine, the compiled C function), and for the 20 s open-loop RK4 run at
 dt 0.01 s and 0.001 s from the paper's trim (``flightctl.sim.open_loop``): build + compile time
 cold (empty temporary cache) and cached (a fresh process loading the library), and wall time per
-run and per RK4 step. Issue 2 targets: RK4 step < 2 us, 20 s at 100 Hz < 4 ms, cached start
-< 0.5 s.
+run and per RK4 step, with the size of one RK4 step (``Function.n_instructions()``). Issue 2
+targets: RK4 step < 2 us, 20 s at 100 Hz < 4 ms, cached start < 0.5 s; issue 9: the same
+RK4 step < 2 us with ``--aero tables`` (3.2 us before).
 """
 
 from __future__ import annotations
@@ -136,7 +137,7 @@ def main(argv=None) -> int:
 
     from flightctl.model.dynamics import state_derivative
     from flightctl.sim.compile import c_compiler, compile_function
-    from flightctl.sim.open_loop import open_loop_run
+    from flightctl.sim.open_loop import open_loop_run, rk4_step
 
     plant = _plant(args.aero)
     x0, u0 = _paper_trim(plant)
@@ -159,7 +160,10 @@ def main(argv=None) -> int:
         r = _rate(fn)
         print(f"  {name:<32s}{r:12,.0f} evals/s  ({1e6 / r:9.1f} us/eval)")
 
-    print(f"\nopen-loop RK4, {T_END_S:g} s from the trim (one mapaccum call):")
+    print(
+        f"\nopen-loop RK4, {T_END_S:g} s from the trim (one mapaccum call; one step = "
+        f"{rk4_step(plant, DTS[0]).n_instructions():,} SX instructions):"
+    )
     x_run = x0.copy()
     x_run[1] += 0.01  # a small alpha disturbance so the run is not a constant
     for dt in DTS:

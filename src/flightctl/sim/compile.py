@@ -26,10 +26,33 @@ import casadi as ca
 
 _LOADED: dict[str, ca.Function] = {}
 
-DEFAULT_FLAGS = ("-O3", "-ffp-contract=off")
+DEFAULT_FLAGS = (
+    "-O3",
+    "-ffp-contract=off",
+    "-fno-math-errno",
+    "-fno-gcse",
+    "-fvisibility=hidden",
+    "-DGCC_HASCLASSVISIBILITY",
+)
 """Portable and reproducible: no -march=native (a shared cache or a Dask cluster may mix CPUs)
 and no fused multiply-adds, so every x86-64 machine computes the same bits; measured cost on
-the closed loop: under 5 %."""
+the closed loop: under 5 %.
+
+The others change no bit of any result (issue 9, measured on the adaptive step: 22 % less
+time, the same numbers to the last bit):
+
+* ``-fno-math-errno``: libm calls set no ``errno``, so the compiler treats them as pure. SX's
+  ``if_else`` evaluates both branches; a pure call used only by one branch can be moved into
+  it (the US-1976 stratosphere ``pow`` is skipped in the troposphere), and ``sqrt`` becomes
+  the (correctly rounded) instruction.
+* ``-fno-gcse``: the generated code is already free of common subexpressions (``casadi.cse``).
+  With pure libm calls, gcc's global CSE/PRE moves code across them and every value live
+  across a call must be spilled (x86-64 saves no floating-point register across a call):
+  the table-aero RK4 step spilled several times more and took 2.0 instead of 1.65 us.
+* ``-fvisibility=hidden`` with ``GCC_HASCLASSVISIBILITY`` (which gives CasADi's exported entry
+  points default visibility): the generated helpers (``casadi_sq``, ``casadi_copy``, ...) are
+  global functions, and in a ``-fPIC`` library a global function may be interposed, so gcc
+  called each ``x*x`` through the PLT instead of inlining it."""
 
 
 def cache_dir() -> Path:
