@@ -288,7 +288,8 @@ def run_function(
 
     def build() -> ca.Function:
         step = build_step(cfg)
-        rolled = step.mapaccum("closed_loop_steps", steps)
+        # base 64: fewer levels of nested calls, each of which copies the state history
+        rolled = step.mapaccum("closed_loop_steps", steps, {"base": 64})
         z0 = ca.MX.sym("z0", step.size1_in(0))
         cmds = ca.MX.sym("r", cfg.n_step_inputs, steps)
         params = ca.MX.sym("params", n_run_params(cfg))
