@@ -143,7 +143,7 @@ EQUIVALENT: list[tuple[str, str, str]] = [
     ),
     (
         "flightctl.control.registry.x_describe__mutmut_*",
-        r"default\.gains\.specs\(\)\.values\(\), (strict=(None|False))?$",
+        r"default\.gains\.specs\(\)\.values\(\), (strict=(None|False)|\))$",
         "as_dict() and specs() come from the same fields: the lengths are always equal",
     ),
     (
@@ -152,9 +152,38 @@ EQUIVALENT: list[tuple[str, str, str]] = [
         "t - t_step with a float t_step is float whatever the dtype of t",
     ),
     (
+        "flightctl.control.autothrottle.x_autothrottle_law__mutmut_*",
+        r"ca\.logic_and\(raw >= 1\.0, err >= 0\), ca\.logic_and\(raw <= 0\.0, err < 0\)|"
+        r"ca\.logic_and\(raw >= 1\.0, err > 0\), ca\.logic_and\(raw <= 0\.0, err <= 0\)",
+        "at err = 0 the integral's rate is err = 0 whether frozen or not",
+    ),
+    (
+        "flightctl.control.command_filter.xǁCommandFilterǁdiscretize_expr__mutmut_*",
+        r"for k in range\(1, _TAYLOR_ORDER (- 1|\+ 2)\):",
+        "one term fewer or more of the series: its truncation after four squarings is below "
+        "2e-15 relative for every step check_step admits (the test's 1e-12 cannot see it, nor "
+        "can any run)",
+    ),
+    (
+        "flightctl.sim.closed_loop.x_build_step__mutmut_*",
+        r"^if lay\.controller\.stop >= lay\.controller\.start:$",
+        "for a static law the increment is 0 x 1 and assigning it to an empty slice is a no-op",
+    ),
+    (
+        "flightctl.sim.closed_loop.x_build_step__mutmut_*",
+        r"^step = cfg\.controller\.sampled_increment\(None, out_h, period\)$",
+        "Controller.sampled_increment does not read its state argument (no controller "
+        "overrides it)",
+    ),
+    (
         "flightctl.sim.closed_loop.x_param_slices__mutmut_*",
         r'"gains": slice\(N_FIXED_PARAMS( \+ ns)?, None\)',
         "the gains are the last run parameters: a slice to the end is the same slice",
+    ),
+    (
+        "flightctl.sim.closed_loop.x_param_slices__mutmut_*",
+        r'^"sensors": slice\(N_FIXED_PARAMS, None\),$',
+        "the sensor model reads only the first N_SENSOR_PARAMS entries of its slice",
     ),
     (
         "flightctl.sim.closed_loop.x__hadamard_ratio__mutmut_*",
@@ -283,22 +312,32 @@ def report(work: Path, only: list[str], elapsed: float | None) -> int:
     counts: dict[str, int] = {}
     for status in res.values():
         counts[status] = counts.get(status, 0) + 1
+    total = len(res)
     survivors = sorted(k for k, v in res.items() if v not in ("killed", "timeout"))
+    # A mutant of a function that runs at import and breaks the import makes every test error
+    # at collection: mutmut calls that "suspicious"; it is detected all the same.
+    at_import = [k for k in survivors if res[k] == "suspicious" and in_scope(k, IMPORT_TIME)]
+    survivors = [k for k in survivors if k not in at_import]
+    killed = counts.get("killed", 0) + counts.get("timeout", 0) + len(at_import)
     equivalent, live = [], []
     for name in survivors:
         line = mutated_line(work, name)
         why = equivalent_reason(name, line)
         (equivalent if why else live).append((name, res[name], line, why))
-    total = len(res)
-    killed = counts.get("killed", 0) + counts.get("timeout", 0)
     scored = total - len(equivalent)
     score = 100.0 * killed / scored if scored else float("nan")
     _print("\nmutation testing of", ", ".join(MUTATE))
     _print(f"  tests: {', '.join(TESTS)}")
     _print(f"  mutants      {total}")
-    _print(f"  killed       {killed}   (of which timeouts {counts.get('timeout', 0)})")
-    others = [f"{k} {v}" for k, v in sorted(counts.items()) if k not in ("killed", "timeout")]
-    _print(f"  survived     {len(survivors)}   ({', '.join(others) or 'none'})")
+    _print(
+        f"  killed       {killed}   (of which timeouts {counts.get('timeout', 0)}, import "
+        f"errors {len(at_import)})"
+    )
+    left = {}
+    for k in survivors:
+        left[res[k]] = left.get(res[k], 0) + 1
+    by_status = ", ".join(f"{k} {v}" for k, v in left.items()) or "none"
+    _print(f"  survived     {len(survivors)}   ({by_status})")
     _print(f"  equivalent   {len(equivalent)}")
     _print(f"  score        {score:.1f} % of the non-equivalent mutants killed")
     if elapsed is not None:
@@ -313,6 +352,7 @@ def report(work: Path, only: list[str], elapsed: float | None) -> int:
             _print(f"  {name} [{status}]\n      {line}")
     summary = {
         "mutants": total, "killed": killed, "survived": len(survivors),
+        "import_errors": len(at_import),
         "equivalent": len(equivalent), "score_percent": score, "time_s": elapsed,
         "by_status": counts, "unexplained": [n for n, *_ in live],
     }  # fmt: skip

@@ -461,8 +461,10 @@ def test_gain_sets_and_their_checks():
     np.testing.assert_array_equal(g.vector(), [3.0, 8.0, 0.2, 0.153, 0.001, 0.6142, 30.0, 30.0])
     assert AdaptiveGains.from_vector(g.vector() * 2).k2 == 16.0
     assert g.updated({"k2": 5.0}).as_dict() == {**g.as_dict(), "k2": 5.0}
-    with pytest.raises(ValueError, match="unknown gain.*k3.*accepted: k1, k2"):
-        BacksteppingGains().updated({"k3": 1.0})
+    with pytest.raises(
+        ValueError, match=r"^unknown gain\(s\) k3, k4 for BacksteppingGains; accepted: k1, k2$"
+    ):
+        BacksteppingGains().updated({"k3": 1.0, "k4": 2.0, "k1": 1.0})
     with pytest.raises(ValueError, match="needs 2 gains, got 3"):
         BacksteppingGains.from_vector([1, 2, 3])
     with pytest.raises(ValueError, match=r"gains.k2 must be a number in \(0, inf\); got -1"):
@@ -475,6 +477,8 @@ def test_gain_sets_and_their_checks():
     spec = GainSpec("-", "x", lo=1.0, hi=2.0, lo_open=False, hi_open=False)
     assert spec.interval() == "[1, 2]" and spec.admits(1.0) and spec.admits(2.0)
     assert not spec.admits(2.5) and not spec.admits(math.nan)
+    open_spec = GainSpec("-", "x", lo=1.0, hi=2.0)
+    assert not open_spec.admits(2.0) and not open_spec.admits(1.0) and open_spec.admits(1.5)
     assert GainSpec("-", "x").interval() == "(0, inf)"
     assert GainSpec("-", "x", hi=2.0).interval() == "(0, 2)"
     assert GainSpec("-", "x", hi=math.inf, hi_open=False).interval() == "(0, inf)"
@@ -554,6 +558,9 @@ def test_command_filter_step_check_at_its_boundary():
 
     assert MAX_SCALED_STEP == 4.0
     CommandFilter(omega_rps=16.0, zeta=1.0).check_step(0.0625)  # omega dt (2 zeta + 2) = 4
+    CommandFilter(omega_rps=16.0, zeta=0.5).check_step(0.08)  # 16 0.08 3 = 3.84
+    with pytest.raises(ValueError, match="= 4.32 > 4"):
+        CommandFilter(omega_rps=16.0, zeta=0.5).check_step(0.09)
     with pytest.raises(
         ValueError,
         match=r"command filter omega_rps = 16 with zeta = 1 is too fast for dt = 0\.07 s "
@@ -631,6 +638,19 @@ def test_implicit_weight_step_is_the_step_with_the_signal_it_produces(form, abla
     adapt_v = ablation.get("adapt_v", True)
     want = np_rates(s_next, x_nn, w, v, ctrl.gains, scale=0.05, kappa=kappa, adapt_v=adapt_v)
     np.testing.assert_allclose(step, want, rtol=1e-9, atol=1e-12 * np.max(np.abs(want)))
+    if form == "R1" and not ablation:
+        # the command uses the advanced weights: ghat2 (u - u_backstepping) = nu + v at W + dW
+        wa, va = w + dw, v + dv
+        nu = wa.T @ np.concatenate([[1.0], logistic(va.T @ x_nn)])
+        x1, x2 = x[[X.ALPHA, X.BETA, X.PHI]], x[[X.P, X.Q, X.R]]
+        g = ctrl.gains
+        xi = g.k_v * (g.z_m + np.sqrt(np.sum(wa**2) + np.sum(va**2))) * (
+            np.linalg.norm(x1) + np.linalg.norm(x2)
+        )
+        rob = -z2 * xi**2 / (np.linalg.norm(z2) * xi + g.eps)
+        bs = Backstepping().with_gains(k1=g.k1, k2=g.k2)
+        u_bs = _vec(bs.law(ctx, empty_state(), bs.gains).u)
+        np.testing.assert_allclose(g2 @ (_vec(out.u) - u_bs), nu + rob, rtol=1e-9, atol=1e-12)
     # and it is not the explicit step (the check has power at this h)
     explicit = np_rates(signal, x_nn, w, v, ctrl.gains, scale=0.05, kappa=kappa, adapt_v=adapt_v)
     assert np.max(np.abs(explicit - want)) > 1e-3 * np.max(np.abs(want))
@@ -687,7 +707,8 @@ def test_registry_names_classes_and_options():
         ({"init_range": "wide"}, "adaptive option init_range must be a number, got 'wide'"),
         ({"init_range": None}, "adaptive option init_range must be a number, got None"),
         ({"form": "R9"}, "unknown adaptive option form 'R9': use one of R1, R2, literal"),
-        ({"k9": 1}, "controller 'adaptive' has no option\\(s\\) k9; accepted: form, inputs"),
+        ({"k9": 1, "k8": 2}, "controller 'adaptive' has no option\\(s\\) k9, k8; accepted: form, "
+                             "inputs"),
     ]:  # fmt: skip
         name = "backstepping" if "include_vdot_term" in bad else "adaptive"
         with pytest.raises(ValueError, match="^" + needle):
@@ -697,6 +718,19 @@ def test_registry_names_classes_and_options():
     g = registry.make("adaptive", gains={"k2": 11.0}).gains
     assert g.k2 == 11.0 and g.k1 == 3.0
     assert registry.make("backstepping", gains=BacksteppingGains(k1=4.0)).gains.k1 == 4.0
+
+
+def test_registry_loads_a_builtin_on_first_use():
+    """A built-in is registered as "module:Class" and imported on first use (listing the names
+    must not import CasADi); the entry then holds the class."""
+    from flightctl.control import registry
+
+    registry._REGISTRY["test-lazy"] = "flightctl.control.two_timescale:TwoTimescale"
+    try:
+        assert registry.controller_class("test-lazy") is TwoTimescale
+        assert registry._REGISTRY["test-lazy"] is TwoTimescale
+    finally:
+        registry.unregister("test-lazy")
 
 
 def test_registry_register_and_unregister():

@@ -3,8 +3,9 @@
 ``run_league`` follows ``flightctl.campaigns.runner.run_campaign`` step by step, on the same
 machinery: everything that can refuse the run does so before the first write (the spec, the
 cells' trims, the output folder, the backend); the folder is locked (``FolderLock``) and checked
-again under the lock; the missing chunks are flown (``league.batch.compute_chunk``, locally on
-CasADi threads or as Dask tasks through ``campaigns.dask_backend.dask_chunks``); every finished
+again under the lock; the missing chunks are flown (``league.batch.compute_chunk``: locally,
+``workers`` chunks at a time, or as Dask tasks through ``campaigns.dask_backend.dask_chunks``,
+``workers`` CasADi threads per task); every finished
 chunk is written atomically with its checksum (``campaigns.chunks.write_chunk``), so that an
 interrupted league continues with ``resume=True`` recomputing only the chunks that are missing
 or damaged; ``metrics.parquet`` is assembled from the chunks in order (identical to an
@@ -28,6 +29,7 @@ import functools
 import json
 import time
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -159,9 +161,21 @@ class LeagueResult:
 def local_chunks(
     plan: LeaguePlan, pending: Iterable[int], workers: int, cache: BatchCache
 ) -> Iterator[tuple[int, dict]]:
-    """Compute ``pending`` chunks in this process (CasADi threads), in order."""
-    for k in pending:
-        yield k, compute_chunk(plan, k, workers, cache)
+    """Compute ``pending`` chunks in this process: ``workers`` chunks at a time, each on one
+    thread (CasADi releases the GIL while it flies, so one chunk's flights overlap another's
+    metrics in Python; a chunk's numbers do not depend on it). Yields as they finish."""
+    pending = list(pending)
+    if workers == 1:
+        for k in pending:
+            yield k, compute_chunk(plan, k, 1, cache)
+        return
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="flightctl-league")
+    try:
+        futures = {pool.submit(compute_chunk, plan, k, 1, cache): k for k in pending}
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)  # the chunks in flight finish first
 
 
 @lru_cache(maxsize=4)
@@ -325,7 +339,7 @@ def _fly(plan, out, done, workers, backend, client, cluster, progress, on_chunk,
         return pending, build
     if backend == "local":
         cache = BatchCache()
-        build = warm(plan, workers, cache)
+        build = warm(plan, 1, cache)  # one CasADi thread per chunk (``local_chunks``)
         stream = local_chunks(plan, pending, workers, cache)
     else:
         task = functools.partial(league_task, plan.spec, plan.fingerprint)

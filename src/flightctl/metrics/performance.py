@@ -134,6 +134,7 @@ NZ_BLOCK = 1024
 cut short included, are evaluated in blocks of this many: one compilation per aero model)"""
 _NZ_FUNCTIONS: dict = {}
 _NZ_BUFFERS = threading.local()
+_NZ_LOCK = threading.Lock()
 
 
 def load_factor_function(aero, atmosphere, n: int = NZ_BLOCK) -> ca.Function:
@@ -141,8 +142,13 @@ def load_factor_function(aero, atmosphere, n: int = NZ_BLOCK) -> ca.Function:
     disk-cached once per (aero model, atmosphere, n): the truth's normal load factor at each
     column's state and surface positions (``PLANT_PARAM_NAMES`` order for the parameters)."""
     key = (aero, atmosphere, n)
-    if key in _NZ_FUNCTIONS:
+    with _NZ_LOCK:  # built once, also when several threads ask at the same time
+        if key not in _NZ_FUNCTIONS:
+            _NZ_FUNCTIONS[key] = _compile_load_factor(aero, atmosphere, n)
         return _NZ_FUNCTIONS[key]
+
+
+def _compile_load_factor(aero, atmosphere, n: int) -> ca.Function:
 
     def build() -> ca.Function:
         x = ca.SX.sym("x", NX)
@@ -157,7 +163,6 @@ def load_factor_function(aero, atmosphere, n: int = NZ_BLOCK) -> ca.Function:
         return point.map("performance_nz", "serial", n, [2, 3], [])
 
     fun, _ = compile_cached("performance_nz", f"{aero!r}|{atmosphere!r}|n={n}", build)
-    _NZ_FUNCTIONS[key] = fun
     return fun
 
 
