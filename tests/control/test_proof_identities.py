@@ -932,6 +932,7 @@ _STEP_CASES = {
     "echo continuous actuators": (dict(controller=_Echo(), actuators=Actuators(),
         control_mode="continuous"), {}),
     "echo sampled": (dict(controller=_Echo()), {}),
+    "echo continuous": (dict(controller=_Echo(), control_mode="continuous"), {}),
     "echo sampled actuators, sensors with delay and filter": (dict(controller=_Echo(),
         actuators=Actuators(), sensors=Sensors(delay_steps=2, filtered=True),
         sensor_levels=SensorLevels(std_rates=0.01, std_attitude=0.002, std_air_angles=0.003,
