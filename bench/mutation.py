@@ -160,9 +160,9 @@ EQUIVALENT: list[tuple[str, str, str]] = [
     (
         "flightctl.control.command_filter.xǁCommandFilterǁdiscretize_expr__mutmut_*",
         r"for k in range\(1, _TAYLOR_ORDER (- 1|\+ 2)\):",
-        "one term fewer or more of the series: its truncation after four squarings is below "
-        "2e-15 relative for every step check_step admits (the test's 1e-12 cannot see it, nor "
-        "can any run)",
+        "one term fewer or more of the series: at the largest step check_step admits "
+        "(omega dt (2 zeta + 2) = 4) orders 11, 12 and 13 all agree with SciPy's expm to the "
+        "same 2e-15 (rounding), so no test or run can tell them apart",
     ),
     (
         "flightctl.sim.closed_loop.x_build_step__mutmut_*",

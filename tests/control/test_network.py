@@ -644,8 +644,10 @@ def test_implicit_weight_step_is_the_step_with_the_signal_it_produces(form, abla
         nu = wa.T @ np.concatenate([[1.0], logistic(va.T @ x_nn)])
         x1, x2 = x[[X.ALPHA, X.BETA, X.PHI]], x[[X.P, X.Q, X.R]]
         g = ctrl.gains
-        xi = g.k_v * (g.z_m + np.sqrt(np.sum(wa**2) + np.sum(va**2))) * (
-            np.linalg.norm(x1) + np.linalg.norm(x2)
+        xi = (
+            g.k_v
+            * (g.z_m + np.sqrt(np.sum(wa**2) + np.sum(va**2)))
+            * (np.linalg.norm(x1) + np.linalg.norm(x2))
         )
         rob = -z2 * xi**2 / (np.linalg.norm(z2) * xi + g.eps)
         bs = Backstepping().with_gains(k1=g.k1, k2=g.k2)

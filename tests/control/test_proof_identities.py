@@ -683,9 +683,9 @@ def test_r1_trace_cancellation_eq75_gives_eq76(seed):
     assert abs(lw) > 1e-6 and abs(lv) > 1e-6
 
 
-def test_r1_cancellation_fails_with_the_printed_untransposed_or_unmodified_laws():
-    """The cancellation needs Eq. 69 with the sigma' Vhat^T x term and Eq. 70 with its transpose
-    restored: dropping the former breaks Eq. 76 (the check has power)."""
+def test_r1_cancellation_fails_without_the_sigma_prime_term_of_eq69():
+    """The cancellation needs Eq. 69's -sigma' Vhat^T x term: a W law without it leaves a trace
+    term behind and misses Eq. 76 (the check has power)."""
     rng = np.random.default_rng(7)
     g, p = _random_problem(rng)
     (lz, lw, lv), _, _ = _lhs_pieces(g, p)
