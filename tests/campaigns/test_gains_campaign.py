@@ -96,7 +96,7 @@ def test_a_controller_written_in_a_test_flies_a_campaign(tmp_path):
         # backstepping has no k_rate: its rows say so with NaN
         assert df[df["controller"] == "backstepping"]["gain_k_rate"].isna().all()
         assert json.loads((tmp_path / "out" / "summary.json").read_text())
-        assert res.runs_flown == 8 if hasattr(res, "runs_flown") else True
+        assert res.runs == 4 and set(res.controllers) == {"backstepping", RatePD.name}
     finally:
         unregister(RatePD.name)
 

@@ -9,7 +9,7 @@ step divided by the step. It charges what an actuator must deliver and what high
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,9 +55,7 @@ def match_backstepping_effort(
     rate equal to ``target_dps``; one compiled function serves every k2 (gains are inputs).
 
     Raises ``ValueError`` when the target is outside the effort reachable in ``k2_range``."""
-    cfg0 = ClosedLoopConfig(
-        **{**base.__dict__, "controller": make("backstepping", gains={"k1": _k1(base)})}
-    )
+    cfg0 = replace(base, controller=make("backstepping", gains={"k1": _k1(base)}))
 
     def fly(k2):
         traj = simulate(cfg0.with_gains({"k2": k2}), scenario, modeling_error)

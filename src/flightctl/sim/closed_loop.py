@@ -393,7 +393,6 @@ class _Model:
         gains = params[sl["gains"]]
         n_ctrl = len(cfg.controller.gains.names())
         self.ctrl_gains = type(cfg.controller.gains).symbolic(gains[:n_ctrl])
-        self.filter_gains = gains[n_ctrl : n_ctrl + len(FILTER_GAINS)]
         self.throttle_gains = Autothrottle.symbolic(gains[n_ctrl + len(FILTER_GAINS) :])
 
 
