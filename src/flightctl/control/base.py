@@ -11,7 +11,11 @@ A controller is a frozen dataclass deriving from ``Controller``. It owns
   which the closed loop integrates with the plant (continuous control) or advances once per
   control period (sampled-data control, ``sampled_increment``);
 * its law ``law(ctx, state, gains) -> ControlOutput``, written in CasADi expressions;
-* the names of the diagnostics it reports (``diagnostic_names``), recorded along every run.
+* the names of the diagnostics it reports (``diagnostic_names``), recorded along every run;
+* optionally, a discrete update of its state at the start of every RK4 step
+  (``discrete_update``: the mode of a hybrid automaton, sample-and-hold logic), which the loop
+  applies before the step's stages, and the throttle (``commands_throttle``: the law returns
+  ``ControlOutput.throttle``, which the loop applies under ``SpeedMode.CONTROLLER``).
 
 The closed loop, the runner, the campaigns and the reports know no controller by name: they use
 only this interface and the registry (``flightctl.control.registry``).
@@ -79,6 +83,9 @@ class ControlOutput:
     state_step: Any = None
     """optional: the state's change over one control period under sampled-data control, when
     the law can form it more cheaply or more stably than ``period_s * state_rate``"""
+    throttle: Any = None
+    """throttle command (0..1, before the loop's clip) of a controller that
+    ``commands_throttle``; None for one that leaves the throttle to the loop"""
 
 
 class Controller(ABC):
@@ -93,6 +100,9 @@ class Controller(ABC):
     requires_actuators: ClassVar[bool] = False
     """True: the law reads the surfaces' positions (INDI) and the loop refuses it without
     actuators"""
+    commands_throttle: ClassVar[bool] = False
+    """True: the law returns a throttle command (``ControlOutput.throttle``); the loop flies it
+    with ``SpeedMode.CONTROLLER`` (under another speed mode the loop's throttle is used)"""
     gains: GainSet
 
     def state_size(self) -> int:
@@ -108,6 +118,14 @@ class Controller(ABC):
     def law(self, ctx: ControlContext, state, gains) -> ControlOutput:
         """The law at one instant: ``state`` is the internal state (SX), ``gains`` a gain set of
         the controller's type holding SX expressions (``type(self.gains).symbolic``)."""
+
+    def discrete_update(self, ctx: ControlContext, state, gains, step_s: float):
+        """The internal state after a discrete update from the state at the start of an RK4
+        step of ``step_s`` [s] (``ctx`` at that instant), or None (the default): no discrete
+        update. The loop applies it before the step's stages,
+        so the law sees the updated state over the whole step; entries that only jump should
+        have a zero ``state_rate``."""
+        return None
 
     def sampled_increment(self, state, out: ControlOutput, period_s: float):
         """Change of the internal state from one control sample to the next, for sampled-data

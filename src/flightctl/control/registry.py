@@ -28,6 +28,7 @@ _REGISTRY: dict[str, object] = {
     "command-filtered-adaptive": (
         "flightctl.control.command_filtered_adaptive:CommandFilteredAdaptive"
     ),
+    "gcas": "flightctl.control.gcas:Gcas",
 }
 """name -> controller class, or "module:Class" for the built-ins: listing the names (CLI help,
 spec checks) must not import CasADi, so a built-in is loaded on first use."""

@@ -112,6 +112,11 @@ class ClosedLoopConfig:
                 "actuator model: turn actuators on (--actuators, plant.actuators = true)"
             )
         object.__setattr__(self, "speed_mode", SpeedMode.parse(self.speed_mode, "speed mode"))
+        if self.speed_mode is SpeedMode.CONTROLLER and not self.controller.commands_throttle:
+            raise ValueError(
+                f"speed mode 'controller' needs a controller that commands the throttle; "
+                f"{self.controller.name} does not: use speed mode autothrottle or fixed_throttle"
+            )
         object.__setattr__(
             self, "control_mode", ControlMode.parse(self.control_mode, "control mode")
         )
@@ -401,20 +406,40 @@ class _Model:
         self.throttle_gains = Autothrottle.symbolic(gains[n_ctrl + len(FILTER_GAINS) :])
 
 
-def _control(m: _Model, x, ref, cstate, integral, u_last, surfaces):
-    """(surface command, throttle, controller output, integral rate, diagnostics) at an instant."""
-    cfg = m.cfg
+def _context(m: _Model, x, ref, u_last, surfaces) -> ControlContext:
+    """What the controller may read at an instant."""
     # The controller knows the engine model: thrust from the measured power state.
-    thrust = m.model.thrust(x)
-    ctx = ControlContext(
+    return ControlContext(
         model=m.model,
         x=x,
-        thrust=thrust,
+        thrust=m.model.thrust(x),
         ref=Reference(*ref),
         u_prev=u_last,
         surfaces=surfaces,
-        period_s=cfg.control_period_s,
+        period_s=m.cfg.control_period_s,
     )
+
+
+def _discrete(m: _Model, x, ref, cstate, u_last, surfaces):
+    """The controller's state after its discrete update at the start of a step (None: the
+    controller has none)."""
+    ctx = _context(m, x, ref, u_last, surfaces)
+    new = m.cfg.controller.discrete_update(ctx, cstate, m.ctrl_gains, m.cfg.dt_s)
+    if new is None:
+        return None
+    if new.numel() != cstate.numel():
+        raise ValueError(
+            f"controller {m.cfg.controller.name!r}: discrete_update returns {new.numel()} "
+            f"entries, state_size() is {cstate.numel()}"
+        )
+    return ca.reshape(new, cstate.numel(), 1)
+
+
+def _control(m: _Model, x, ref, cstate, integral, u_last, surfaces):
+    """(surface command, throttle, controller output, integral rate, diagnostics) at an instant."""
+    cfg = m.cfg
+    ctx = _context(m, x, ref, u_last, surfaces)
+    thrust = ctx.thrust
     out = cfg.controller.law(ctx, cstate, m.ctrl_gains)
     out = _checked(cfg.controller, out)
     u = out.u
@@ -425,6 +450,8 @@ def _control(m: _Model, x, ref, cstate, integral, u_last, surfaces):
         throttle, int_dot = autothrottle_law(
             m.throttle_gains, m.v_ref, x[X.VT], integral, m.throttle_trim
         )
+    elif cfg.speed_mode is SpeedMode.CONTROLLER:
+        throttle, int_dot = ca.fmin(ca.fmax(out.throttle, 0.0), 1.0), ca.SX(0.0)
     else:
         throttle, int_dot = m.throttle_trim, ca.SX(0.0)
     # Lemma 1 and Assumption 6 monitors: the model's g1 and (modeled) g2 at the measured state.
@@ -442,6 +469,10 @@ def _checked(ctrl: Controller, out: ControlOutput) -> ControlOutput:
     name = ctrl.name
     if not hasattr(out.u, "shape") or tuple(out.u.shape) != (N_SURFACES, 1):
         raise ValueError(f"controller {name!r}: law must return u of shape 3x1")
+    if ctrl.commands_throttle and (
+        out.throttle is None or not hasattr(out.throttle, "numel") or out.throttle.numel() != 1
+    ):
+        raise ValueError(f"controller {name!r}: commands the throttle but returns no scalar")
     rate = out.state_rate if out.state_rate is not None else ca.SX(0, 1)
     if rate.numel() != ctrl.state_size():
         raise ValueError(
@@ -505,7 +536,8 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         if cfg.control_mode is not ControlMode.SAMPLED or n_hold < 2:
             raise ValueError("only sampled-data control with a period of 2+ steps has holds")
         name = "closed_loop_sample_step" if sample else "closed_loop_hold_step"
-    z = ca.SX.sym("z", lay.size)
+    z_in = ca.SX.sym("z", lay.size)
+    z = z_in
     r_in = ca.SX.sym("r", cfg.n_step_inputs)
     r = r_in[:N_CHANNELS]
     n_p = n_run_params(cfg)
@@ -530,6 +562,15 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         return (f[0, :].T, f[1, :].T, f[2, :].T)
 
     u_last = z[lay.u_last]
+
+    def discrete(x_seen, surfaces):
+        # The controller's discrete update (a hybrid automaton's mode) from the state at the
+        # start of the step, before anything else of the step reads the controller's state.
+        new = _discrete(m, x_seen, ref_of(filt[0]), z[lay.controller], u_last, surfaces)
+        if new is None:
+            return z
+        return ca.vertcat(z[: lay.controller.start], new, z[lay.controller.stop :])
+
     no_filter_rate = ca.SX.zeros(N_FILTER)
     no_hold_rate = ca.SX.zeros(lay.sensors.start - lay.u_last.start)
     no_sensor_rate = ca.SX.zeros(lay.sensors.stop - lay.sensors.start)
@@ -562,6 +603,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         return ca.vertcat(*parts), (u, thr, diag, xdot)
 
     if cfg.control_mode is ControlMode.CONTINUOUS:
+        z = discrete(z[lay.plant], z[lay.actuators] if cfg.actuators is not None else u_last)
         k1, info = rates(z, 0)
         k2, _ = rates(z + dt / 2 * k1, 1)
         k3, _ = rates(z + dt / 2 * k2, 1)
@@ -590,6 +632,8 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
                 z[lay.sensors],
             )
             x_seen, surfaces = y[:NX], y[NX:]
+        z = discrete(x_seen, surfaces)
+        cstate = z[lay.controller]
         u_new, thr_new, out_h, int_dot_h, diag_h = _control(
             m, x_seen, ref_of(filt[0]), cstate, z[lay.integral], u_last, surfaces
         )
@@ -625,7 +669,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     z_next, outputs = both[: lay.size], both[lay.size :]
     return ca.Function(
         name,
-        [z, r_in, params_ext],
+        [z_in, r_in, params_ext],
         [z_next, outputs],
         ["z", "r", "params"],
         ["z_next", "outputs"],

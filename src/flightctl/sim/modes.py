@@ -14,6 +14,9 @@ class SpeedMode(Option):
     """the throttle stays at its trim value (the paper's "three controls only")"""
     FROZEN_V = "frozen_v"
     """V_dot := 0 (Assumption 2 made exact; unphysical)"""
+    CONTROLLER = "controller"
+    """the controller commands the throttle (one whose ``commands_throttle`` is set, such as
+    AeroBench's GCAS autopilot); the loop applies it, clipped to 0..1"""
 
 
 class ControlMode(Option):

@@ -13,16 +13,19 @@ __all__ = [
     "aero_model",
 ]
 
-AERO_MODELS = ("morelli", "tables")
-"""the names of the aero models at the CLI and in TOML (the one list of them)"""
+AERO_MODELS = ("morelli", "tables", "tables-aerobench")
+"""the names of the aero models at the CLI and in TOML (the one list of them):
+"tables-aerobench" is the table transcription AeroBench flies (``TableAero("aerobench")``)"""
 
 
 def aero_model(name) -> AeroModel:
-    """The aero model called ``name`` ("morelli" or "tables"); a model object passes through."""
+    """The aero model called ``name`` (``AERO_MODELS``); a model object passes through."""
     if hasattr(name, "coefficients"):
         return name
     if name == "morelli":
         return MorelliAero()
     if name == "tables":
         return TableAero()
+    if name == "tables-aerobench":
+        return TableAero("aerobench")
     raise ValueError(f"unknown aero model {name!r}: use one of {', '.join(AERO_MODELS)}")

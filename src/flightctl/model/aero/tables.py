@@ -6,12 +6,17 @@ inputs are converted here with ``flightctl.units.rad2deg`` (180/pi; see ``coeffi
 Lookups are the piecewise-linear CasADi expressions of ``lookup.py`` (linear extrapolation beyond
 the breakpoints, as in the book's Fortran), so the same code runs on floats and on ``SX``/``MX``.
 
-Two table variants:
+Three table variants:
 
 * ``"book"``: the ``data`` / ``value_used`` entries, which reproduce S&L Table 3.5-2;
 * ``"eam"``: E. A. Morelli's MATLAB / NASA DAVE-ML variant (the older CL table and the
   ``alternative`` values of DLDR, DNDA and the two disputed DAMP entries), which reproduces the
-  17 DAVE-ML check cases.
+  17 DAVE-ML check cases;
+* ``"aerobench"``: the transcription AeroBench flies (its ``stevens`` option): the older CL
+  table, the ``alternative`` CZ0 at alpha = 5 and 20 deg (found only in the AeroBench lineage)
+  and the ``alternative`` DNDA entry; DLDR and DAMP as the book. (AeroBench's idle-thrust typo
+  is the engine's, not the aero tables': it changes the published GCAS run's lowest altitude by
+  0.03 ft and is not reproduced.)
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from flightctl.model.aero.base import AeroCoefficients
 from flightctl.model.aero.lookup import lookup_1d, lookup_2d
 from flightctl.units import deg2rad, rad2deg
 
-VARIANTS = ("book", "eam")
+VARIANTS = ("book", "eam", "aerobench")
 """allowed values of ``TableAero.variant``"""
 
 _DATA = load("stevens_lewis")
@@ -68,8 +73,19 @@ def _tables(variant: str) -> dict[str, np.ndarray]:
     t["CZ0"] = np.array(_AERO["CZ"]["CZ0"], dtype=float)
     for k in ("CL", "DLDR", "DNDA", "DAMP"):
         t[k] = np.array(_AERO[k]["data"], dtype=float)
-    if variant == "eam":
+    if variant in ("eam", "aerobench"):
         t["CL"] = np.array(_AERO["CL"]["variant_older"]["data"], dtype=float)
+    if variant == "aerobench":
+        for v in _AERO["DNDA"]["variants"]:
+            _set_alternative(t["DNDA"], v, r"beta=(-?\d+)", _BETA_DEG)
+        cz0 = _AERO["CZ"]["variants"][0]
+        alphas = [int(a) for a in re.findall(r"alpha=(-?\d+)", cz0["entry"])]
+        for a, used, alt in zip(alphas, cz0["value_used"], cz0["alternative"], strict=True):
+            j = _ALPHA_DEG.index(a)
+            if not np.isclose(t["CZ0"][j], used):
+                raise ValueError(f"variant entry {cz0['entry']!r} does not hold value_used")
+            t["CZ0"][j] = alt
+    if variant == "eam":
         for k in ("DLDR", "DNDA"):
             for v in _AERO[k]["variants"]:
                 _set_alternative(t[k], v, r"beta=(-?\d+)", _BETA_DEG)
@@ -86,7 +102,8 @@ class TableAero:
     """Stevens & Lewis table aerodynamics (``AeroModel``), ``variant`` "book" or "eam"."""
 
     variant: str = "book"
-    """"book" (reproduces S&L Table 3.5-2) or "eam" (Morelli's MATLAB / DAVE-ML tables)"""
+    """"book" (reproduces S&L Table 3.5-2), "eam" (Morelli's MATLAB / DAVE-ML tables) or
+    "aerobench" (the transcription AeroBench flies; module docstring)"""
 
     name: ClassVar[str] = "tables"
     alpha_range_rad: ClassVar[tuple[float, float]] = (
