@@ -9,11 +9,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flightctl.analysis.trim import TrimCondition, trim
+from flightctl.metrics import envelope as E
 from flightctl.metrics import performance as P
 from flightctl.model.actuators import Actuators, surface_limits_rad
-from flightctl.model.aero import MorelliAero, TableAero
-from flightctl.model.atmosphere import US1976
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
 from flightctl.model.state import NX, X
@@ -24,10 +22,6 @@ from flightctl.sim.trajectory import Trajectory
 
 DT = 0.005
 RAD = math.pi / 180.0
-ABS_NZ_TRIM = 1e-9
-"""g: a converged trim satisfies the force equations to 1e-8 ft/s^2 (RESIDUAL_TOL)"""
-ABS_NZ_RUN = 2e-6
-"""g: the same Cz on both sides; the difference is rounding in the two formulas"""
 
 
 def _trajectory(t, y_deg, cmd_deg, channel: int = 0, surfaces=None, states=None, **kw):
@@ -148,49 +142,14 @@ def test_time_at_the_rate_and_position_limits():
     assert m["time_at_limit_s"] == pytest.approx(6 * DT)  # steps 0, 1, 2, 7, 8, 9
 
 
-# ----------------------------------------------------------------------------- envelope
+# ----------------------------------------------------------------------------- failures
+# (the envelope itself: tests/metrics/test_envelope.py)
 def _states(n=5):
     x = np.zeros((n, NX))
     x[:, X.VT] = 500.0
     x[:, X.ALT] = 5000.0
     x[:, X.ALPHA] = 5 * RAD
     return x
-
-
-@pytest.mark.parametrize(
-    ("what", "index", "value", "nz"),
-    [
-        ("altitude", X.ALT, 0.0, 1.0),
-        ("airspeed", X.VT, 299.0, 1.0),
-        ("airspeed", X.VT, 2501.0, 1.0),
-        ("alpha", X.ALPHA, 45.5 * RAD, 1.0),
-        ("alpha", X.ALPHA, -10.5 * RAD, 1.0),
-        ("beta", X.BETA, -30.5 * RAD, 1.0),
-        ("nz", None, None, 9.01),
-        ("nz", None, None, -2.01),
-    ],
-)
-def test_each_envelope_limit(what, index, value, nz):
-    t = np.arange(5) * 0.1
-    x = _states()
-    nzs = np.ones(5)
-    if index is None:
-        nzs[3] = nz
-    else:
-        x[3, index] = value
-    res = P.envelope_check(t, x, nzs)
-    assert not res.passed and res.limits_violated == (what,)
-    assert res.violation_s == pytest.approx(0.3) and res.violation.startswith("at t = 0.300 s")
-
-
-def test_envelope_limits_are_inclusive_and_the_first_violation_is_named():
-    t = np.arange(5) * 0.1
-    x = _states()
-    x[1, X.VT], x[2, X.ALPHA], x[3, X.BETA] = 300.0, 45 * RAD, -30 * RAD
-    assert P.envelope_check(t, x, np.array([9.0, -2.0, 1.0, 1.0, 1.0])).passed
-    x[4, X.VT], x[2, X.BETA] = 250.0, 31 * RAD
-    res = P.envelope_check(t, x, np.ones(5))
-    assert res.limits_violated == ("beta", "airspeed") and "|beta| = 31.0 deg" in res.violation
 
 
 def test_failure_is_whichever_came_first():
@@ -206,67 +165,10 @@ def test_failure_is_whichever_came_first():
     assert list(ok) == list(P.PERFORMANCE_COLUMNS)
 
 
-# ----------------------------------------------------------------------------- load factor
-def _truth(aero=None, **params):
-    return F16(
-        aero=aero or MorelliAero(), params=replace(f16_params(inertia_constants="exact"), **params)
-    )
-
-
-@pytest.mark.parametrize("aero", [MorelliAero(), TableAero()], ids=["morelli", "tables"])
-def test_nz_in_level_trim_is_cos_theta(aero):
-    # Steady, wings level, no rates: the body-z force equation leaves -qS Cz = m g cos(theta).
-    res = trim(_truth(aero), TrimCondition(500.0, 10_000.0))
-    nz = P.load_factor(aero, US1976(), res.state[None, :], res.input[None, 1:])
-    assert nz[0] == pytest.approx(math.cos(res.state[X.THETA]), abs=ABS_NZ_TRIM)
-
-
-def test_nz_in_a_turn_trim_from_the_force_equation():
-    res = trim(_truth(), TrimCondition(600.0, 5000.0, turn_rate_rps=0.15))
-    x = res.state
-    vt, a, b = x[X.VT], x[X.ALPHA], x[X.BETA]
-    u, v = vt * math.cos(a) * math.cos(b), vt * math.sin(b)
-    g = f16_params().g_ft_s2
-    # 0 = w_dot = q u - p v + g cos(theta) cos(phi) + az  ->  Nz = -az/g
-    expected = (x[X.Q] * u - x[X.P] * v) / g + math.cos(x[X.THETA]) * math.cos(x[X.PHI])
-    nz = P.load_factor(MorelliAero(), US1976(), x[None, :], res.input[None, 1:])
-    assert expected > 1.5  # a real turn, not level flight
-    assert nz[0] == pytest.approx(expected, abs=ABS_NZ_TRIM)
-
-
-def test_nz_along_a_run_matches_the_equations_of_motion():
-    """Along a flown run with a heavier truth and a weaker elevator: Nz of the metric against
-    -(w_dot - q u + p v - g cos(theta) cos(phi)) / g, with w_dot from the truth's state
-    derivative (vt_dot, alpha_dot, beta_dot)."""
-    cfg = ClosedLoopConfig(actuators=Actuators())
-    traj = simulate(cfg, scenario("paper"), duration_s=4.0)
-    mass = 1.1 * f16_params().mass_slug
-    eff = (0.8, 1.0, 1.0)
-    pp = (mass, *nominal_plant_params()[1:])
-    nz = P.load_factor(cfg.plant_aero, cfg.atmosphere, traj.states, traj.surfaces, pp, eff)
-    truth = _truth(mass_slug=mass)
-    f = truth.derivative_function.map(len(traj.time_s))
-    u = np.column_stack([traj.throttle, traj.surfaces * np.asarray(eff)])
-    xd = np.array(f(traj.states.T, u.T)).T
-    s = traj.states
-    vt, a, b = s[:, X.VT], s[:, X.ALPHA], s[:, X.BETA]
-    w_dot = (
-        xd[:, X.VT] * np.sin(a) * np.cos(b)
-        + vt * np.cos(a) * np.cos(b) * xd[:, X.ALPHA]
-        - vt * np.sin(a) * np.sin(b) * xd[:, X.BETA]
-    )
-    uu, vv = vt * np.cos(a) * np.cos(b), vt * np.sin(b)
-    g = truth.params.g_ft_s2
-    kin = (
-        -(w_dot - s[:, X.Q] * uu + s[:, X.P] * vv - g * np.cos(s[:, X.THETA]) * np.cos(s[:, X.PHI]))
-        / g
-    )
-    assert np.ptp(nz) > 1.0  # the run pulls g
-    worst = int(np.argmax(np.abs(nz - kin)))
-    assert abs(nz[worst] - kin[worst]) < ABS_NZ_RUN, f"Nz differs at t = {traj.time_s[worst]} s"
-
-
 def test_run_performance_uses_the_runs_truth():
+    """The same trajectory judged with a heavier truth: the envelope's signals are the truth's,
+    so Nz (pilot station, zero in 1-g flight) changes as the equations say: the aerodynamic
+    specific force halves with twice the mass and the pitch acceleration does not change."""
     cfg = ClosedLoopConfig(actuators=Actuators())
     sc = scenario("paper")
     traj = simulate(cfg, sc, duration_s=2.0)
@@ -274,14 +176,19 @@ def test_run_performance_uses_the_runs_truth():
     m0 = P.run_performance(cfg, traj, params)
     heavy = replace(params, plant_params=(2 * f16_params().mass_slug, *nominal_plant_params()[1:]))
     m1 = P.run_performance(cfg, traj, heavy)
-    # The same trajectory with twice the weight: half the load factor.
-    assert m1["nz_max_g"] == pytest.approx(m0["nz_max_g"] / 2, rel=1e-12)
+    nz0, _ = E.envelope_signals(cfg.plant_aero, cfg.atmosphere, traj.states, traj.surfaces)
+    nz1, _ = E.envelope_signals(
+        cfg.plant_aero, cfg.atmosphere, traj.states, traj.surfaces, heavy.plant_params
+    )
+    truth = F16(aero=cfg.plant_aero, params=f16_params(inertia_constants="exact"))
+    xd = np.array(
+        truth.derivative_function.map(len(traj.time_s))(
+            traj.states.T, np.column_stack([traj.throttle, traj.surfaces]).T
+        )
+    ).T
+    pitch = E.STATION_FT * xd[:, X.Q] / truth.params.g_ft_s2
+    np.testing.assert_allclose(nz1 + 1 - pitch, (nz0 + 1 - pitch) / 2, rtol=1e-10, atol=1e-12)
+    assert m0["nz_max_g"] == pytest.approx(float(np.max(nz0)), rel=1e-15)
+    assert m1["nz_max_g"] == pytest.approx(float(np.max(nz1)), rel=1e-15)
     assert m0["envelope_ok"] and not m0["failed"]
-
-
-def test_the_nz_function_compiles_once_for_any_run_length():
-    n0 = len(P._NZ_FUNCTIONS)
-    for n in (1, 7, P.NZ_BLOCK, P.NZ_BLOCK + 1, 3 * P.NZ_BLOCK - 5):
-        x = np.tile(_states(1), (n, 1))
-        assert P.load_factor(MorelliAero(), US1976(), x, np.zeros((n, 3))).shape == (n,)
-    assert len(P._NZ_FUNCTIONS) <= n0 + 1
+    assert m0["max_abs_roll_accel_dps2"] > 0

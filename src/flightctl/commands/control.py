@@ -45,9 +45,10 @@ def _build_simulate(p) -> None:
     )
     p.add_argument(
         "--controller",
-        default="backstepping",
+        default=None,
         choices=names(),
-        help="the controller (default: backstepping; 'flightctl controllers' lists them)",
+        help="the controller (default: the scenario's loop, else backstepping; "
+        "'flightctl controllers' lists them)",
     )
     p.add_argument(
         "--gains",
@@ -78,13 +79,16 @@ def _build_simulate(p) -> None:
     )
     p.add_argument(
         "--plant-aero",
-        default="morelli",
+        default=None,
         choices=AERO_MODELS,
-        help="the truth's aerodynamics (the controller always uses Morelli)",
+        help="the truth's aerodynamics (default: the scenario's loop, else morelli; the "
+        "controller uses Morelli unless the scenario's loop says otherwise)",
     )
     p.add_argument(
         "--actuators",
-        action="store_true",
+        action="store_const",
+        const=True,
+        default=None,
         help="first-order actuators with position and rate limits",
     )
     p.add_argument(
@@ -104,14 +108,14 @@ def _build_simulate(p) -> None:
     )
     p.add_argument(
         "--speed-mode",
-        default=SpeedMode.AUTOTHROTTLE.value,
+        default=None,
         choices=SpeedMode.names(),
-        help="airspeed held by a PI autothrottle (default), throttle fixed at trim, or "
-        "V_dot frozen at 0",
+        help="airspeed held by a PI autothrottle (default), throttle fixed at trim, "
+        "V_dot frozen at 0, or the controller's own throttle (a controller that commands it)",
     )
     p.add_argument(
         "--control-mode",
-        default=ControlMode.SAMPLED.value,
+        default=None,
         choices=ControlMode.names(),
         help="controller held over each step (default) or inside every RK4 stage",
     )
@@ -142,7 +146,12 @@ def _build_simulate(p) -> None:
         default=None,
         help="add -(dx2d/dV) V_dot to A (the paper neglects it)",
     )
-    p.add_argument("--dt-s", type=float, default=0.005, help="RK4 step [s] (default 0.005)")
+    p.add_argument(
+        "--dt-s",
+        type=float,
+        default=None,
+        help="RK4 step [s] (default: the scenario's loop, else 0.005)",
+    )
     p.add_argument(
         "--duration-s", type=float, default=None, help="flight time [s] (default: the scenario's)"
     )
@@ -294,17 +303,51 @@ def _sensors(args):
     return spec.structure(), sensor_levels({name: d.value for name, d in spec.levels})
 
 
-def _config_from_args(args):
+LOOP_DEFAULTS = {
+    "controller": "backstepping",
+    "plant_aero": "morelli",
+    "actuators": False,
+    "speed_mode": "autothrottle",
+    "control_mode": "sampled",
+    "dt_s": 0.005,
+}
+"""simulate's loop flags without a value: the scenario's [scenario.loop] value if it has one,
+else these"""
+
+
+def _resolve_loop(args, loop) -> dict:
+    """Fill simulate's loop flags left out from the scenario's loop (``loop``, a ``LoopSpec``
+    or None) or ``LOOP_DEFAULTS``; the loop's further settings (model aero, atmosphere, its
+    controller's options and its gains) as a dict."""
+    for name, default in LOOP_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, getattr(loop, name) if loop is not None else default)
+    if loop is None:
+        return {"model_aero": "morelli", "atmosphere": "us76", "options": {}, "gains": {}}
+    same = args.controller == loop.controller
+    return {
+        "model_aero": loop.model_aero,
+        "atmosphere": loop.atmosphere,
+        "options": dict(loop.options) if same else {},
+        "gains": dict(loop.gains) if same else {},
+    }
+
+
+def _config_from_args(args, loop: dict):
     from flightctl.control.gain_file import read_gains
     from flightctl.control.registry import make
     from flightctl.model.actuators import Actuators
     from flightctl.model.aero import aero_model
+    from flightctl.model.atmosphere import ATMOSPHERES
     from flightctl.sim.closed_loop import ClosedLoopConfig
 
     sensors, levels = _sensors(args)
+    options = {**loop["options"], **_controller_options(args)}
     cfg = ClosedLoopConfig(
-        controller=make(args.controller, **_controller_options(args)),
+        controller=make(args.controller, **options),
         plant_aero=aero_model(args.plant_aero),
+        model_aero=aero_model(loop["model_aero"]),
+        atmosphere=ATMOSPHERES[loop["atmosphere"]],
         actuators=Actuators() if args.actuators else None,
         speed_mode=args.speed_mode,
         dt_s=args.dt_s,
@@ -313,6 +356,8 @@ def _config_from_args(args):
         sensors=sensors,
         **({"sensor_levels": levels} if levels is not None else {}),
     )
+    if loop["gains"]:
+        cfg = cfg.with_gains(loop["gains"])
     if args.gains is None:
         return cfg
     file = read_gains(args.gains)
@@ -339,7 +384,8 @@ def _simulate(args) -> int:
     _check_acmi(args.acmi)
     error = preset(args.modeling_error)
     scen = scenario(args.scenario)
-    cfg = _config_from_args(args)
+    loop = _resolve_loop(args, scen.loop)
+    cfg = _config_from_args(args, loop)
     setup = setup_run(cfg, scen, error, args.duration_s, args.noise_seed or 0)
     # Before anything is built: a run too long or a network too large for the memory.
     check_memory(

@@ -42,42 +42,26 @@ but not in rate: the rate limit is then the one the actuators would impose). The
 the number of such steps: ``time_at_position_limit_s``, ``time_at_rate_limit_s`` and
 ``time_at_limit_s`` (either).
 
-**Flight envelope** (``envelope_check``): the run passes when at every sample altitude > 0 ft,
--2 <= Nz <= 9 g, -10 <= alpha <= 45 deg, |beta| <= 30 deg and 300 <= V <= 2500 ft/s
-(``AEROBENCH``: the pass/fail envelope of AeroBench, Heidlauf, Collins, Bolender and Bak,
-"Verification challenges in F-16 ground collision avoidance and other automated maneuvers",
-ARCH 2018, as issue 11 gives it; the AeroBenchVV code's own manoeuvre limits also cap V at 900
-ft/s and altitude at 10,000 ft, which are not used here). Nz (``load_factor``) is flightctl's
-normal load factor, as ``flightctl linearize`` outputs it: Nz = -qbar S Cz / (m g), the
-aerodynamic normal force over the weight at the c.g., 1 g in level flight, positive pulling up
-(``flightctl.analysis.linearize.outputs``), computed from the trajectory's states and surface
-positions with the truth plant of the run (its aerodynamics, atmosphere, mass and surface
-effectiveness). AeroBench's Nz is measured 15 ft ahead of the c.g. and zeroed at 1 g; its
--2..9 g on that scale is -1..10 g on this one, so this check is the stricter by 1 g.
+**Flight envelope**: AeroBench's pass/fail envelope, the monitor shared with every run
+(``flightctl.metrics.envelope``: altitude, Nz on AeroBench's scale at the pilot station, alpha,
+beta, airspeed and the roll acceleration), from the trajectory's states and surface positions
+with the truth plant of the run (its aerodynamics, atmosphere, mass and surface effectiveness).
+``nz_min_g`` and ``nz_max_g`` are on that scale (zero in 1-g flight; 15 ft ahead of the c.g.),
+``max_abs_roll_accel_dps2`` the largest |ps_dot|.
 """
 
 from __future__ import annotations
 
 import math
-import threading
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
-from flightctl.analysis.linearize import outputs
+from flightctl.metrics.envelope import AEROBENCH, Envelope, envelope_check, envelope_signals
 from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators, surface_limits_rad
-from flightctl.model.dynamics import F16
-from flightctl.model.params import f16_params
-from flightctl.model.state import NX, X
-from flightctl.sim.closed_loop import (
-    PLANT_PARAM_NAMES,
-    ClosedLoopConfig,
-    RunParams,
-    nominal_plant_params,
-)
-from flightctl.sim.compile import compile_cached, memo
+from flightctl.model.state import X
+from flightctl.sim.closed_loop import ClosedLoopConfig, RunParams
 from flightctl.sim.trajectory import Trajectory
 from flightctl.units import DEG_PER_RAD as DEG
 
@@ -90,159 +74,6 @@ POSITION_LIMIT_TOL = 0.005
 approaches a clipped command asymptotically)"""
 RATE_LIMIT_TOL = 0.01
 """a surface moving at 99 % of its rate limit or faster is at the rate limit"""
-
-
-@dataclass(frozen=True)
-class Envelope:
-    """A flight envelope: the limits a run must stay inside at every sample."""
-
-    min_altitude_ft: float = 0.0
-    """altitude must stay above this [ft]"""
-    nz_min_g: float = -2.0
-    """lowest normal load factor [g]"""
-    nz_max_g: float = 9.0
-    """highest normal load factor [g]"""
-    alpha_min_deg: float = -10.0
-    alpha_max_deg: float = 45.0
-    max_abs_beta_deg: float = 30.0
-    speed_min_fps: float = 300.0
-    """lowest true airspeed [ft/s]"""
-    speed_max_fps: float = 2500.0
-    """highest true airspeed [ft/s]"""
-
-
-AEROBENCH = Envelope()
-"""The AeroBench flight envelope (Heidlauf et al., ARCH 2018; see the module docstring)."""
-
-
-@dataclass(frozen=True)
-class EnvelopeResult:
-    """The outcome of ``envelope_check``."""
-
-    passed: bool
-    violation: str
-    """the first violation, in words ("" when passed)"""
-    violation_s: float
-    """when it happened [s] (NaN when passed)"""
-    limits_violated: tuple[str, ...]
-    """every limit broken at some sample ("altitude", "nz", "alpha", "beta", "airspeed")"""
-
-
-# ----------------------------------------------------------------------------- load factor
-NZ_BLOCK = 1024
-"""samples per call of the compiled load-factor function (runs of any length, diverged ones
-cut short included, are evaluated in blocks of this many: one compilation per aero model)"""
-_NZ_FUNCTIONS: dict = memo()
-_NZ_BUFFERS = threading.local()
-_NZ_LOCK = threading.Lock()
-
-
-def load_factor_function(aero, atmosphere, n: int = NZ_BLOCK) -> ca.Function:
-    """``nz(x[13 x n], s[3 x n], plant_params[6], effectiveness[3]) -> [1 x n]``, compiled and
-    disk-cached once per (aero model, atmosphere, n): the truth's normal load factor at each
-    column's state and surface positions (``PLANT_PARAM_NAMES`` order for the parameters)."""
-    key = (aero, atmosphere, n)
-    with _NZ_LOCK:  # built once, also when several threads ask at the same time
-        if key not in _NZ_FUNCTIONS:
-            _NZ_FUNCTIONS[key] = _compile_load_factor(aero, atmosphere, n)
-        return _NZ_FUNCTIONS[key]
-
-
-def _compile_load_factor(aero, atmosphere, n: int) -> ca.Function:
-
-    def build() -> ca.Function:
-        x = ca.SX.sym("x", NX)
-        s = ca.SX.sym("s", 3)
-        pp = ca.SX.sym("plant_params", len(PLANT_PARAM_NAMES))
-        eff = ca.SX.sym("effectiveness", 3)
-        base = f16_params(inertia_constants="exact")
-        params = replace(base, **{name: pp[i] for i, name in enumerate(PLANT_PARAM_NAMES)})
-        plant = F16(aero=aero, atmosphere=atmosphere, params=params)
-        u = ca.vertcat(0.0, eff[0] * s[0], eff[1] * s[1], eff[2] * s[2])
-        point = ca.Function("nz_point", [x, s, pp, eff], [outputs(plant, x, u, ("nz",))[0]])
-        return point.map("performance_nz", "serial", n, [2, 3], [])
-
-    fun, _ = compile_cached(
-        "performance_nz", f"{aero!r}|{atmosphere!r}|n={n}", build, code_of=(aero, atmosphere)
-    )
-    return fun
-
-
-def load_factor(
-    aero,
-    atmosphere,
-    states: np.ndarray,
-    surfaces: np.ndarray,
-    plant_params=(),
-    effectiveness=(1.0, 1.0, 1.0),
-) -> np.ndarray:
-    """Normal load factor Nz [g] at each sample: ``states`` (n, 13), ``surfaces`` (n, 3) [rad]
-    (actual positions), the truth's (mass, Ixx, Iyy, Izz, Ixz, xcg) (empty: nominal) and surface
-    effectiveness. See the module docstring for the definition."""
-    states = np.asarray(states, dtype=float)
-    n = len(states)
-    if n == 0:
-        return np.zeros(0)
-    fun = load_factor_function(aero, atmosphere)
-    # One evaluation buffer per function and thread (making one costs about 2 ms).
-    buffers = _NZ_BUFFERS.__dict__.setdefault("by_function", {})
-    if id(fun) not in buffers:
-        buffers[id(fun)] = (fun, *fun.buffer())
-    _, buf, evaluate = buffers[id(fun)]
-    blocks = -(-n // NZ_BLOCK)
-    # C-order (samples, k) arrays are CasADi's column-major k x samples: no copies. The last
-    # block is padded with the last sample (its values are dropped).
-    x = np.empty((blocks * NZ_BLOCK, states.shape[1]))
-    s = np.empty((blocks * NZ_BLOCK, 3))
-    x[:n], x[n:] = states, states[-1]
-    s[:n], s[n:] = surfaces, np.asarray(surfaces)[-1]
-    pp = np.ascontiguousarray(np.asarray(plant_params or nominal_plant_params(), dtype=float))
-    eff = np.ascontiguousarray(np.asarray(effectiveness, dtype=float))
-    out = np.empty(blocks * NZ_BLOCK)
-    buf.set_arg(2, memoryview(pp))
-    buf.set_arg(3, memoryview(eff))
-    for b in range(blocks):
-        rows = slice(b * NZ_BLOCK, (b + 1) * NZ_BLOCK)
-        buf.set_arg(0, memoryview(x[rows]))
-        buf.set_arg(1, memoryview(s[rows]))
-        buf.set_res(0, memoryview(out[rows]))
-        evaluate()
-    return out[:n]
-
-
-# ----------------------------------------------------------------------------- envelope
-def envelope_check(
-    time_s: np.ndarray, states: np.ndarray, nz: np.ndarray, envelope: Envelope = AEROBENCH
-) -> EnvelopeResult:
-    """Check every sample against ``envelope``; the first violation in time is named."""
-    e = envelope
-    alpha = states[:, X.ALPHA] * DEG
-    beta = states[:, X.BETA] * DEG
-    vt = states[:, X.VT]
-    alt = states[:, X.ALT]
-    checks = (
-        ("altitude", alt <= e.min_altitude_ft, lambda k: f"altitude {alt[k]:.0f} ft at or below "
-         f"{e.min_altitude_ft:g} ft"),
-        ("nz", (nz < e.nz_min_g) | (nz > e.nz_max_g), lambda k: f"Nz = {nz[k]:.2f} g outside "
-         f"{e.nz_min_g:g}..{e.nz_max_g:g} g"),
-        ("alpha", (alpha < e.alpha_min_deg) | (alpha > e.alpha_max_deg), lambda k: f"alpha = "
-         f"{alpha[k]:.1f} deg outside {e.alpha_min_deg:g}..{e.alpha_max_deg:g} deg"),
-        ("beta", np.abs(beta) > e.max_abs_beta_deg, lambda k: f"|beta| = {abs(beta[k]):.1f} deg "
-         f"above {e.max_abs_beta_deg:g} deg"),
-        ("airspeed", (vt < e.speed_min_fps) | (vt > e.speed_max_fps), lambda k: f"airspeed "
-         f"{vt[k]:.0f} ft/s outside {e.speed_min_fps:g}..{e.speed_max_fps:g} ft/s"),
-    )  # fmt: skip
-    first, why, broken = None, "", []
-    for name, mask, text in checks:
-        idx = np.flatnonzero(mask)
-        if idx.size:
-            broken.append(name)
-            if first is None or idx[0] < first:
-                first, why = int(idx[0]), text(int(idx[0]))
-    if first is None:
-        return EnvelopeResult(True, "", math.nan, ())
-    t = float(time_s[first])
-    return EnvelopeResult(False, f"at t = {t:.3f} s: {why}", t, tuple(broken))
 
 
 # ----------------------------------------------------------------------------- step response
@@ -341,6 +172,7 @@ PERFORMANCE_COLUMNS = (
     "time_at_limit_s",
     "nz_min_g",
     "nz_max_g",
+    "max_abs_roll_accel_dps2",
     "max_speed_fps",
     "min_altitude_ft",
     "envelope_ok",
@@ -355,9 +187,10 @@ PERFORMANCE_COLUMNS = (
 
 def performance(
     traj: Trajectory, nz: np.ndarray, actuators: Actuators | None = None,
-    envelope: Envelope = AEROBENCH,
+    envelope: Envelope = AEROBENCH, roll_accel: np.ndarray | None = None,
 ) -> dict:  # fmt: skip
-    """The ``PERFORMANCE_COLUMNS`` of one run, given its load factor ``nz`` at every sample.
+    """The ``PERFORMANCE_COLUMNS`` of one run, given its load factor ``nz`` (AeroBench's scale)
+    and roll acceleration ``roll_accel`` [rad/s^2] (None: not checked) at every sample.
 
     ``failed``: the run diverged (``traj.reason``) or left the envelope; ``failure`` says why
     (whichever happened first when both)."""
@@ -379,9 +212,11 @@ def performance(
     good = len(t) > 0
     out["nz_min_g"] = float(np.min(nz)) if good else math.nan
     out["nz_max_g"] = float(np.max(nz)) if good else math.nan
+    roll = np.abs(np.asarray(roll_accel)) * DEG if roll_accel is not None and good else None
+    out["max_abs_roll_accel_dps2"] = float(np.max(roll)) if roll is not None else math.nan
     out["max_speed_fps"] = float(np.max(traj.states[:, X.VT])) if good else math.nan
     out["min_altitude_ft"] = float(np.min(traj.states[:, X.ALT])) if good else math.nan
-    env = envelope_check(t, traj.states, nz, envelope)
+    env = envelope_check(t, traj.states, nz, envelope, roll_accel)
     out["envelope_ok"] = bool(env.passed)
     out["envelope_violation"] = env.violation
     out["envelope_violation_s"] = env.violation_s
@@ -396,9 +231,10 @@ def performance(
 
 
 def run_performance(cfg: ClosedLoopConfig, traj: Trajectory, params: RunParams) -> dict:
-    """``performance`` of a run of ``cfg`` flown with ``params``: Nz from the run's truth
-    (aerodynamics and atmosphere of ``cfg``, mass and effectiveness of ``params``)."""
-    nz = load_factor(
+    """``performance`` of a run of ``cfg`` flown with ``params``: Nz and the roll acceleration
+    from the run's truth (aerodynamics and atmosphere of ``cfg``, mass, inertia, c.g. and
+    effectiveness of ``params``)."""
+    nz, roll = envelope_signals(
         cfg.plant_aero,
         cfg.atmosphere,
         traj.states,
@@ -406,24 +242,17 @@ def run_performance(cfg: ClosedLoopConfig, traj: Trajectory, params: RunParams) 
         params.plant_params,
         params.effectiveness,
     )
-    return performance(traj, nz, cfg.actuators)
+    return performance(traj, nz, cfg.actuators, roll_accel=roll)
 
 
 __all__ = [
-    "AEROBENCH",
     "MIN_STEP_DEG",
-    "NZ_BLOCK",
     "PERFORMANCE_COLUMNS",
     "POSITION_LIMIT_TOL",
     "RATE_LIMIT_TOL",
     "SETTLING_BAND",
-    "Envelope",
-    "EnvelopeResult",
     "StepResponse",
     "command_steps",
-    "envelope_check",
-    "load_factor",
-    "load_factor_function",
     "performance",
     "run_performance",
     "step_response",

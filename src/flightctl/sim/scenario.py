@@ -14,6 +14,40 @@ format is accepted from a user's file::
     alpha_deg = "trim"      # a number, or "trim" for the trimmed angle of attack
     beta_deg = 0.0
     phi_deg = 0.0
+
+Two optional tables make a scenario that flies from a given state with a given loop (the
+AeroBench GCAS scenario, a falsification counterexample); without commands the commands hold
+(trim alpha, zero beta and bank)::
+
+    [scenario.initial_state]   # the plant at t = 0 instead of the trim (all 13 states)
+    vt_fps = 540.0
+    alpha_deg = 2.1215
+    beta_deg = 0.0
+    phi_deg = -22.5
+    theta_deg = -27.0
+    psi_deg = 0.0
+    p_dps = 0.0
+    q_dps = 0.0
+    r_dps = 0.0
+    north_ft = 0.0
+    east_ft = 0.0
+    alt_ft = 1000.0
+    power_pct = 9.0
+
+    [scenario.loop]            # the closed loop it is flown with (simulate's flags override)
+    controller = "gcas"
+    options = { initial_mode = "roll" }     # the controller's structural options
+    gains = {}                              # any of the loop's gains
+    plant_aero = "tables-aerobench"
+    model_aero = "tables-aerobench"
+    atmosphere = "stevens-lewis"
+    actuators = false
+    speed_mode = "controller"
+    control_mode = "continuous"
+    dt_s = 0.03333333333333333
+
+With an initial state the trim at (speed_fps, altitude_ft) still gives the initial surfaces,
+the trim throttle and the autothrottle's reference; the plant starts from the given state.
 """
 
 from __future__ import annotations
@@ -25,8 +59,22 @@ from pathlib import Path
 
 import numpy as np
 
+from flightctl.control.registry import names as controller_names
 from flightctl.io import parse_toml, read_toml
-from flightctl.validation import names_text, show
+from flightctl.model.aero import AERO_MODELS
+from flightctl.model.atmosphere import ATMOSPHERES
+from flightctl.sim.modes import ControlMode, SpeedMode
+from flightctl.validation import (
+    Boolean,
+    Interval,
+    Key,
+    Options,
+    Table,
+    check_table,
+    fail,
+    names_text,
+    show,
+)
 
 _TOP_KEYS = {"name": str, "speed_fps": float, "altitude_ft": float, "duration_s": float}
 _CMD_KEYS = ("time_s", "alpha_deg", "beta_deg", "phi_deg")
@@ -47,15 +95,126 @@ class CommandStep:
     phi_deg: float
 
 
+INITIAL_STATE_KEYS = (
+    "vt_fps",
+    "alpha_deg",
+    "beta_deg",
+    "phi_deg",
+    "theta_deg",
+    "psi_deg",
+    "p_dps",
+    "q_dps",
+    "r_dps",
+    "north_ft",
+    "east_ft",
+    "alt_ft",
+    "power_pct",
+)
+"""the keys of [scenario.initial_state], in the plant's state order (``flightctl.model.state``)"""
+_ANGLE = ("_deg", "_dps")
+
+_FINITE = Interval(float, None, None)
+LOOP_KEYS = {
+    "controller": Key(Options(controller_names)),
+    "options": Key(Table(), {}),
+    "gains": Key(Table(), {}),
+    "plant_aero": Key(Options(AERO_MODELS), "morelli"),
+    "model_aero": Key(Options(AERO_MODELS), "morelli"),
+    "atmosphere": Key(Options(tuple(ATMOSPHERES)), "us76"),
+    "actuators": Key(Boolean(), False),
+    "speed_mode": Key(Options(SpeedMode.names()), SpeedMode.AUTOTHROTTLE.value),
+    "control_mode": Key(Options(ControlMode.names()), ControlMode.SAMPLED.value),
+    "dt_s": Key(Interval(float, 0, 0.05, closed="right"), 0.005),
+}
+"""[scenario.loop]: the closed loop a scenario is flown with (``ClosedLoopConfig``'s names)"""
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """The plant's state at t = 0 in the scenario file's units (``INITIAL_STATE_KEYS``)."""
+
+    values: tuple[float, ...]
+    """the 13 states: ft/s, deg, deg/s, ft and percent (power), as written"""
+
+    def __post_init__(self) -> None:
+        if len(self.values) != len(INITIAL_STATE_KEYS):
+            raise ValueError(f"an initial state needs {len(INITIAL_STATE_KEYS)} values")
+        object.__setattr__(self, "values", tuple(float(v) for v in self.values))
+        if not all(math.isfinite(v) for v in self.values):
+            raise ValueError("the initial state must hold finite numbers")
+        if self.values[0] <= 0:
+            raise ValueError(f"initial_state.vt_fps = {self.values[0]:g} must be positive")
+
+    @staticmethod
+    def from_state(x) -> InitialState:
+        """From a plant state (13, rad and rad/s inside)."""
+        return InitialState(
+            tuple(
+                math.degrees(float(v)) if k.endswith(_ANGLE) else float(v)
+                for k, v in zip(INITIAL_STATE_KEYS, x, strict=True)
+            )
+        )
+
+    def state(self) -> np.ndarray:
+        """The plant state (13, Stevens & Lewis order, rad and rad/s)."""
+        return np.array(
+            [
+                math.radians(v) if k.endswith(_ANGLE) else v
+                for k, v in zip(INITIAL_STATE_KEYS, self.values, strict=True)
+            ]
+        )
+
+    def to_dict(self) -> dict:
+        return dict(zip(INITIAL_STATE_KEYS, self.values, strict=True))
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """The closed loop of [scenario.loop] (validated names and numbers; ``LOOP_KEYS``)."""
+
+    controller: str
+    options: tuple[tuple[str, object], ...] = ()
+    """the controller's structural options (name, value as written)"""
+    gains: tuple[tuple[str, float], ...] = ()
+    """gains of the loop (name, value); the others keep their defaults"""
+    plant_aero: str = "morelli"
+    model_aero: str = "morelli"
+    atmosphere: str = "us76"
+    actuators: bool = False
+    speed_mode: str = SpeedMode.AUTOTHROTTLE.value
+    control_mode: str = ControlMode.SAMPLED.value
+    dt_s: float = 0.005
+    """RK4 step [s]"""
+
+    def to_dict(self) -> dict:
+        return {
+            "controller": self.controller,
+            "options": dict(self.options),
+            "gains": dict(self.gains),
+            "plant_aero": self.plant_aero,
+            "model_aero": self.model_aero,
+            "atmosphere": self.atmosphere,
+            "actuators": self.actuators,
+            "speed_mode": self.speed_mode,
+            "control_mode": self.control_mode,
+            "dt_s": self.dt_s,
+        }
+
+
 @dataclass(frozen=True)
 class Scenario:
-    """A flight condition and a piecewise-constant command history."""
+    """A flight condition and a piecewise-constant command history (optionally an initial
+    state and the loop that flies it)."""
 
     name: str
     speed_fps: float
     altitude_ft: float
     duration_s: float
-    commands: tuple[CommandStep, ...]
+    commands: tuple[CommandStep, ...] = (CommandStep(0.0, "trim", 0.0, 0.0),)
+    initial_state: InitialState | None = None
+    """the plant at t = 0 (None: the trim at speed_fps, altitude_ft)"""
+    loop: LoopSpec | None = None
+    """the closed loop the scenario is flown with (None: the caller's)"""
 
     def __post_init__(self) -> None:
         if not (self.speed_fps > 0 and math.isfinite(self.speed_fps)):
@@ -106,6 +265,32 @@ def _check_number(value, where: str) -> float:
     return float(value)
 
 
+def _initial_state(table, where: str) -> InitialState:
+    keys = {k: Key(_FINITE) for k in INITIAL_STATE_KEYS}
+    t = check_table(where, table, keys)
+    try:
+        return InitialState(tuple(t[k] for k in INITIAL_STATE_KEYS))
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def _loop(table, where: str) -> LoopSpec:
+    t = check_table(where, table, LOOP_KEYS)
+    options = []
+    for k, v in t["options"].items():
+        if not isinstance(v, (str, bool, int, float)):
+            fail(f"{where}.options.{k}", "a string, number or true/false", show(v))
+        options.append((k, v))
+    gains = []
+    for k, v in t["gains"].items():
+        gains.append((k, _check_number(v, f"{where}.gains.{k}")))
+    return LoopSpec(
+        **{k: v for k, v in t.items() if k not in ("options", "gains")},
+        options=tuple(options),
+        gains=tuple(gains),
+    )
+
+
 def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
     """Validate a parsed TOML document (``{"scenario": {...}}``) into a ``Scenario``."""
     if set(data) != {"scenario"}:
@@ -117,13 +302,24 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
             f"{source}: scenario must be a table ([scenario] with name, speed_fps, ...), "
             f"got {show(sc)}"
         )
-    allowed = set(_TOP_KEYS) | {"command"}
+    allowed = set(_TOP_KEYS) | {"command", "initial_state", "loop"}
     unknown = set(sc) - allowed
     if unknown:
         raise ValueError(
             f"{source}: unknown key(s) {names_text(sorted(unknown))} in [scenario]; "
             f"allowed: {', '.join(sorted(allowed))}"
         )
+    extra = {}
+    try:
+        if "initial_state" in sc:
+            extra["initial_state"] = _initial_state(sc["initial_state"], "scenario.initial_state")
+        if "loop" in sc:
+            extra["loop"] = _loop(sc["loop"], "scenario.loop")
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+    if "command" not in sc and extra:
+        sc = {**sc, "command": [{"time_s": 0.0, "alpha_deg": "trim", "beta_deg": 0.0,
+                                 "phi_deg": 0.0}]}  # fmt: skip
     missing = [k for k in (*_TOP_KEYS, "command") if k not in sc]
     if missing:
         raise ValueError(f"{source}: missing key(s) {', '.join(missing)} in [scenario]")
@@ -161,9 +357,30 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
             )
         )
     try:
-        return Scenario(commands=tuple(steps), **top)
+        return Scenario(commands=tuple(steps), **top, **extra)
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
+
+
+def scenario_to_dict(sc: Scenario) -> dict:
+    """The TOML structure of ``sc`` (``scenario_from_dict`` reads it back to an equal one;
+    floats are written exactly)."""
+    out: dict = {
+        "name": sc.name,
+        "speed_fps": sc.speed_fps,
+        "altitude_ft": sc.altitude_ft,
+        "duration_s": sc.duration_s,
+    }
+    if sc.initial_state is not None:
+        out["initial_state"] = sc.initial_state.to_dict()
+    if sc.loop is not None:
+        out["loop"] = sc.loop.to_dict()
+    out["command"] = [
+        {"time_s": c.time_s, "alpha_deg": c.alpha_deg, "beta_deg": c.beta_deg,
+         "phi_deg": c.phi_deg}
+        for c in sc.commands
+    ]  # fmt: skip
+    return {"scenario": out}
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -193,18 +410,34 @@ def library_scenarios() -> dict[str, str]:
     return out
 
 
+BENCHMARK_FOLDER = "benchmark_scenarios"
+"""folder of ``flightctl/data`` holding benchmark scenarios that fly their own loop from a
+given state ([scenario.loop], [scenario.initial_state]; AeroBench's GCAS): accepted by name like
+the library's, listed by ``flightctl scenarios``, and not flown by leagues"""
+
+
+def benchmark_scenarios() -> dict[str, str]:
+    """The shipped benchmark scenarios: name -> the text of its TOML file, by name."""
+    folder = resources.files("flightctl.data").joinpath(BENCHMARK_FOLDER)
+    files = [f for f in folder.iterdir() if f.name.endswith(".toml")]
+    return {f.name.removesuffix(".toml"): f.read_text("utf-8") for f in sorted(files, key=str)}
+
+
 def scenario(name_or_path: str) -> Scenario:
-    """A scenario of the library by name (``library_scenarios``: "paper", "bank-to-bank", ...)
-    or a TOML file path."""
+    """A scenario by name (``library_scenarios``: "paper", "bank-to-bank", ...;
+    ``benchmark_scenarios``: "aerobench-gcas") or a TOML file path."""
     if name_or_path == "paper":
         return paper_scenario()
     if not str(name_or_path).endswith(".toml"):
         library = library_scenarios()
+        folder = LIBRARY_FOLDER
         if name_or_path not in library:
+            library, folder = benchmark_scenarios(), BENCHMARK_FOLDER
+        if name_or_path not in library:
+            known = [*library_scenarios(), *benchmark_scenarios()]
             raise ValueError(
-                f"unknown scenario {name_or_path!r}: use one of {', '.join(library)} "
-                "or a .toml file"
+                f"unknown scenario {name_or_path!r}: use one of {', '.join(known)} or a .toml file"
             )
-        source = f"{LIBRARY_FOLDER}/{name_or_path}.toml"
+        source = f"{folder}/{name_or_path}.toml"
         return scenario_from_dict(parse_toml(library[name_or_path], source), source)
     return load_scenario(name_or_path)

@@ -23,10 +23,13 @@ import numpy as np
 
 from flightctl.analysis.components import MOMENT_COEFFICIENTS
 from flightctl.analysis.trim import TrimCondition, trim
+from flightctl.control.registry import make as make_controller
 from flightctl.io import verify_checked, write_checked
 from flightctl.memory import MemoryEstimate
 from flightctl.memory import check_memory as check_estimate
 from flightctl.model.actuators import Actuators
+from flightctl.model.aero import aero_model
+from flightctl.model.atmosphere import ATMOSPHERES
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
 from flightctl.model.state import NU, NX, X
@@ -51,7 +54,7 @@ from flightctl.sim.compile import (
 )
 from flightctl.sim.modes import ControlMode
 from flightctl.sim.rolled import loop_mx, loop_source
-from flightctl.sim.scenario import Scenario, paper_scenario
+from flightctl.sim.scenario import LoopSpec, Scenario, paper_scenario
 from flightctl.sim.sensors import draw_noise
 from flightctl.sim.trajectory import Trajectory
 from flightctl.uncertainty.modeling_error import ModelingError
@@ -213,7 +216,8 @@ def setup_run(
     res = _trim_cached(_trim_key(cfg), scenario.speed_fps, scenario.altitude_ft)
     cmds = scenario.command_history(cfg.dt_s, steps, float(res.state[X.ALPHA]))
     check_commands(cfg, cmds)
-    z0 = initial_state(cfg, res.state, res.input[1:], float(res.input[0]))
+    x0 = res.state if scenario.initial_state is None else scenario.initial_state.state()
+    z0 = initial_state(cfg, x0, res.input[1:], float(res.input[0]))
     tau = (cfg.actuators or Actuators()).time_constant_s
     params = RunParams(
         v_ref_fps=scenario.speed_fps,
@@ -233,6 +237,22 @@ def setup_run(
         steps=steps,
         meta={"alpha_trim_deg": float(res.state[X.ALPHA] * DEG)},
     )
+
+
+def loop_config(loop: LoopSpec) -> ClosedLoopConfig:
+    """The closed loop of a scenario's [scenario.loop] table (one-line ``ValueError`` for an
+    option or gain the controller does not have)."""
+    cfg = ClosedLoopConfig(
+        controller=make_controller(loop.controller, **dict(loop.options)),
+        plant_aero=aero_model(loop.plant_aero),
+        model_aero=aero_model(loop.model_aero),
+        atmosphere=ATMOSPHERES[loop.atmosphere],
+        actuators=Actuators() if loop.actuators else None,
+        speed_mode=loop.speed_mode,
+        control_mode=loop.control_mode,
+        dt_s=loop.dt_s,
+    )
+    return cfg.with_gains(dict(loop.gains)) if loop.gains else cfg
 
 
 def trim_point(cfg: ClosedLoopConfig, speed_fps: float, altitude_ft: float) -> TrimPoint:
@@ -581,13 +601,15 @@ def simulate(
     max_memory_gb: float | None = None,
     noise_seed: int = 0,
 ) -> Trajectory:
-    """Fly ``scenario`` (default: the paper's) with ``cfg`` (its controller and gains) and the
-    controller's moment model in error by ``modeling_error`` (None: exact); a ``Trajectory``.
+    """Fly ``scenario`` (default: the paper's) with ``cfg`` (its controller and gains; None:
+    the scenario's own loop if it has one, else the default loop) and the controller's moment
+    model in error by ``modeling_error`` (None: exact); a ``Trajectory``.
 
     A run whose memory estimate exceeds the available memory (or ``max_memory_gb``) is refused
     before anything is built (``check_memory``)."""
-    cfg = cfg or ClosedLoopConfig()
     scenario = scenario or paper_scenario()
+    if cfg is None:
+        cfg = loop_config(scenario.loop) if scenario.loop is not None else ClosedLoopConfig()
     setup = setup_run(cfg, scenario, modeling_error, duration_s, noise_seed)
     check_memory(cfg, setup.steps, 1, max_memory_gb)
     zs, outs, wall = execute(cfg, setup, compiled)
