@@ -371,6 +371,24 @@ def _config_from_args(args, loop: dict):
         raise UsageError(f"--gains {args.gains}: {exc}") from None
 
 
+def _monitors(cfg, traj, setup) -> dict:
+    """The envelope monitor and, for a hybrid controller, its mode changes (JSON-ready)."""
+    from flightctl.metrics.envelope import run_envelope
+    from flightctl.metrics.modes import mode_changes
+
+    env = run_envelope(cfg, traj, setup.params)
+    return {
+        "envelope": {
+            "passed": env.passed,
+            "violation": env.violation,
+            "limits_violated": list(env.limits_violated),
+            "robustness": env.robustness,
+            "margins": env.margins,
+        },
+        "mode_changes": [c._asdict() for c in mode_changes(traj, cfg.controller)],
+    }
+
+
 def _simulate(args) -> int:
     from flightctl.io import json_text, non_finite_paths
     from flightctl.metrics.tracking import summary
@@ -413,7 +431,9 @@ def _simulate(args) -> int:
                 "filtered": cfg.sensors.filtered,
                 "noise_seed": args.noise_seed or 0,
             },
-            "lyapunov": _lyapunov(cfg, traj, error),
+            "lyapunov": _lyapunov(cfg, traj, error) if cfg.controller.tracks_commands else {},
+            "tracks_commands": cfg.controller.tracks_commands,
+            **_monitors(cfg, traj, setup),
         }
     )
     # JSON has no NaN: a non-finite number is null, and the document says which and why.
@@ -467,18 +487,29 @@ def _print_summary(s: dict) -> None:
         f" | {s['steps']} steps of {s['dt_s'] * 1e3:g} ms | {status}"
     )
     print(f"  trim alpha            {s['alpha_trim_deg']:.4f} deg")
-    print(
-        f"  max |error| [deg]     alpha {_f(e['alpha'], '.3f')}  beta {_f(e['beta'], '.3f')}  "
-        f"phi {_f(e['phi'], '.3f')}"
-    )
-    print(
-        f"  rms error   [deg]     alpha {_f(r['alpha'], '.3f')}  beta {_f(r['beta'], '.3f')}  "
-        f"phi {_f(r['phi'], '.3f')}"
-    )
+    if s["tracks_commands"]:
+        print(
+            f"  max |error| [deg]     alpha {_f(e['alpha'], '.3f')}  beta {_f(e['beta'], '.3f')}  "
+            f"phi {_f(e['phi'], '.3f')}"
+        )
+        print(
+            f"  rms error   [deg]     alpha {_f(r['alpha'], '.3f')}  beta {_f(r['beta'], '.3f')}  "
+            f"phi {_f(r['phi'], '.3f')}"
+        )
     print(
         f"  max |deflection| [deg] elevator {_f(d['elevator'], '.2f')}  aileron "
         f"{_f(d['aileron'], '.2f')}  rudder {_f(d['rudder'], '.2f')}"
     )
+    if s["min_altitude_ft"] is not None:
+        print(
+            f"  lowest altitude       {s['min_altitude_ft']:.2f} ft at "
+            f"{s['min_altitude_s']:.3f} s"
+        )
+    for c in s["mode_changes"]:
+        print(f"  mode                  {c['before']} -> {c['after']} at {c['time_s']:.3f} s")
+    env = s["envelope"]
+    verdict = "inside" if env["passed"] else f"LEFT {env['violation']}"
+    print(f"  envelope (AeroBench)  {verdict}; robustness {env['robustness']:+.4f}")
     ly = s["lyapunov"]
     if "contraction_rho_max" in ly:
         line = (

@@ -100,6 +100,13 @@ class Controller(ABC):
     requires_actuators: ClassVar[bool] = False
     """True: the law reads the surfaces' positions (INDI) and the loop refuses it without
     actuators"""
+    tracks_commands: ClassVar[bool] = True
+    """True: the law tracks the loop's filtered commands (alpha, beta, phi), so the tracking
+    summaries mean something; False for an autopilot that makes its own references (GCAS)"""
+    mode_diagnostic: ClassVar[str | None] = None
+    """a hybrid law's diagnostic that records its discrete mode (its index in ``mode_names``)"""
+    mode_names: ClassVar[tuple[str, ...]] = ()
+    """the names of the modes recorded in ``mode_diagnostic``"""
     commands_throttle: ClassVar[bool] = False
     """True: the law returns a throttle command (``ControlOutput.throttle``); the loop flies it
     with ``SpeedMode.CONTROLLER`` (under another speed mode the loop's throttle is used)"""

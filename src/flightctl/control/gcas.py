@@ -224,6 +224,9 @@ class Gcas(Controller):
         "or an attitude controller"
     )
     commands_throttle: ClassVar[bool] = True
+    tracks_commands: ClassVar[bool] = False
+    mode_diagnostic: ClassVar[str] = "gcas_mode"
+    mode_names: ClassVar[tuple[str, ...]] = tuple(m.value for m in GcasMode)
 
     inner: str = "lqr"
     """the inner loop: "lqr" (AeroBench's) or a registered attitude controller's name"""

@@ -44,6 +44,8 @@ def summary(traj: Trajectory, wall_time_s: float | None = None) -> dict:
         "final_time_s": float(traj.time_s[-1]) if good else 0.0,
         "max_weight_norm": float(np.max(traj.weight_norm)) if good else None,
         "min_speed_fps": float(np.min(traj.states[:, X.VT])) if good else None,
+        "min_altitude_ft": float(np.min(traj.states[:, X.ALT])) if good else None,
+        "min_altitude_s": float(traj.time_s[np.argmin(traj.states[:, X.ALT])]) if good else None,
         "rms_surface_rate_dps": rms_surface_rate_dps(traj) if good else None,
     }
     if wall_time_s is not None:
