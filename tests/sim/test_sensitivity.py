@@ -38,6 +38,7 @@ HANDFUL = {
     "backstepping": ("k1", "k2", "filter_omega_rps", "filter_zeta"),
     "adaptive": ("k1", "k2", "kappa", "gamma_w", "eps", "filter_omega_rps"),
     "two-timescale": ("k1", "k2", "filter_omega_rps"),
+    "gcas": ("k_de_alpha", "k_de_xi_nz", "k_da_p", "k_dr_r", "filter_omega_rps"),
 }
 """a handful of gains per controller (another registered controller: its own gains and the
 filter's omega)"""
@@ -177,3 +178,26 @@ def test_unknown_output_is_refused():
     cfg, setup = _setup("backstepping", 1.0)
     with pytest.raises(ValueError, match="choose one or more distinct of cost, effort, deflection"):
         evaluate(cfg, setup.z0, setup.commands, setup.params.vector(), outputs=("torque",))
+
+
+def test_initial_state_gradient_equals_central_differences():
+    """d cost / d z0 (the plant's initial airspeed, alpha, bank and roll rate) against central
+    differences of the cost, on the short paper run with the modeling error. (Not the
+    altitude: the run starts at 10,000 ft, a breakpoint of the thrust tables, where the
+    derivative is one-sided.)"""
+    cfg, setup = _setup("backstepping", SHORT_S)
+    p = setup.params.vector()
+    res = evaluate(cfg, setup.z0, setup.commands, p, WEIGHTS, ("cost",), compiled=False)
+    bad = []
+    for i, h in ((0, 1e-4), (1, 1e-6), (3, 1e-6), (6, 1e-6)):  # vt, alpha, phi, p
+        plus, minus = setup.z0.copy(), setup.z0.copy()
+        plus[i] += h
+        minus[i] -= h
+        fp = evaluate(cfg, plus, setup.commands, p, WEIGHTS, ("cost",), compiled=False)
+        fm = evaluate(cfg, minus, setup.commands, p, WEIGHTS, ("cost",), compiled=False)
+        fd = (fp.values["cost"][0] - fm.values["cost"][0]) / (2 * h)
+        ad = res.state_gradients["cost"][0][i]
+        noise = 10 * np.finfo(float).eps * abs(res.values["cost"][0]) / h
+        if not abs(ad - fd) <= RTOL_FD * abs(fd) + noise:
+            bad.append(f"d cost / d z0[{i}]: reverse mode {ad:.10g}, central differences {fd:.10g}")
+    assert not bad, "\n".join(bad)

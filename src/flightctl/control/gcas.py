@@ -19,7 +19,9 @@ integration there. The mode is the first entry of the controller's state and is 
 the run as the diagnostic ``gcas_mode`` (0 standby, 1 roll, 2 pull: ``GcasMode.code``), at the
 same instants as the trajectory's samples.
 
-The step must divide 1/30 s (1/300 s flies the published 3.51-s scenario in whole steps).
+With a step that divides 1/30 s the instants are step boundaries (the benchmark scenario flies
+steps of 1/30 s: RK4 there agrees with 1/300 s to 0.0003 ft on the published run); with another
+step the mode is updated at the first step boundary within half a step of each instant.
 
 AeroBench's clock (``clock``): it forms the mode instants by repeated float64 addition, t_{k+1}
 = t_k + 1/30, and tests t >= t_pull + 2. The sums drift below the exact multiples (the 93rd
@@ -130,8 +132,8 @@ D_CLOCK = 1
 """the next instant: its time [s] (accumulated clock) or its index (exact clock)"""
 D_T_PULL = 2
 """when the pull began, on the clock's scale"""
-D_COUNTDOWN = 3
-"""steps until the next mode instant (0: the current step starts at one)"""
+D_TIME = 3
+"""the time at the start of the current step [s] (the sum of the steps)"""
 N_DISCRETE = 4
 N_FILTER = 9
 """attitude inner loops: the command filter [x, x_dot, x_ddot] of alpha, beta, phi"""
@@ -182,17 +184,6 @@ def references(mode, x) -> InnerReferences:
         ny_r=ca.SX(0.0),
         throttle=ca.SX(0.0),
     )
-
-
-def instant_steps(step_s: float) -> int:
-    """Steps of ``step_s`` [s] per mode instant; ``ValueError`` unless they are whole."""
-    n = float(MODE_PERIOD) / step_s
-    if n < 1 - 1e-9 or abs(n - round(n)) > 1e-6:
-        raise ValueError(
-            f"the GCAS mode is updated every 1/30 s: the step {step_s:g} s must divide it "
-            "(e.g. --dt-s 0.0033333333333333335, 1/300 s)"
-        )
-    return int(round(n))
 
 
 def alpha_for_nz(ctx: ControlContext, nz_g):
@@ -306,8 +297,14 @@ class Gcas(Controller):
 
     # -- the automaton -------------------------------------------------------------------
     def discrete_update(self, ctx: ControlContext, state, gains, step_s: float):
-        n = instant_steps(step_s)
-        mode, clock, t_pull, countdown = (state[i] for i in range(N_DISCRETE))
+        if step_s > float(MODE_PERIOD) * (1 + 1e-9):
+            raise ValueError(
+                f"the GCAS mode is updated every 1/30 s: a step of {step_s:g} s is longer"
+            )
+        mode, clock, t_pull, t_now = (state[i] for i in range(N_DISCRETE))
+        # The next instant's time, on the step's time scale (the clock counts instants when
+        # exact).
+        t_instant = clock if self.clock is Clock.ACCUMULATED else clock * float(MODE_PERIOD)
         if self.clock is Clock.ACCUMULATED:
             increment = float(MODE_PERIOD)
 
@@ -321,12 +318,12 @@ class Gcas(Controller):
                 return t - t0 >= instants - 0.5
 
         new_mode, new_t_pull = transition(mode, ctx.x, clock, t_pull, pulled_for)
-        at = countdown < 0.5
+        at = t_now >= t_instant - step_s / 2
         return ca.vertcat(
             ca.if_else(at, new_mode, mode),
             ca.if_else(at, clock + increment, clock),
             ca.if_else(at, new_t_pull, t_pull),
-            ca.if_else(at, n - 1, countdown - 1),
+            t_now + step_s,
             state[N_DISCRETE:],
         )
 
@@ -389,7 +386,6 @@ __all__ = [
     "Gcas",
     "GcasMode",
     "alpha_for_nz",
-    "instant_steps",
     "references",
     "transition",
     "wrap",

@@ -28,9 +28,11 @@ of the cost alone costs about 3.7 runs.) The whole function is generated to C an
 the run (``compile_cached``), keyed by the structure, the steps, the weights and the outputs.
 
 ``sensitivity_function(cfg, steps, weights, outputs)`` returns
-``f(z0, R[3 x steps], params) -> (values[len(VALUE_NAMES)], jacobian[len(outputs) x n_gains])``,
-with the inputs of ``simulate.run_function`` and the gains in ``ClosedLoopConfig.gain_names``
-order; ``evaluate`` is the NumPy front end for one run or a batch.
+``f(z0, R[3 x steps], params) -> (values[len(VALUE_NAMES)], jacobian[len(outputs) x n_gains],
+jacobian_z0[len(outputs) x nz])``, with the inputs of ``simulate.run_function``, the gains in
+``ClosedLoopConfig.gain_names`` order and the initial closed-loop state in ``Layout`` order;
+``evaluate`` is the NumPy front end for one run or a batch. ``adjoint_run`` is the same engine
+for any quantity accumulated along a run (falsification's robustness: ``flightctl.falsify``).
 """
 
 from __future__ import annotations
@@ -240,17 +242,24 @@ def _check_outputs(outputs) -> tuple[str, ...]:
     return outputs
 
 
-def build_sensitivity(
-    cfg: ClosedLoopConfig, steps: int, weights: CostWeights, outputs=OUTPUTS
+def adjoint_run(
+    cfg: ClosedLoopConfig, steps: int, accumulate, c0, final, rows, name: str = "run_sensitivity"
 ) -> ca.Function:
-    """The (uncompiled) MX function of ``sensitivity_function``."""
-    outputs = _check_outputs(outputs)
+    """A run with quantities accumulated along it, and the reverse-mode derivatives of some of
+    its final values w.r.t. the gains and the initial state (the engine of this module).
+
+    ``accumulate(z, z_next, outputs, c) -> c_next`` (SX) updates the accumulated states ``c``
+    (``c0`` at t = 0, a vector) over one step ``z -> z_next`` with the step's ``outputs``;
+    ``final(z_N, c_N) -> values`` (SX vector) reads the last state; ``rows`` index the values
+    to differentiate. Returns the uncompiled MX function
+    ``f(z0, R, params) -> (values, d values[rows] / d gains, d values[rows] / d z0)``."""
     steps = int(steps)
     if steps < 1:
         raise ValueError(f"steps = {steps} must be at least 1")
     cfg = cfg.structure()
     lay = Layout.of(cfg)
-    nz, nc = lay.size, N_COST_STATES
+    c0 = np.asarray(c0, dtype=float).ravel()
+    nz, nc = lay.size, c0.size
     nzc = nz + nc
     n_p = n_run_params(cfg)
     n_pe = n_p + N_FILTER_COEFFS
@@ -260,10 +269,10 @@ def build_sensitivity(
         raise ValueError("the gains must be the last run parameters (closed_loop layout)")
     # differentiated: the gains and the filter coefficients after them (the end of params_ext)
     n_ps = n_pe - gains_sl.start
-    k = len(outputs)
-    rows = [OUTPUTS.index(o) for o in outputs]
+    rows = list(rows)
+    k = len(rows)
 
-    # One step of the run with its cost: G(zc, r, params_ext) -> zc_next.
+    # One step of the run with its accumulation: G(zc, r, params_ext) -> zc_next.
     step = build_step(cfg)
     n_r = step.size1_in(1)  # the commands (and whatever else the loop takes per step)
     zc = ca.SX.sym("zc", nzc)
@@ -271,9 +280,8 @@ def build_sensitivity(
     pe = ca.SX.sym("params", n_pe)
     z, c = zc[:nz], zc[nz:]
     z_next, outs = step(z, r, pe)
-    c_next = _cost_update(cfg, weights, steps, z, z_next, outs[0:3], c)
-    zc_next = ca.vertcat(z_next, c_next)
-    g_step = ca.Function("run_cost_step", [zc, r, pe], [ca.cse(zc_next)])
+    zc_next = ca.vertcat(z_next, accumulate(z, z_next, outs, c))
+    g_step = ca.Function(f"{name}_step", [zc, r, pe], [ca.cse(zc_next)])
 
     # Its adjoint: acc = [vec(zbar) (nzc x k); vec(pbar) (n_ps x k)] at step k+1 -> at step k.
     zbar = ca.SX.sym("zbar", nzc, k)
@@ -281,17 +289,20 @@ def build_sensitivity(
     v = ca.jtimes(zc_next, ca.vertcat(zc, pe[gains_sl.start :]), zbar, True)
     acc = ca.vertcat(ca.vec(zbar), ca.vec(pbar))
     acc_prev = ca.vertcat(ca.vec(v[:nzc, :]), ca.vec(pbar + v[nzc:, :]))
-    b_step = ca.Function("run_cost_adjoint", [acc, zc, r, pe], [ca.cse(acc_prev)])
+    b_step = ca.Function(f"{name}_adjoint", [acc, zc, r, pe], [ca.cse(acc_prev)])
 
-    # Final values and their sensitivity to the final cost states.
+    # Final values and their sensitivity to the final state (plant and accumulated).
+    zf = ca.SX.sym("z_last", nz)
     cf = ca.SX.sym("c", nc)
-    vals = _final_values(weights, steps, cf)
-    final = ca.Function("run_cost_values", [cf], [vals, ca.jacobian(vals[rows], cf)])
+    vals = final(zf, cf)
+    fin = ca.Function(
+        f"{name}_values", [zf, cf], [vals, ca.jacobian(vals[rows], ca.vertcat(zf, cf))]
+    )
     # The filter's discretisation as a function of the gains (chained in at the end).
     p_sx = ca.SX.sym("p", n_p)
     coeffs = filter_coefficients(cfg, p_sx)
     coeff_fn = ca.Function(
-        "filter_coefficients_jac", [p_sx], [coeffs, ca.jacobian(coeffs, p_sx[gains_sl])]
+        f"{name}_filter_jac", [p_sx], [coeffs, ca.jacobian(coeffs, p_sx[gains_sl])]
     )
 
     z0 = ca.MX.sym("z0", nz)
@@ -299,21 +310,45 @@ def build_sensitivity(
     params = ca.MX.sym("params", n_p)
     coef, coef_jac = coeff_fn(params)
     p_ext = ca.repmat(ca.vertcat(params, coef), 1, steps)
-    zc0 = ca.vertcat(z0, ca.DM(cost_states_initial()))
-    zcs = g_step.mapaccum("run_cost_forward", steps)(zc0, cmds, p_ext)
-    values, seed = final(zcs[nz:, steps - 1])
-    zbar_n = ca.vertcat(ca.MX.zeros(nz, k), seed.T)
-    acc_n = ca.vertcat(ca.vec(zbar_n), ca.MX.zeros(n_ps * k, 1))
+    zc0 = ca.vertcat(z0, ca.DM(c0))
+    zcs = g_step.mapaccum(f"{name}_forward", steps)(zc0, cmds, p_ext)
+    values, seed = fin(zcs[:nz, steps - 1], zcs[nz:, steps - 1])
+    acc_n = ca.vertcat(ca.vec(seed.T), ca.MX.zeros(n_ps * k, 1))
     states_in = ca.horzcat(zc0, zcs[:, : steps - 1])  # the input state of each step
     acc_0 = b_step.fold(steps)(acc_n, states_in[:, ::-1], cmds[:, ::-1], p_ext)
+    zb = ca.reshape(acc_0[: nzc * k], nzc, k)
     pb = ca.reshape(acc_0[nzc * k :], n_ps, k)
     gbar = pb[:n_g, :] + coef_jac.T @ pb[n_g:, :]
     return ca.Function(
-        "run_sensitivity",
+        name,
         [z0, cmds, params],
-        [values, gbar.T],
+        [values, gbar.T, zb[:nz, :].T],
         ["z0", "r", "params"],
-        ["values", "jacobian"],
+        ["values", "jacobian", "jacobian_z0"],
+    )
+
+
+def build_sensitivity(
+    cfg: ClosedLoopConfig, steps: int, weights: CostWeights, outputs=OUTPUTS
+) -> ca.Function:
+    """The (uncompiled) MX function of ``sensitivity_function``."""
+    outputs = _check_outputs(outputs)
+    steps = int(steps)
+    structure = cfg.structure()
+
+    def accumulate(z, z_next, outs, c):
+        return _cost_update(structure, weights, steps, z, z_next, outs[0:3], c)
+
+    def final(z_last, c):
+        return _final_values(weights, steps, c)
+
+    return adjoint_run(
+        structure,
+        steps,
+        accumulate,
+        cost_states_initial(),
+        final,
+        [OUTPUTS.index(o) for o in outputs],
     )
 
 
@@ -327,10 +362,11 @@ def sensitivity_function(
     outputs=OUTPUTS,
     compiled: bool = True,
 ) -> tuple[ca.Function, CompileInfo]:
-    """``f(z0, R, params) -> (values, jacobian)``: ``values`` as ``VALUE_NAMES``; ``jacobian``
-    (len(outputs) x n_gains) the derivatives of ``outputs`` w.r.t. the gains
-    (``cfg.gain_names()`` order). Built once per structure, steps, weights and outputs; compiled
-    and disk-cached like the run."""
+    """``f(z0, R, params) -> (values, jacobian, jacobian_z0)``: ``values`` as ``VALUE_NAMES``;
+    ``jacobian`` (len(outputs) x n_gains) the derivatives of ``outputs`` w.r.t. the gains
+    (``cfg.gain_names()`` order), ``jacobian_z0`` (len(outputs) x nz) w.r.t. the initial
+    closed-loop state. Built once per structure, steps, weights and outputs; compiled and
+    disk-cached like the run."""
     weights = weights or CostWeights()
     outputs = _check_outputs(outputs)
     structure = cfg.structure()
@@ -338,7 +374,7 @@ def sensitivity_function(
     if key in _FUNCTIONS:
         return _FUNCTIONS[key]
     description = (
-        f"{structure!r}|steps={int(steps)}|weights={weights!r}|outputs={outputs}|sensitivity-v2"
+        f"{structure!r}|steps={int(steps)}|weights={weights!r}|outputs={outputs}|sensitivity-v3"
     )
 
     def build() -> ca.Function:
@@ -367,6 +403,9 @@ class Sensitivity:
     gradients: dict[str, np.ndarray]
     """each differentiated output -> (runs, n_gains) derivatives w.r.t. the gains"""
     gain_names: tuple[str, ...] = field(default=())
+    state_gradients: dict[str, np.ndarray] = field(default_factory=dict)
+    """each differentiated output -> (runs, nz) derivatives w.r.t. the initial closed-loop
+    state (``Layout`` order: the plant's 13 states first)"""
 
     def gradient(self, output: str = "cost", run: int = 0) -> dict[str, float]:
         """gain name -> d output / d gain of one run."""
@@ -458,12 +497,14 @@ def evaluate(
             f"{z0s.shape[0]} and {params.shape[0]}: made for another controller?"
         )
     batched = _BATCHED.get(fun, n, max(1, int(workers)))
-    vals, jac = call_numpy(batched, (z0s, commands, params))
+    vals, jac, jac_z0 = call_numpy(batched, (z0s, commands, params))
     jac = jac.reshape(len(outputs), n, -1)  # the map puts run i's (k x n_g) block i-th
+    jac_z0 = jac_z0.reshape(len(outputs), n, -1)
     return Sensitivity(
         values={name: vals[i].copy() for i, name in enumerate(VALUE_NAMES)},
         gradients={o: jac[i].copy() for i, o in enumerate(outputs)},
         gain_names=cfg.gain_names(),
+        state_gradients={o: jac_z0[i].copy() for i, o in enumerate(outputs)},
     )
 
 
@@ -515,6 +556,7 @@ __all__ = [
     "VALUE_NAMES",
     "CostWeights",
     "Sensitivity",
+    "adjoint_run",
     "build_sensitivity",
     "cost_states_initial",
     "evaluate",
