@@ -116,6 +116,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "tune": ("tune", "tune a controller's gains by exact gradients over sampled modeling errors"),
     "scenarios": ("scenarios", "list the shipped scenario library"),
     "league": ("league", "the controller league: controllers x scenarios x flight conditions"),
+    "falsify": ("falsify", "search a box of initial states for a violation (AeroBench's GCAS)"),
 }
 """command -> (module of ``flightctl.commands`` that builds it, one-line help)"""
 

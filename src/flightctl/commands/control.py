@@ -371,13 +371,20 @@ def _config_from_args(args, loop: dict):
         raise UsageError(f"--gains {args.gains}: {exc}") from None
 
 
-def _monitors(cfg, traj, setup) -> dict:
-    """The envelope monitor and, for a hybrid controller, its mode changes (JSON-ready)."""
+def _monitors(cfg, traj, setup, scen, full) -> dict:
+    """The envelope monitor, the scenario's requirement (judged on the uncut run ``full``)
+    and, for a hybrid controller, its mode changes (JSON-ready)."""
     from flightctl.metrics.envelope import run_envelope
     from flightctl.metrics.modes import mode_changes
+    from flightctl.metrics.requirements import robustness, violated
 
     env = run_envelope(cfg, traj, setup.params)
+    req = None
+    if scen.requirement is not None:
+        rho = robustness(scen.requirement, cfg, full, setup.params)
+        req = {**scen.requirement.to_dict(), "robustness": rho, "violated": violated(rho)}
     return {
+        "requirement": req,
         "envelope": {
             "passed": env.passed,
             "violation": env.violation,
@@ -414,6 +421,7 @@ def _simulate(args) -> int:
     )
     zs, outs, wall = execute(cfg, setup)
     traj = to_trajectory(cfg, setup, zs, outs)
+    full = to_trajectory(cfg, setup, zs, outs, cut=False) if scen.requirement else traj
     s = summary(traj, wall)
     s.update(
         {
@@ -433,7 +441,7 @@ def _simulate(args) -> int:
             },
             "lyapunov": _lyapunov(cfg, traj, error) if cfg.controller.tracks_commands else {},
             "tracks_commands": cfg.controller.tracks_commands,
-            **_monitors(cfg, traj, setup),
+            **_monitors(cfg, traj, setup, scen, full),
         }
     )
     # JSON has no NaN: a non-finite number is null, and the document says which and why.
@@ -507,6 +515,11 @@ def _print_summary(s: dict) -> None:
         )
     for c in s["mode_changes"]:
         print(f"  mode                  {c['before']} -> {c['after']} at {c['time_s']:.3f} s")
+    req = s["requirement"]
+    if req is not None:
+        what = f"altitude > {req['floor_ft']:g} ft" if req["kind"] == "altitude" else "envelope"
+        status = "VIOLATED" if req["violated"] else "holds"
+        print(f"  requirement           {what}: {status}, robustness {req['robustness']!r}")
     env = s["envelope"]
     verdict = "inside" if env["passed"] else f"LEFT {env['violation']}"
     print(f"  envelope (AeroBench)  {verdict}; robustness {env['robustness']:+.4f}")

@@ -34,6 +34,10 @@ AeroBench GCAS scenario, a falsification counterexample); without commands the c
     alt_ft = 1000.0
     power_pct = 9.0
 
+    [scenario.requirement]     # optional: what the run must satisfy (simulate judges it)
+    kind = "altitude"          # "altitude" > floor_ft at every sample, or "envelope"
+    floor_ft = 0.0
+
     [scenario.loop]            # the closed loop it is flown with (simulate's flags override)
     controller = "gcas"
     options = { initial_mode = "roll" }     # the controller's structural options
@@ -201,6 +205,37 @@ class LoopSpec:
         }
 
 
+REQUIREMENT_KINDS = ("altitude", "envelope")
+"""what a requirement asks: "altitude" > floor_ft at every sample, or "envelope": inside
+AeroBench's envelope (``flightctl.metrics.envelope``, its floor at floor_ft) at every sample"""
+REQUIREMENT_KEYS = {
+    "kind": Key(Options(REQUIREMENT_KINDS), "altitude"),
+    "floor_ft": Key(_FINITE, 0.0),
+}
+"""[scenario.requirement]: what the run must satisfy over [0, duration] (falsification)"""
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """A requirement over the whole run (``flightctl.metrics.requirements`` judges it)."""
+
+    kind: str = "altitude"
+    """``REQUIREMENT_KINDS``"""
+    floor_ft: float = 0.0
+    """the altitude the run must stay above [ft]"""
+
+    def __post_init__(self) -> None:
+        if self.kind not in REQUIREMENT_KINDS:
+            raise ValueError(
+                f"unknown requirement {self.kind!r}: use one of {', '.join(REQUIREMENT_KINDS)}"
+            )
+        if not math.isfinite(self.floor_ft):
+            raise ValueError(f"requirement floor_ft = {self.floor_ft} must be finite")
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "floor_ft": self.floor_ft}
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A flight condition and a piecewise-constant command history (optionally an initial
@@ -215,6 +250,8 @@ class Scenario:
     """the plant at t = 0 (None: the trim at speed_fps, altitude_ft)"""
     loop: LoopSpec | None = None
     """the closed loop the scenario is flown with (None: the caller's)"""
+    requirement: Requirement | None = None
+    """what the run must satisfy (a falsification's counterexample records it; None: none)"""
 
     def __post_init__(self) -> None:
         if not (self.speed_fps > 0 and math.isfinite(self.speed_fps)):
@@ -302,7 +339,7 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
             f"{source}: scenario must be a table ([scenario] with name, speed_fps, ...), "
             f"got {show(sc)}"
         )
-    allowed = set(_TOP_KEYS) | {"command", "initial_state", "loop"}
+    allowed = set(_TOP_KEYS) | {"command", "initial_state", "loop", "requirement"}
     unknown = set(sc) - allowed
     if unknown:
         raise ValueError(
@@ -315,9 +352,12 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
             extra["initial_state"] = _initial_state(sc["initial_state"], "scenario.initial_state")
         if "loop" in sc:
             extra["loop"] = _loop(sc["loop"], "scenario.loop")
+        if "requirement" in sc:
+            t = check_table("scenario.requirement", sc["requirement"], REQUIREMENT_KEYS)
+            extra["requirement"] = Requirement(**t)
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
-    if "command" not in sc and extra:
+    if "command" not in sc and ("initial_state" in extra or "loop" in extra):
         sc = {**sc, "command": [{"time_s": 0.0, "alpha_deg": "trim", "beta_deg": 0.0,
                                  "phi_deg": 0.0}]}  # fmt: skip
     missing = [k for k in (*_TOP_KEYS, "command") if k not in sc]
@@ -375,6 +415,8 @@ def scenario_to_dict(sc: Scenario) -> dict:
         out["initial_state"] = sc.initial_state.to_dict()
     if sc.loop is not None:
         out["loop"] = sc.loop.to_dict()
+    if sc.requirement is not None:
+        out["requirement"] = sc.requirement.to_dict()
     out["command"] = [
         {"time_s": c.time_s, "alpha_deg": c.alpha_deg, "beta_deg": c.beta_deg,
          "phi_deg": c.phi_deg}

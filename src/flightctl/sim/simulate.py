@@ -485,9 +485,11 @@ def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tu
 
 
 def to_trajectory(
-    cfg: ClosedLoopConfig, setup: RunSetup, zs: np.ndarray, outs: np.ndarray
+    cfg: ClosedLoopConfig, setup: RunSetup, zs: np.ndarray, outs: np.ndarray, cut: bool = True
 ) -> Trajectory:
-    """Wrap raw arrays, find the first sample where the run stops meaning anything."""
+    """Wrap raw arrays, find the first sample where the run stops meaning anything (``cut``
+    False: keep every sample after it too, for a requirement judged over the whole run, such as
+    a minimum altitude below the ground; ``diverged`` and ``reason`` still say what happened)."""
     lay = Layout.of(cfg)
     n = setup.steps
     if setup.commands.shape != (N_CHANNELS, n):
@@ -510,27 +512,27 @@ def to_trajectory(
     time_s = np.arange(n + 1) * cfg.dt_s
     bad_k, reason = _first_failure(cfg, states, out, o)
     # A failure at sample 0 (e.g. a NaN control at t = 0) leaves no sample worth keeping.
-    stop = n + 1 if bad_k is None else bad_k
+    stop = n + 1 if bad_k is None or not cut else bad_k
 
-    def cut(a):
+    def keep(a):
         return a[:stop]
 
     return Trajectory(
-        time_s=cut(time_s),
-        states=cut(states),
-        commands=cut(cmds),
-        references=cut(filt[:, 0, :]),
-        reference_rates=cut(filt[:, 1, :]),
-        deflections=cut(np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])),
-        surfaces=cut(surfaces),
-        throttle=cut(o["throttle"]),
-        diagnostics={n: cut(o[n]) for n in cfg.controller.diagnostic_names},
+        time_s=keep(time_s),
+        states=keep(states),
+        commands=keep(cmds),
+        references=keep(filt[:, 0, :]),
+        reference_rates=keep(filt[:, 1, :]),
+        deflections=keep(np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])),
+        surfaces=keep(surfaces),
+        throttle=keep(o["throttle"]),
+        diagnostics={n: keep(o[n]) for n in cfg.controller.diagnostic_names},
         controller_state=(
-            cut(z_all[:, lay.controller]) if z_all.shape[1] >= lay.controller.stop else None
+            keep(z_all[:, lay.controller]) if z_all.shape[1] >= lay.controller.stop else None
         ),
-        det_g1=cut(o["det_g1"]),
-        g2_ratio=cut(o["g2_ratio"]),
-        x1_dot=cut(np.column_stack([o["alpha_dot"], o["beta_dot"], o["phi_dot"]])),
+        det_g1=keep(o["det_g1"]),
+        g2_ratio=keep(o["g2_ratio"]),
+        x1_dot=keep(np.column_stack([o["alpha_dot"], o["beta_dot"], o["phi_dot"]])),
         controller=cfg.controller.name,
         diverged=bad_k is not None,
         diverged_at_s=None if bad_k is None else float(time_s[bad_k]),
