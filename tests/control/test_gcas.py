@@ -1,0 +1,258 @@
+"""AeroBench's GCAS autopilot and LQR: the published scenario reproduced, the automaton's
+transitions on constructed states and at the right instants, the LQR law by hand, and the
+tracked Nz against the equations of motion written out here."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from flightctl.cli import main
+from flightctl.control import aerobench_lqr as L
+from flightctl.control import gcas as G
+from flightctl.control.registry import make
+from flightctl.data import load
+from flightctl.metrics.modes import mode_changes, mode_history
+from flightctl.model.dynamics import F16
+from flightctl.model.params import f16_params
+from flightctl.model.state import NX, X
+from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.scenario import INITIAL_STATE_KEYS, InitialState, scenario
+from flightctl.sim.simulate import loop_config, simulate
+
+PUBLISHED = load("aerobench_gcas")["published_scenario"]["result_table_model"]
+TOL_ALT_FT = 0.1
+"""the published lowest altitude is printed to 0.1 ft. Ours is 406.955 ft, AeroBench's own
+code gives 406.928 ft (read at the same 1/30-s instants): the 0.027 ft are AeroBench's
+mistyped idle-thrust entry (-170 for -710 lbf at 10,000 ft, Mach 0.6), which moves its run by
+exactly that much when corrected (checked by patching its table at run time)"""
+TOL_T_S = 0.005
+"""the published times are rounded to 0.01 s; the instants are multiples of 1/30 s"""
+RAD = math.pi / 180
+
+
+def _state(**kw) -> np.ndarray:
+    x = np.zeros(NX)
+    x[X.VT], x[X.ALT], x[X.POWER] = 540.0, 800.0, 9.0
+    for k, v in kw.items():
+        x[getattr(X, k.upper())] = v
+    return x
+
+
+def _transition(mode: G.GcasMode, x, t=0.0, t_pull=0.0):
+    new, tp = G.transition(
+        ca.DM(mode.code), ca.DM(x), ca.DM(t), ca.DM(t_pull), lambda t, t0: t >= t0 + 2.0
+    )
+    return G.GcasMode.names()[int(new)], float(tp)
+
+
+# ----------------------------------------------------------------------------- the automaton
+@pytest.mark.parametrize(
+    ("mode", "state", "expected"),
+    [
+        # standby arms when the nose is low and it is below the flight deck
+        (G.GcasMode.STANDBY, {"theta": -0.2, "alpha": 0.05, "alt": 999.0}, "roll"),
+        (G.GcasMode.STANDBY, {"theta": -0.2, "alpha": 0.05, "alt": 1000.0}, "standby"),
+        (G.GcasMode.STANDBY, {"theta": 0.2, "alpha": 0.05, "alt": 500.0}, "standby"),
+        # nose-level test wraps theta - alpha to the nearest multiple of 2 pi
+        (G.GcasMode.STANDBY, {"theta": 0.1 + 2 * math.pi, "alpha": 0.05, "alt": 500.0}, "standby"),
+        # roll -> pull with the wings level (|phi_w| < 5 deg) and the roll rate low (< 10 deg/s)
+        (G.GcasMode.ROLL, {"phi": 4.9 * RAD, "p": 9.9 * RAD}, "pull"),
+        (G.GcasMode.ROLL, {"phi": 2 * math.pi - 4.9 * RAD, "p": -9.9 * RAD}, "pull"),
+        (G.GcasMode.ROLL, {"phi": 5.1 * RAD, "p": 0.0}, "roll"),
+        (G.GcasMode.ROLL, {"phi": 0.0, "p": 10.1 * RAD}, "roll"),
+        # pull -> standby once the nose is high and the pull has lasted 2 s
+        (G.GcasMode.PULL, {"theta": 0.2, "alpha": 0.05}, "pull"),  # t = 0 < 2
+    ],
+)
+def test_transitions_on_constructed_states(mode, state, expected):
+    assert _transition(mode, _state(**state))[0] == expected
+
+
+def test_pull_ends_after_two_seconds_with_the_nose_high_only():
+    high, low = _state(theta=0.2, alpha=0.05), _state(theta=-0.2, alpha=0.05)
+    assert _transition(G.GcasMode.PULL, high, t=2.5, t_pull=0.5)[0] == "standby"
+    assert _transition(G.GcasMode.PULL, high, t=2.49, t_pull=0.5)[0] == "pull"
+    assert _transition(G.GcasMode.PULL, low, t=9.0, t_pull=0.5)[0] == "pull"
+    # one transition per instant: standby -> roll does not go on to pull at the same instant
+    level_low = _state(theta=-0.2, alpha=0.05, alt=500.0)
+    assert _transition(G.GcasMode.STANDBY, level_low)[0] == "roll"
+    # entering the pull records its start time
+    assert _transition(G.GcasMode.ROLL, _state(), t=1.25) == ("pull", 1.25)
+
+
+def test_references_of_each_mode():
+    x = _state(phi=0.3 + 2 * math.pi, p=0.1)
+    for mode, nz, ps in (
+        (G.GcasMode.STANDBY, 0.0, 0.0),
+        (G.GcasMode.ROLL, 0.0, -4 * 0.3 - 2 * 0.1),
+        (G.GcasMode.PULL, 5.0, 0.0),
+    ):
+        r = G.references(ca.DM(mode.code), ca.DM(x))
+        assert float(r.nz_g) == pytest.approx(nz) and float(r.ps_rps) == pytest.approx(ps)
+        assert float(r.ny_r) == 0.0 and float(r.throttle) == 0.0
+
+
+def _gcas_loop(**options) -> ClosedLoopConfig:
+    return loop_config(replace(scenario("aerobench-gcas").loop, options=tuple(options.items())))
+
+
+def _fly(x0, duration_s=3.0, **options):
+    sc = scenario("aerobench-gcas")
+    v = dict(zip(INITIAL_STATE_KEYS, InitialState.from_state(x0).values, strict=True))
+    sc = replace(
+        sc,
+        duration_s=duration_s,
+        initial_state=InitialState(tuple(v[k] for k in INITIAL_STATE_KEYS)),
+    )
+    cfg = _gcas_loop(**options)
+    return cfg, simulate(cfg, sc)
+
+
+def test_a_standby_start_arms_at_the_first_instant_below_the_flight_deck():
+    """Nose down at 1,100 ft: standby until the first 1/30-s instant whose state is below
+    1,000 ft (found here from the recorded altitudes), then roll at that instant."""
+    x0 = _state(theta=-0.4, alpha=0.04, alt=1100.0)
+    cfg, traj = _fly(x0, 2.0, initial_mode="standby")
+    changes = mode_changes(traj, cfg.controller)
+    first_below = traj.time_s[np.flatnonzero(traj.states[:, X.ALT] < 1000.0)[0]]
+    assert changes[0][1:] == ("standby", "roll")
+    assert changes[0].time_s == pytest.approx(first_below, abs=1e-12)
+    assert first_below > 0.1  # it did wait
+
+
+def test_accumulated_and_exact_clocks_end_the_pull_where_aerobench_and_arithmetic_say():
+    """Banked with the nose high: roll, then pull at some instant k0; the nose stays high, so
+    the pull ends at the first instant k with t_k >= t_k0 + 2: t_k by repeated float addition
+    of 1/30 (computed here in Python, as AeroBench forms its times) or k - k0 >= 60 counted."""
+    acc = [0.0]
+    for _ in range(200):
+        acc.append(acc[-1] + 1 / 30)
+    # the published run's pull begins at instant 33 (1.1 s): AeroBench's sums then end it at
+    # instant 94 (3.133 s), not 93, because acc[93] = 3.0999999999999988 < acc[33] + 2
+    assert next(k for k in range(33, 200) if acc[k] >= acc[33] + 2) == 94
+    x0 = _state(phi=-0.5, theta=0.3, alpha=0.04, alt=3000.0)
+    for clock in ("accumulated", "exact"):
+        cfg, traj = _fly(x0, 4.5, initial_mode="roll", clock=clock)
+        changes = mode_changes(traj, cfg.controller)
+        assert [c[1:] for c in changes] == [("roll", "pull"), ("pull", "standby")], changes
+        k0 = round(changes[0].time_s * 30)
+        if clock == "accumulated":
+            k = next(k for k in range(k0, 200) if acc[k] >= acc[k0] + 2)
+        else:
+            k = k0 + 60
+        assert changes[1].time_s == pytest.approx(k / 30, abs=1e-9), clock
+
+
+# ----------------------------------------------------------------------------- the LQR
+def test_lqr_surfaces_by_hand():
+    """At the operating point with zero integrators: the operating point's surfaces; a
+    perturbation of alpha and p and an Nz integral move them by -K times it (K from the data
+    file). The law reads only the state and the model of its context."""
+    lqr, gains = L.AeroBenchLqr(), L.AeroBenchLqrGains()
+    k = load("aerobench_gcas")["lqr"]
+    cfg = _gcas_loop()
+    model = F16(aero=cfg.model_aero, atmosphere=cfg.atmosphere)
+    refs = L.InnerReferences(0.0, 0.0, 0.0, 0.0)
+    ctx = SimpleNamespace(x=ca.DM(_state(alpha=L.ALPHA_EQ_RAD)), model=model)
+    out = lqr.law(ctx, ca.DM.zeros(3), gains, refs)
+    np.testing.assert_allclose(np.degrees(np.array(out.u).ravel()), L.U_EQ_DEG, atol=1e-12)
+    assert float(out.throttle) == L.THROTTLE_EQ
+    ctx = SimpleNamespace(x=ca.DM(_state(alpha=L.ALPHA_EQ_RAD + 0.01, p=0.02)), model=model)
+    out = lqr.law(ctx, ca.DM([0.1, 0.0, 0.0]), gains, refs)
+    de = k["u_eq"]["elevator_deg"] - (k["k_long"][0] * 0.01 + k["k_long"][2] * 0.1)
+    da = -(k["k_lat"][0][1] * 0.02)
+    dr = -(k["k_lat"][1][1] * 0.02)
+    np.testing.assert_allclose(np.degrees(np.array(out.u).ravel()), [de, da, dr], rtol=1e-12)
+    # the integrators' rates: the tracked outputs minus the references
+    assert float(out.integrator_rate[0]) == pytest.approx(float(out.nz_g))
+    ps = 0.02 * math.cos(0.01)  # AeroBench's roll rate, with the perturbation alpha
+    assert float(out.ps_rps) == pytest.approx(ps, rel=1e-12)
+
+
+def test_tracked_nz_is_the_truths_accelerometer():
+    """Along the published run, the LQR's Nz (the diagnostic nz_g) against -(a_z - 15 qdot)/g
+    - 1 with a_z from the kinematics of the truth's state derivative (w_dot - q u + p v - g
+    cos(theta) cos(phi)): no aerodynamic coefficient on this side."""
+    sc = scenario("aerobench-gcas")
+    cfg = loop_config(sc.loop)
+    traj = simulate(cfg, sc)
+    truth = F16(
+        aero=cfg.plant_aero, atmosphere=cfg.atmosphere, params=f16_params(inertia_constants="exact")
+    )
+    f = truth.derivative_function.map(len(traj.time_s))
+    xd = np.array(f(traj.states.T, np.column_stack([traj.throttle, traj.surfaces]).T)).T
+    s = traj.states
+    vt, a, b = s[:, X.VT], s[:, X.ALPHA], s[:, X.BETA]
+    w_dot = (
+        xd[:, X.VT] * np.sin(a) * np.cos(b)
+        + vt * np.cos(a) * np.cos(b) * xd[:, X.ALPHA]
+        - vt * np.sin(a) * np.sin(b) * xd[:, X.BETA]
+    )
+    uu, vv, g = vt * np.cos(a) * np.cos(b), vt * np.sin(b), truth.params.g_ft_s2
+    a_z = w_dot - s[:, X.Q] * uu + s[:, X.P] * vv - g * np.cos(s[:, X.THETA]) * np.cos(s[:, X.PHI])
+    kin = -(a_z - 15.0 * xd[:, X.Q]) / g - 1.0
+    nz = traj.diagnostics["nz_g"]
+    # the recorded diagnostic belongs to the first RK4 stage of each step, at the sample
+    assert np.ptp(nz) > 4.0  # the pull reaches about 5 g
+    np.testing.assert_allclose(nz[:-1], kin[:-1], atol=1e-6)
+
+
+# ----------------------------------------------------------------------------- reproduction
+def test_the_published_scenario_is_reproduced(capsys):
+    """``flightctl simulate --scenario aerobench-gcas``: the lowest altitude and its time, and
+    the roll -> pull and pull -> standby times, against the published table-model result."""
+    assert main(["simulate", "--scenario", "aerobench-gcas", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["controller"] == "gcas" and not s["diverged"]
+    assert s["min_altitude_ft"] == pytest.approx(PUBLISHED["min_altitude_ft"], abs=TOL_ALT_FT)
+    assert s["min_altitude_s"] == pytest.approx(PUBLISHED["min_altitude_time_s"], abs=TOL_T_S)
+    changes = [(c["before"], c["after"], c["time_s"]) for c in s["mode_changes"]]
+    assert [c[:2] for c in changes] == [("roll", "pull"), ("pull", "standby")]
+    assert changes[0][2] == pytest.approx(PUBLISHED["roll_to_pull_s"], abs=TOL_T_S)
+    assert changes[1][2] == pytest.approx(PUBLISHED["pull_to_standby_s"], abs=TOL_T_S)
+    assert s["envelope"]["passed"]
+
+
+def test_the_exact_clock_ends_the_published_pull_at_3_10_s():
+    sc = scenario("aerobench-gcas")
+    cfg = _gcas_loop(inner="lqr", initial_mode="roll", clock="exact")
+    traj = simulate(cfg, sc)
+    changes = mode_changes(traj, cfg.controller)
+    assert changes[1].time_s == pytest.approx(3.1, abs=1e-9)
+
+
+def test_the_step_may_be_finer_than_the_instants():
+    """1/300-s steps (ten per instant): the same modes at the same instants and the lowest
+    altitude within 0.001 ft of the 1/30-s run (RK4 converged at the benchmark's step)."""
+    sc = scenario("aerobench-gcas")
+    coarse = simulate(loop_config(sc.loop), sc)
+    fine_cfg = replace(loop_config(sc.loop), dt_s=1 / 300)
+    fine = simulate(fine_cfg, sc)
+    assert [c[1:] for c in mode_changes(fine, fine_cfg.controller)] == [
+        c[1:] for c in mode_changes(coarse, fine_cfg.controller)
+    ]
+    assert [c.time_s for c in mode_changes(fine, fine_cfg.controller)] == pytest.approx(
+        [c.time_s for c in mode_changes(coarse, fine_cfg.controller)], abs=1e-9
+    )
+    assert np.min(fine.states[::10, X.ALT]) == pytest.approx(
+        np.min(coarse.states[:, X.ALT]), abs=1e-3
+    )
+
+
+def test_gcas_options_and_refusals():
+    assert make("gcas").inner == "lqr" and make("gcas").commands_throttle
+    with pytest.raises(ValueError, match="cannot be gcas"):
+        make("gcas", inner="gcas")
+    with pytest.raises(ValueError, match="unknown controller"):
+        make("gcas", inner="lqg")
+    with pytest.raises(ValueError, match="speed mode 'controller'"):
+        ClosedLoopConfig(controller=make("backstepping"), speed_mode="controller")
+    assert make("gcas", inner="indi").requires_actuators
+    assert "lyapunov_v1" in make("gcas", inner="backstepping").diagnostic_names
