@@ -18,7 +18,7 @@ from flightctl.control import aerobench_lqr as L
 from flightctl.control import gcas as G
 from flightctl.control.registry import make
 from flightctl.data import load
-from flightctl.metrics.modes import mode_changes, mode_history
+from flightctl.metrics.modes import mode_changes
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
 from flightctl.model.state import NX, X

@@ -58,7 +58,9 @@ class Counter:
 class Problem:
     """The runs of a ``FalsifySpec`` (module docstring)."""
 
-    def __init__(self, spec: FalsifySpec, compiled: bool = True):
+    def __init__(
+        self, spec: FalsifySpec, compiled: bool = True, gradient_compiled: bool | None = None
+    ):
         base = scenario(spec.scenario)
         if base.loop is None:
             raise ValueError(
@@ -93,6 +95,7 @@ class Problem:
         self.high = np.array([hi for _, _, hi in spec.ranges])
         self._fixed = dict(spec.fixed)
         self.compiled = compiled
+        self.gradient_compiled = compiled if gradient_compiled is None else gradient_compiled
         self._run, _ = run_function(self.cfg, template.steps, compiled)
         self._buffer = None
         self._params = template.params.vector()
@@ -193,7 +196,7 @@ class Problem:
         robustness here is the compiled function's: equal to ``robustness_many``'s up to the
         rounding of a differently generated function)."""
         fun, _ = robustness_function(
-            self.cfg, self.template.steps, self.spec.requirement, self.compiled
+            self.cfg, self.template.steps, self.spec.requirement, self.gradient_compiled
         )
         setup = self.setup_at(u)
         value, _, jz = call_numpy(fun, (setup.z0, self._inputs, self._params))

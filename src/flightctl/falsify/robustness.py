@@ -30,13 +30,17 @@ import casadi as ca
 from flightctl.metrics.envelope import AEROBENCH, WIDTHS, run_truth, signals_expr
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import ClosedLoopConfig, Layout, nominal_plant_params
-from flightctl.sim.compile import CompileInfo, compile_cached
+from flightctl.sim.compile import DEFAULT_FLAGS, CompileInfo, compile_cached
 from flightctl.sim.scenario import Requirement
 from flightctl.sim.sensitivity import adjoint_run
 from flightctl.units import DEG_PER_RAD as DEG
 
 _START = 1e300
 """the running minimum before the first sample (larger than any margin)"""
+FLAGS = tuple("-O1" if f == "-O3" else f for f in DEFAULT_FLAGS)
+"""the run's flags at -O1: the adjoint of the table-aero step is 1 MB of C, which gcc -O3 took
+117 s to compile on the loaded 2-core machine and -O1 56 s; a falsification evaluates the
+gradient tens of times, where the optimiser's gain is not worth a minute"""
 
 
 def margin_expr(cfg: ClosedLoopConfig, requirement: Requirement, z, surfaces):
@@ -102,7 +106,7 @@ def robustness_function(
 
     if compiled:
         description = f"{structure!r}|steps={int(steps)}|{requirement!r}|robustness-v1"
-        fun, info = compile_cached("falsify_robustness", description, build)
+        fun, info = compile_cached("falsify_robustness", description, build, FLAGS)
     else:
         fun, info = build(), CompileInfo("vm", False)
     _FUNCTIONS[key] = (fun, info)

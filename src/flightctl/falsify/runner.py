@@ -56,14 +56,20 @@ def landscape(problem: Problem, center, axes: tuple[str, str], points: int) -> d
 
 
 def falsify(
-    spec: FalsifySpec, out: str | Path | None = None, compiled: bool = True, progress=None
+    spec: FalsifySpec,
+    out: str | Path | None = None,
+    compiled: bool = True,
+    progress=None,
+    gradient_compiled: bool | None = None,
 ) -> dict:
     """Run ``spec``'s methods, find the best point, replay it and write the folder ``out``
-    (module docstring); returns the summary (``falsify.json``'s content)."""
+    (module docstring); returns the summary (``falsify.json``'s content). ``compiled``: the
+    runs as C (else CasADi's virtual machine); ``gradient_compiled``: the robustness gradient
+    too (default: as the runs; its C takes a minute or two to build once, then is cached)."""
     say = progress or (lambda msg: None)
     t_start = time.perf_counter()
     say("building the runs")
-    problem = Problem(spec, compiled)
+    problem = Problem(spec, compiled, gradient_compiled)
     warm = problem.warm_up()
     results = []
     for name in spec.methods:
@@ -138,7 +144,11 @@ def _write(out: Path, spec, summary: dict, sc, traj, land, stem: str) -> None:
     if land is not None:
         x, y, rho = land["x"], land["y"], np.asarray(land["robustness"])
         rows = [f"{land['axes'][0]},{land['axes'][1]},robustness"]
-        rows += [f"{x[c]!r},{y[r]!r},{rho[r, c]!r}" for r in range(len(y)) for c in range(len(x))]
+        rows += [
+            f"{float(x[c])!r},{float(y[r])!r},{float(rho[r, c])!r}"
+            for r in range(len(y))
+            for c in range(len(x))
+        ]
         write_atomic(out / "landscape.csv", "\n".join(rows) + "\n")
         bp = summary["best_point"]
         ax = plot_landscape(
