@@ -1,6 +1,6 @@
 """The controller interface is real: a controller written here, outside the library, flies."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -152,3 +152,43 @@ def test_a_law_on_the_contexts_model_flies_with_the_modeling_error():
         duration_s=DURATION_S,
     )
     np.testing.assert_allclose(erroneous.states, library.states, rtol=1e-12, atol=1e-12)
+
+
+class CountingThrottle(Controller):
+    """A law with a discrete update (it counts the steps in its first state and holds the
+    step's surfaces) and a throttle of its own: the two interface hooks of issue 21."""
+
+    name = "test-counting-throttle"
+    commands_throttle = True
+    gains: RateGains = field(default_factory=RateGains)
+
+    def state_size(self) -> int:
+        return 2  # [steps so far, a continuous integrator of 1]
+
+    def discrete_update(self, ctx, state, gains, step_s):
+        return ca.vertcat(state[0] + 1.0, state[1])
+
+    def law(self, ctx: ControlContext, state, gains) -> ControlOutput:
+        return ControlOutput(
+            u=ca.vertcat(-0.05, 0.0, 0.0),
+            throttle=0.2 + 0.01 * state[0],
+            state_rate=ca.vertcat(0.0, 1.0),
+        )
+
+
+def test_discrete_update_and_controller_throttle():
+    dt = 0.01
+    cfg = ClosedLoopConfig(controller=CountingThrottle(), speed_mode="controller",
+                           control_mode="continuous", dt_s=dt)  # fmt: skip
+    traj = simulate(cfg, duration_s=0.5)
+    n = len(traj.time_s)
+    # the update runs before each step's stages: the state after step k has counted k + 1
+    np.testing.assert_array_equal(traj.controller_state[:, 0], np.arange(n))
+    # the continuous entry is integrated by RK4 as before (exactly: its rate is 1)
+    np.testing.assert_allclose(traj.controller_state[:, 1], traj.time_s, atol=1e-12)
+    # the throttle of step k is the law's, with the counted state of that step (k + 1)
+    np.testing.assert_allclose(traj.throttle[:-1], 0.2 + 0.01 * (np.arange(n - 1) + 1))
+    fixed = simulate(replace(cfg, speed_mode="fixed_throttle"), duration_s=0.5)
+    assert np.ptp(fixed.throttle) == 0.0  # under another speed mode the loop's throttle
+    sampled = simulate(replace(cfg, control_mode="sampled"), duration_s=0.5)
+    np.testing.assert_array_equal(sampled.controller_state[:, 0], np.arange(n))
