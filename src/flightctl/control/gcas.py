@@ -40,9 +40,9 @@ The inner loop (``inner``):
   (the current bank in standby), zero sideslip, and the alpha at which the controller's model
   gives Nz_ref at the current state (Newton's method on Nz(alpha) from the current alpha, two
   iterations, within the model's alpha range). The commands pass through a third-order command
-  filter (the loop's form, state in this controller) that gives the attitude controller its
-  reference and two derivatives. The inner controller flies with its default options and the
-  run's gains.
+  filter (the loop's form with zeta 1, state in this controller, bandwidth
+  ``filter_omega_rps``) that gives the attitude controller its reference and two
+  derivatives. The inner controller flies with its default options and the run's gains.
 
 Either way the autopilot owns the throttle (``commands_throttle``): the LQR operating point's
 0.1395 plus the automaton's throttle command, zero in every mode (fly it with speed mode
@@ -74,7 +74,7 @@ from flightctl.control.command_filter import CommandFilter
 from flightctl.control.gains import GainSet
 from flightctl.control.registry import controller_class
 from flightctl.data import load
-from flightctl.model.state import X
+from flightctl.model.state import NX, X
 from flightctl.options import Option
 from flightctl.units import deg2rad
 
@@ -190,17 +190,17 @@ def alpha_for_nz(ctx: ControlContext, nz_g):
     """The alpha at which the controller's model gives the normal load factor ``nz_g`` (zero in
     1-g flight, at the c.g.) at the state of ``ctx`` with its surfaces: Newton's method from the
     current alpha (``NEWTON_STEPS``), within the model's alpha range."""
-    a = ca.SX.sym("alpha")
-    x = ca.vertcat(ctx.x[: X.ALPHA], a, ctx.x[X.ALPHA + 1 :])
-    u4 = ca.vertcat(0.0, ctx.u_prev[0], ctx.u_prev[1], ctx.u_prev[2])
+    a, xs, us, target = ca.SX.sym("alpha"), ca.SX.sym("x", NX), ca.SX.sym("u", 3), ca.SX.sym("nz")
+    x = ca.vertcat(xs[: X.ALPHA], a, xs[X.ALPHA + 1 :])
+    u4 = ca.vertcat(0.0, us[0], us[1], us[2])
     p = ctx.model.params
     co = ctx.model.coefficients(x, u4)
     qs = ctx.model.air_data(x[X.VT], x[X.ALT]).qbar * p.s_ft2
     n = -qs * co.cz / (p.mass_slug * p.g_ft_s2) - 1.0
-    step = ca.Function("nz_newton", [a, ctx.x, ctx.u_prev], [a - (n - nz_g) / ca.jacobian(n, a)])
+    step = ca.Function("nz_newton", [a, xs, us, target], [a - (n - target) / ca.jacobian(n, a)])
     alpha = ctx.x[X.ALPHA]
     for _ in range(NEWTON_STEPS):
-        alpha = step(alpha, ctx.x, ctx.u_prev)
+        alpha = step(alpha, ctx.x, ctx.u_prev, nz_g)
     lo, hi = ctx.model.aero.alpha_range_rad
     return ca.fmin(ca.fmax(alpha, lo), hi)
 
@@ -229,6 +229,9 @@ class Gcas(Controller):
     """where Nz and Ny are taken, ahead of the c.g. [ft] (AeroBench: 15, the pilot station)"""
     roll_rate_angle: RollRateAngle = RollRateAngle.PERTURBATION
     """the LQR's roll-rate angle (AeroBench: the perturbation alpha - alpha_eq)"""
+    filter_omega_rps: float = CommandFilter().omega_rps
+    """attitude inner loops: the bandwidth of the attitude commands' filter [rad/s] (default:
+    the loop's command filter's, the paper's k1)"""
     gains: GainSet = None
     """the inner loop's gains (default: its defaults)"""
 
@@ -276,7 +279,7 @@ class Gcas(Controller):
         )
 
     def _filter(self) -> CommandFilter:
-        return CommandFilter()
+        return CommandFilter(omega_rps=self.filter_omega_rps)
 
     def state_size(self) -> int:
         inner = self.inner_controller
