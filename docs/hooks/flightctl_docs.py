@@ -48,9 +48,17 @@ def unit_of(name: str) -> str:
 def _key_tables() -> dict:
     from flightctl.campaigns import distributions, sensor_spec
     from flightctl.campaigns import spec as campaign
+    from flightctl.falsify import spec as falsify
     from flightctl.league import spec as league
+    from flightctl.sim import scenario
 
     return {
+        "scenario.loop": (scenario.LOOP_KEYS, "[scenario.loop]"),
+        "scenario.requirement": (scenario.REQUIREMENT_KEYS, "[scenario.requirement]"),
+        "falsify.top": (falsify.TOP_KEYS, "the tables of a falsify spec"),
+        "falsify.falsify": (falsify.FALSIFY_KEYS, "[falsify]"),
+        "falsify.gradient": (falsify.GRADIENT_KEYS, "[gradient]"),
+        "falsify.landscape": (falsify.LANDSCAPE_KEYS, "[landscape]"),
         "campaign.top": (campaign.TOP_KEYS, "the tables of a campaign spec"),
         "campaign.campaign": (campaign.CAMPAIGN_KEYS, "[campaign]"),
         "campaign.scenario": (campaign.SCENARIO_KEYS, "[scenario]"),

@@ -315,49 +315,44 @@ LOOP_DEFAULTS = {
 else these"""
 
 
-def _resolve_loop(args, loop) -> dict:
-    """Fill simulate's loop flags left out from the scenario's loop (``loop``, a ``LoopSpec``
-    or None) or ``LOOP_DEFAULTS``; the loop's further settings (model aero, atmosphere, its
-    controller's options and its gains) as a dict."""
+def _resolve_loop(args, loop):
+    """The loop to fly (a ``LoopSpec``): simulate's loop flags, each left out taken from the
+    scenario's loop ``loop`` (None: ``LOOP_DEFAULTS``); that loop's controller options and
+    gains apply when the controller is the scenario's."""
+    from flightctl.sim.scenario import LoopSpec
+
     for name, default in LOOP_DEFAULTS.items():
         if getattr(args, name) is None:
             setattr(args, name, getattr(loop, name) if loop is not None else default)
-    if loop is None:
-        return {"model_aero": "morelli", "atmosphere": "us76", "options": {}, "gains": {}}
-    same = args.controller == loop.controller
-    return {
-        "model_aero": loop.model_aero,
-        "atmosphere": loop.atmosphere,
-        "options": dict(loop.options) if same else {},
-        "gains": dict(loop.gains) if same else {},
-    }
+    same = loop is not None and args.controller == loop.controller
+    return LoopSpec(
+        controller=args.controller,
+        options=loop.options if same else (),
+        gains=loop.gains if same else (),
+        plant_aero=args.plant_aero,
+        model_aero=loop.model_aero if loop is not None else "morelli",
+        atmosphere=loop.atmosphere if loop is not None else "us76",
+        actuators=bool(args.actuators),
+        speed_mode=args.speed_mode,
+        control_mode=args.control_mode,
+        dt_s=args.dt_s,
+    )
 
 
-def _config_from_args(args, loop: dict):
+def _config_from_args(args, loop):
+    from dataclasses import replace
+
     from flightctl.control.gain_file import read_gains
-    from flightctl.control.registry import make
-    from flightctl.model.actuators import Actuators
-    from flightctl.model.aero import aero_model
-    from flightctl.model.atmosphere import ATMOSPHERES
-    from flightctl.sim.closed_loop import ClosedLoopConfig
+    from flightctl.sim.simulate import loop_config
 
     sensors, levels = _sensors(args)
-    options = {**loop["options"], **_controller_options(args)}
-    cfg = ClosedLoopConfig(
-        controller=make(args.controller, **options),
-        plant_aero=aero_model(args.plant_aero),
-        model_aero=aero_model(loop["model_aero"]),
-        atmosphere=ATMOSPHERES[loop["atmosphere"]],
-        actuators=Actuators() if args.actuators else None,
-        speed_mode=args.speed_mode,
-        dt_s=args.dt_s,
-        control_mode=args.control_mode,
+    options = {**dict(loop.options), **_controller_options(args)}
+    cfg = replace(
+        loop_config(replace(loop, options=tuple(options.items()))),
         control_period_steps=_control_period(args),
         sensors=sensors,
         **({"sensor_levels": levels} if levels is not None else {}),
     )
-    if loop["gains"]:
-        cfg = cfg.with_gains(loop["gains"])
     if args.gains is None:
         return cfg
     file = read_gains(args.gains)

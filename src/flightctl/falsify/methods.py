@@ -14,14 +14,19 @@ rho <= 0:
 * ``gradient``: descents on rho with its exact gradient (the compiled run's adjoint,
   ``flightctl.falsify.robustness``), restarted from the best of a few Sobol' samples. A step
   goes towards the linear model's zero, u - 1.1 rho g / |g|^2 (at most half the box), projected
-  onto the box, and is accepted only if rho decreases there; otherwise it is halved (up to
-  ``LINE_SEARCH_HALVINGS`` times). That is how the piecewise smoothness is handled: the
-  gradient is exact inside a region where the mode sequence, the clipped surfaces and the
-  lowest sample do not change, the robustness itself decides every step, so a jump across a
-  mode switch (a pull that starts an instant later) is never taken on trust, and a descent
-  that cannot decrease rho any more (a border, a local minimum) ends and the next restart
-  begins. Each evaluation (the run and its adjoint) counts as one simulation; the seconds say
-  what the adjoint costs.
+  onto the box (the components that push against a bound dropped), and is accepted only if
+  rho decreases there; otherwise it is halved (up to ``LINE_SEARCH_HALVINGS`` times). That is
+  how the piecewise smoothness is handled. The gradient is exact inside a region where the
+  mode sequence, the clipped surfaces and the lowest sample do not change, and the robustness
+  itself decides every step, so a jump across a mode switch is never taken on trust. The
+  jumps matter: on the ARCH-COMP box the roll ends one 1/30-s instant later as the bank grows,
+  the pull starts later and rho drops by about 20 ft, while inside each region more bank
+  *raises* rho a little, so the local slope points away from the violations (a sawtooth).
+  When the line search fails the descent therefore probes each coordinate a step of
+  ``PROBE_STEPS`` of the box either way (across the jumps) and goes on from the first point
+  that lowers rho; when none does, the descent ends and the next restart begins. Each
+  evaluation (the run and its adjoint) counts as one simulation; the seconds say what the
+  adjoint costs.
 """
 
 from __future__ import annotations
@@ -42,6 +47,9 @@ OVERSHOOT = 1.1
 """the gradient step aims 10 % past the linear model's zero crossing"""
 MAX_STEP = 0.5
 """longest gradient step, in units of the box"""
+PROBE_STEPS = (0.05, 0.2)
+"""the steps (in units of the box) tried along each coordinate when the gradient's line
+search fails: long enough to cross a jump of the robustness"""
 CONFIDENCE = 0.95
 """of the Clopper-Pearson bound (one-sided)"""
 
@@ -186,6 +194,29 @@ def differential_evolution(tracker: Tracker, d: int, seed: int) -> None:
         )
 
 
+def _free(g: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The gradient without the components that push against a bound of the box."""
+    g = g.copy()
+    g[((u <= 0.0) & (g > 0.0)) | ((u >= 1.0) & (g < 0.0))] = 0.0
+    return g
+
+
+def _probe(tracker: Tracker, u, rho):
+    """A step across a jump: each coordinate moved by ``PROBE_STEPS`` of the box either way,
+    the first that lowers rho taken (rho, its gradient and the point), or None."""
+    for size in PROBE_STEPS:
+        for i in range(len(u)):
+            for sign in (1.0, -1.0):
+                trial = u.copy()
+                trial[i] = min(1.0, max(0.0, trial[i] + sign * size))
+                if trial[i] == u[i]:
+                    continue
+                rho_t, g_t = tracker.gradient(trial)
+                if math.isfinite(rho_t) and rho_t < rho:
+                    return trial, rho_t, g_t
+    return None
+
+
 def gradient(tracker: Tracker, d: int, seed: int, starts: int, restarts: int, iterations: int):
     seeds = _sobol(d, starts, seed + 1)
     values = [tracker.value(u) for u in seeds]
@@ -194,24 +225,30 @@ def gradient(tracker: Tracker, d: int, seed: int, starts: int, restarts: int, it
         u = seeds[i]
         rho, g = tracker.gradient(u)
         for _ in range(iterations):
-            norm2 = float(g @ g)
-            if not (math.isfinite(rho) and norm2 > 0):
+            if not math.isfinite(rho) or rho <= 0.0:  # (stop_at_violation is off)
                 break
-            step = OVERSHOOT * max(rho, 0.0) / norm2 * g
-            length = math.sqrt(float(step @ step))
-            if length > MAX_STEP:
-                step *= MAX_STEP / length
-            if length == 0.0:  # rho <= 0: nothing to descend (stop_at_violation is off)
-                break
-            for _ in range(LINE_SEARCH_HALVINGS):
-                trial = np.clip(u - step, 0.0, 1.0)
-                rho_t, g_t = tracker.gradient(trial)
-                if math.isfinite(rho_t) and rho_t < rho:
-                    u, rho, g = trial, rho_t, g_t
+            gf = _free(g, u)
+            norm2 = float(gf @ gf)
+            accepted = False
+            if norm2 > 0.0:
+                step = OVERSHOOT * rho / norm2 * gf
+                length = math.sqrt(float(step @ step))
+                if length > MAX_STEP:
+                    step *= MAX_STEP / length
+                for _ in range(LINE_SEARCH_HALVINGS):
+                    trial = np.clip(u - step, 0.0, 1.0)
+                    rho_t, g_t = tracker.gradient(trial)
+                    if math.isfinite(rho_t) and rho_t < rho:
+                        u, rho, g, accepted = trial, rho_t, g_t, True
+                        break
+                    step = step / 2
+            if not accepted:
+                # the local slope led nowhere: a mode switch's jump (or a bound) is in the
+                # way; step across it, or end this descent
+                found = _probe(tracker, u, rho)
+                if found is None:
                     break
-                step = step / 2
-            else:
-                break
+                u, rho, g = found
 
 
 def run_method(name: str, problem: Problem, spec) -> MethodResult:
