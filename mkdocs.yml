@@ -80,6 +80,7 @@ nav:
       - Interactive reports: howto/interactive-reports.md
       - The controller league: howto/league.md
       - Gain tuning: howto/tuning.md
+      - Falsification (falsify): howto/falsify.md
   - Reference:
       - API:
           - reference/api/index.md
@@ -112,3 +113,4 @@ nav:
       - The Table-1 campaign: results/campaigns.md
       - The default league: results/league.md
       - Performance: results/performance.md
+      - AeroBench's GCAS and its falsification: results/aerobench-gcas.md

@@ -7,8 +7,9 @@ rho <= 0:
 * ``uniform``: independent uniform samples (NumPy's generator, seeded): the only method whose
   samples support a probability statement (``clopper_pearson_upper``).
 * ``sobol``: a scrambled Sobol' sequence (SciPy's ``qmc.Sobol``), the box covered evenly.
-* ``nelder-mead``: SciPy's Nelder-Mead with the box as bounds, from the centre with a simplex
-  a quarter of the box wide: a black-box local optimiser.
+* ``nelder-mead``: SciPy's Nelder-Mead with the box as bounds, from a random point of the
+  box's middle half (seeded) with a simplex a quarter of the box wide, restarted from random
+  points when it converges: a black-box local optimiser.
 * ``differential-evolution``: SciPy's differential evolution on the box (no polishing): a
   black-box global optimiser.
 * ``gradient``: descents on rho with its exact gradient (the compiled run's adjoint,
@@ -165,8 +166,9 @@ def sobol(tracker: Tracker, d: int, seed: int) -> None:
 
 
 def nelder_mead(tracker: Tracker, d: int, seed: int) -> None:
-    center = np.full(d, 0.5)
-    simplex = np.vstack([center, center + 0.25 * np.eye(d)])
+    rng = np.random.default_rng(seed)
+    start = 0.25 + 0.5 * rng.random(d)  # inside the box's middle half: the simplex fits
+    simplex = np.vstack([start, start + 0.25 * np.eye(d)])
     while True:  # restarted from a random point when it converges within the budget
         optimize.minimize(
             _objective(tracker),
@@ -176,7 +178,7 @@ def nelder_mead(tracker: Tracker, d: int, seed: int) -> None:
             options={"initial_simplex": simplex, "maxfev": tracker.budget, "xatol": 1e-4,
                      "fatol": 1e-3},
         )  # fmt: skip
-        start = np.random.default_rng(seed + tracker.result.counter.simulations).random(d)
+        start = rng.random(d)
         simplex = np.vstack([start, np.clip(start + 0.25 * np.eye(d), 0.0, 1.0)])
 
 

@@ -257,6 +257,8 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> FalsifySpec:
 
 
 def from_text(text: str, source: str = "spec", base_dir: Path | None = None) -> FalsifySpec:
+    """A spec from TOML text (``source`` names it in errors; relative scenario paths are
+    relative to ``base_dir``)."""
     return from_dict(parse_toml(text, source), base_dir)
 
 
