@@ -37,13 +37,17 @@ def test_its_derived_functions_are_the_exact_ones_scaled():
     """component_function differentiates the wrapper's *totals* (the generic path): it must
     give back (1 + e_j) C_j for the moments and C_j for the forces, at every (alpha, beta)."""
     exact = component_function(MorelliAero(), PAR.b_ft, PAR.cbar_ft, PAR.xcg)
-    derived = component_function(ScaledMomentsAero(MorelliAero(), E), PAR.b_ft, PAR.cbar_ft, PAR.xcg)
+    derived = component_function(
+        ScaledMomentsAero(MorelliAero(), E), PAR.b_ft, PAR.cbar_ft, PAR.xcg
+    )
     for a in np.radians([-8.0, 0.0, 7.5, 21.0, 40.0]):
         for b in np.radians([-20.0, 0.0, 11.0]):
             want = exact.call({"alpha": a, "beta": b})
             got = derived.call({"alpha": a, "beta": b})
             for j, m in enumerate(MOMENT_COEFFICIENTS):
-                assert float(got[m]) == pytest.approx((1 + E[j]) * float(want[m]), rel=1e-12, abs=1e-15), m
+                assert float(got[m]) == pytest.approx(
+                    (1 + E[j]) * float(want[m]), rel=1e-12, abs=1e-15
+                ), m
             for f in FORCE_COEFFICIENTS:
                 assert float(got[f]) == float(want[f]), f
 
@@ -55,7 +59,9 @@ def test_its_split_is_the_split_with_the_factors_bit_for_bit():
     got = split_terms(with_moment_error(plant, E), x, thrust)
     want = split_terms(plant, x, thrust, E)
     for f in fields(got):
-        np.testing.assert_array_equal(np.asarray(getattr(got, f.name)), np.asarray(getattr(want, f.name)), f.name)
+        np.testing.assert_array_equal(
+            np.asarray(getattr(got, f.name)), np.asarray(getattr(want, f.name)), f.name
+        )
 
 
 def test_its_state_derivative_has_the_error_in_the_moments_only():
@@ -79,7 +85,9 @@ def test_pitch_moment_is_recomposed_from_its_scaled_components():
     args = (a, b, p, q, r, vt, de, da, dr, PAR.xcg, PAR.b_ft, PAR.cbar_ft)
     exact = MorelliAero().coefficients(*args)
     hat = ScaledMomentsAero(MorelliAero(), tuple(e)).coefficients(*args)
-    k = component_function(MorelliAero(), PAR.b_ft, PAR.cbar_ft, PAR.xcg).call({"alpha": a, "beta": b})
+    k = component_function(MorelliAero(), PAR.b_ft, PAR.cbar_ft, PAR.xcg).call(
+        {"alpha": a, "beta": b}
+    )
     qhat = PAR.cbar_ft * q / (2 * vt)
     want = 0.3 * float(k["Cm"]) - 0.2 * float(k["Cmq"]) * qhat + 0.25 * float(k["Cmde"]) * de
     assert float(hat.cm) - float(exact.cm) == pytest.approx(want, rel=1e-10)

@@ -27,7 +27,7 @@ from flightctl.sim.simulate import simulate
 DURATION_S = 1.5
 """long enough for the rate term to matter (the paper's commands start at once)"""
 
-LAW = '''
+LAW = """
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -52,7 +52,7 @@ class UserLaw(Controller):
         x2d = solve3(sp.g1, -gains.k1 * (x1 - ctx.ref.x1d) - sp.f1 - sp.f1g + ctx.ref.x1d_dot)
         nu = -RATE * gains.k2 * (x2 - x2d) - sp.f2 - sp.f2a @ x2
         return ControlOutput(u=solve3(sp.g2, nu))
-'''
+"""
 """a controller module of the user's; RATE is replaced by the rate term's multiplier"""
 
 FLY = """

@@ -24,10 +24,10 @@ rho <= 0:
   the pull starts later and rho drops by about 20 ft, while inside each region more bank
   *raises* rho a little, so the local slope points away from the violations (a sawtooth).
   When the line search fails the descent therefore probes each coordinate a step of
-  ``PROBE_STEPS`` of the box either way (across the jumps) and goes on from the first point
-  that lowers rho; when none does, the descent ends and the next restart begins. Each
-  evaluation (the run and its adjoint) counts as one simulation; the seconds say what the
-  adjoint costs.
+  ``PROBE_STEPS`` of the box either way (across the jumps), repeats the first move that lowers
+  rho, twice as long each time, while it keeps lowering it, and goes on from there; when none
+  does, the descent ends and the next restart begins. Each evaluation (the run and its
+  adjoint) counts as one simulation; the seconds say what the adjoint costs.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from scipy.stats import beta, qmc
 
 from flightctl.falsify.problem import Counter, Problem
 
-LINE_SEARCH_HALVINGS = 8
+LINE_SEARCH_HALVINGS = 4
 """how often a rejected gradient step is halved before the descent ends"""
 OVERSHOOT = 1.1
 """the gradient step aims 10 % past the linear model's zero crossing"""
@@ -204,18 +204,24 @@ def _free(g: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 def _probe(tracker: Tracker, u, rho):
-    """A step across a jump: each coordinate moved by ``PROBE_STEPS`` of the box either way,
-    the first that lowers rho taken (rho, its gradient and the point), or None."""
+    """Steps across the jumps: each coordinate moved by ``PROBE_STEPS`` of the box either way;
+    the first move that lowers rho is repeated, twice as long each time, while it keeps
+    lowering it. The last point, its rho and gradient, or None."""
     for size in PROBE_STEPS:
         for i in range(len(u)):
             for sign in (1.0, -1.0):
-                trial = u.copy()
-                trial[i] = min(1.0, max(0.0, trial[i] + sign * size))
-                if trial[i] == u[i]:
-                    continue
-                rho_t, g_t = tracker.gradient(trial)
-                if math.isfinite(rho_t) and rho_t < rho:
-                    return trial, rho_t, g_t
+                found, step = None, size
+                while True:
+                    trial = u.copy()
+                    trial[i] = min(1.0, max(0.0, trial[i] + sign * step))
+                    if trial[i] == u[i]:
+                        break
+                    rho_t, g_t = tracker.gradient(trial)
+                    if not (math.isfinite(rho_t) and rho_t < rho):
+                        break
+                    u, rho, found, step = trial, rho_t, (trial, rho_t, g_t), 2 * step
+                if found is not None:
+                    return found
     return None
 
 

@@ -55,6 +55,7 @@ def forget_compiled() -> None:
     for m in _MEMOS:
         m.clear()
 
+
 DEFAULT_FLAGS = (
     "-O3",
     "-ffp-contract=off",

@@ -146,8 +146,10 @@ def _read_trim(path) -> TrimPoint | None:
         except (OSError, ValueError, KeyError, TypeError):
             why = "not a trim record"
         else:
-            if point.state.shape == (NX,) and point.input.shape == (NU,) and all(
-                np.all(np.isfinite(a)) for a in point
+            if (
+                point.state.shape == (NX,)
+                and point.input.shape == (NU,)
+                and all(np.all(np.isfinite(a)) for a in point)
             ):
                 return point
             why = "not a finite trim state and input"
