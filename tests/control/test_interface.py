@@ -154,6 +154,7 @@ def test_a_law_on_the_contexts_model_flies_with_the_modeling_error():
     np.testing.assert_allclose(erroneous.states, library.states, rtol=1e-12, atol=1e-12)
 
 
+@dataclass(frozen=True)
 class CountingThrottle(Controller):
     """A law with a discrete update (it counts the steps in its first state and holds the
     step's surfaces) and a throttle of its own: the two interface hooks of issue 21."""
