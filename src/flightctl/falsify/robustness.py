@@ -29,8 +29,8 @@ import casadi as ca
 
 from flightctl.metrics.envelope import AEROBENCH, WIDTHS, run_truth, signals_expr
 from flightctl.model.state import X
-from flightctl.sim.closed_loop import ClosedLoopConfig, Layout, nominal_plant_params
-from flightctl.sim.compile import DEFAULT_FLAGS, CompileInfo, compile_cached
+from flightctl.sim.closed_loop import ClosedLoopConfig, Layout, build_step, nominal_plant_params
+from flightctl.sim.compile import DEFAULT_FLAGS, CompileInfo, compile_cached, memo
 from flightctl.sim.scenario import Requirement
 from flightctl.sim.sensitivity import adjoint_run
 from flightctl.units import DEG_PER_RAD as DEG
@@ -87,7 +87,7 @@ def build_robustness(cfg: ClosedLoopConfig, steps: int, requirement: Requirement
     return adjoint_run(cfg, steps, accumulate, [_START], final, [0], "falsify_robustness")
 
 
-_FUNCTIONS: dict = {}
+_FUNCTIONS: dict = memo()
 
 
 def robustness_function(
@@ -106,7 +106,14 @@ def robustness_function(
 
     if compiled:
         description = f"{structure!r}|steps={int(steps)}|{requirement!r}|robustness-v1"
-        fun, info = compile_cached("falsify_robustness", description, build, FLAGS)
+        fun, info = compile_cached(
+            "falsify_robustness",
+            description,
+            build,
+            FLAGS,
+            code_of=structure,
+            graph=lambda: build_step(structure),
+        )
     else:
         fun, info = build(), CompileInfo("vm", False)
     _FUNCTIONS[key] = (fun, info)
