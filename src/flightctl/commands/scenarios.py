@@ -17,7 +17,9 @@ def build(name: str, p) -> None:
     p.description = (
         "List the shipped scenarios (the paper's manoeuvre and the league's library): name, "
         "duration, the flight condition of the file, the command steps and what it is for. "
-        "A league flies each of them from a fresh trim at every point of its condition grid."
+        "A league flies each of them from a fresh trim at every point of its condition grid. "
+        "The benchmark scenarios that fly their own loop from a stated state (AeroBench's "
+        "GCAS) follow; leagues do not fly them."
     )
     p.add_argument("--json", action="store_true", help="machine-readable list on stdout")
     p.set_defaults(handler=_list)
@@ -43,6 +45,25 @@ def _steps(sc) -> list[dict]:
     ]
 
 
+def _benchmarks() -> list[dict]:
+    """The benchmark scenarios: each flies its own loop from a stated state."""
+    from flightctl.sim.scenario import benchmark_scenarios, scenario
+
+    out = []
+    for name, text in benchmark_scenarios().items():
+        sc = scenario(name)
+        out.append(
+            {
+                "name": name,
+                "duration_s": sc.duration_s,
+                "description": _description(text),
+                "initial_state": sc.initial_state.to_dict() if sc.initial_state else None,
+                "loop": sc.loop.to_dict() if sc.loop else None,
+            }
+        )
+    return out
+
+
 def _list(args) -> int:
     from flightctl.sim.scenario import library_scenarios, scenario
 
@@ -59,8 +80,9 @@ def _list(args) -> int:
                 "commands": _steps(sc),
             }
         )
+    benchmarks = _benchmarks()
     if args.json:
-        emit_json({"scenarios": out})
+        emit_json({"scenarios": out, "benchmarks": benchmarks})
         return 0
     for s in out:
         steps = "; ".join(
@@ -74,5 +96,13 @@ def _list(args) -> int:
             f"{s['altitude_ft']:g} ft\n"
             f"  {s['description']}\n"
             f"  commands [deg]: {steps}\n"
+        )
+    for b in benchmarks:
+        loop = b["loop"] or {}
+        sys.stdout.write(
+            f"{b['name']} (benchmark: flies its own loop, {loop.get('controller', '?')} on "
+            f"{loop.get('plant_aero', '?')})\n"
+            f"  {b['duration_s']:g} s from a stated state\n"
+            f"  {b['description']}\n"
         )
     return 0
