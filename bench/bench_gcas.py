@@ -113,12 +113,13 @@ def _case(label, sc, tmax, ab, rounds) -> None:
           f"{'x AeroBench':>13}")  # fmt: skip
     for name, (walls, cpus, _) in rows.items():
         best = min(walls)
+        # the map's work runs on CasADi's threads: this thread's CPU time does not see it
+        cpu = "-" if "map" in name else f"{min(cpus) * 1e3:.3f}"
         print(
             f"  {name:<26}{best * 1e3:9.3f}{statistics.median(walls) * 1e3:11.3f}"
-            f"{min(cpus) * 1e3:9.3f}{1 / best:9.0f}{best_ab / best:13.0f}"
+            f"{cpu:>9}{1 / best:9.0f}{best_ab / best:13.0f}"
         )
-    fastest = min(("flightctl kept buffer", "flightctl thread map x64"),
-                  key=lambda k: min(rows[k][0]))  # fmt: skip
+    fastest = "flightctl kept buffer"
     ratio = best_ab / min(rows[fastest][0])
     med = med_ab / statistics.median(rows[fastest][0])
     cpu = cpu_ab / min(rows[fastest][1])
