@@ -21,12 +21,15 @@ def plot_landscape(
         ax = fig.subplots()
     rho = np.asarray(rho, dtype=float)
     finite = rho[np.isfinite(rho)]
-    span = float(np.max(np.abs(finite))) if finite.size else 1.0
-    mesh = ax.pcolormesh(
-        x, y, rho, shading="nearest", cmap="RdBu", vmin=-span, vmax=span, rasterized=True
-    )
+    both = finite.size and np.min(finite) < 0 < np.max(finite)
+    if both:  # violations and not: a diverging scale centred on the border
+        span = float(np.max(np.abs(finite)))
+        scale = {"cmap": "RdBu", "vmin": -span, "vmax": span}
+    else:  # one side only: the landscape's own range
+        scale = {"cmap": "viridis"}
+    mesh = ax.pcolormesh(x, y, rho, shading="nearest", rasterized=True, **scale)
     ax.figure.colorbar(mesh, ax=ax, label=f"robustness{f' [{unit}]' if unit else ''}")
-    if finite.size and np.min(finite) < 0 < np.max(finite):
+    if both:
         ax.contour(x, y, rho, levels=[0.0], colors="k", linewidths=1.5)
     if best is not None:
         ax.plot(best[0], best[1], "k*", markersize=12, label="best point")
