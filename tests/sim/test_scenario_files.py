@@ -71,3 +71,13 @@ def test_a_negative_speed_in_the_initial_state_is_refused():
     doc["scenario"]["initial_state"]["vt_fps"] = -1.0
     with pytest.raises(ValueError, match="vt_fps = -1 must be positive"):
         scenario_from_dict(doc)
+
+
+def test_a_campaign_refuses_a_scenario_that_flies_its_own_loop(tmp_path):
+    from flightctl.campaigns.spec import example_spec, from_text
+
+    own = tmp_path / "own.toml"
+    own.write_text(tomli_w.dumps(scenario_to_dict(scenario("aerobench-gcas"))))
+    text = example_spec().replace('source = "paper"', f'source = "{own}"')
+    with pytest.raises(ValueError, match="scenario.source must be a scenario without"):
+        from_text(text, "campaign.toml")

@@ -64,6 +64,7 @@ from flightctl.validation import (
     check,
     check_table,
     fail,
+    show,
 )
 
 CONTROL_MODES = ControlMode.names()
@@ -291,7 +292,12 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
         path = Path(source)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
-        load_scenario(path)  # validates the file (one-line ValueError naming it)
+        if load_scenario(path).loop is not None:  # validates the file (one-line errors)
+            fail(
+                "scenario.source",
+                "a scenario without [scenario.loop] (a campaign flies its own controllers)",
+                show(source),
+            )
         source = str(path.resolve())
 
     scalars = []

@@ -315,7 +315,9 @@ def _scenario_source(where: str, name: str, base_dir: Path | None) -> str:
         path = base_dir / path
     if not path.is_file():
         fail(where, "a library scenario or a readable .toml file", f"{show(name)} (no such file)")
-    load_scenario(path)  # one-line ValueError naming the file
+    if load_scenario(path).loop is not None:  # one-line ValueError naming the file
+        fail(where, "a scenario without [scenario.loop] (a league flies its own controllers)",
+             show(name))  # fmt: skip
     return str(path.resolve())
 
 
