@@ -111,8 +111,11 @@ def test_falsify_finds_the_violation_in_the_unsafe_box(tmp_path):
     assert s["clopper_pearson"] is None
     files = {p.name for p in (tmp_path / "out").iterdir()}
     assert {"falsify.json", "counterexample.toml", "counterexample.acmi", "landscape.csv",
-            "landscape.png", "report.md", "spec.toml"} <= files  # fmt: skip
+            "landscape.png", "report.md", "spec.toml", "run.json"} <= files  # fmt: skip
     assert ".flightctl.lock" not in files
+    run = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert run["command"] == "falsify" and run["status"] == "complete"
+    assert set(run["files"]) == files - {"run.json"}
     land = np.loadtxt(tmp_path / "out" / "landscape.csv", delimiter=",", skiprows=1)
     assert land.shape == (25, 3) and land[:, 2].min() < 0 < land[:, 2].max()
 

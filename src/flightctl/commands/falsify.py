@@ -37,8 +37,8 @@ def build(name: str, p) -> None:
         "--out",
         default=None,
         metavar="DIR",
-        help="output folder (new or empty): falsify.json, the scenario file, its ACMI replay, "
-        "landscape.csv/png, report.md",
+        help="output folder (new, empty, or an unfinished falsify run's): falsify.json, the "
+        "scenario file, its ACMI replay, landscape.csv/png, report.md, run.json",
     )
     p.add_argument(
         "--budget", type=int, default=None, help="simulations per method (overrides the spec)"
@@ -65,7 +65,7 @@ def _falsify(args) -> int:
     spec = load_spec_arg(args.spec, "spec", load_spec, "flightctl falsify example", {})
     if args.budget is not None:
         spec = replace(spec, budget=args.budget)
-    check_out_folder(args.out, "--out", new_or_empty=True)
+    check_out_folder(args.out, "--out", command="falsify")
     from flightctl.falsify.runner import falsify
 
     def progress(msg: str) -> None:

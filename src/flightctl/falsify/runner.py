@@ -11,9 +11,10 @@ give the statement they support: with N independent runs of which none failed, t
 probability (under the uniform distribution on the box) is at most p at 95 % confidence, p
 the one-sided Clopper-Pearson bound 1 - 0.05^(1/N).
 
-Output folder (``out``), written atomically under the folder's lock (``FolderLock``):
-``falsify.json`` (everything below), ``spec.toml`` (as run), ``counterexample.toml`` or
-``closest.toml`` with its ``.acmi``, ``landscape.csv``, ``landscape.png`` and ``report.md``.
+Output folder (``out``), held through ``flightctl.io.OutputFolder`` (the lock, the manifest
+``run.json``, atomic writes): ``falsify.json`` (everything below), ``spec.toml`` (as run),
+``counterexample.toml`` or ``closest.toml`` with its ``.acmi``, ``landscape.csv``,
+``landscape.png`` and ``report.md``.
 """
 
 from __future__ import annotations
@@ -29,11 +30,11 @@ import tomli_w
 from flightctl.falsify.methods import CONFIDENCE, clopper_pearson_upper, run_method
 from flightctl.falsify.problem import Problem
 from flightctl.falsify.spec import FalsifySpec
-from flightctl.io import FolderLock, json_safe, write_atomic
+from flightctl.io import OutputFolder, json_safe
 from flightctl.metrics.modes import mode_changes
 from flightctl.plots.landscape import plot_landscape
 from flightctl.plots.response import figure_png
-from flightctl.report.acmi import write_acmi
+from flightctl.report.acmi import acmi_text
 from flightctl.sim.scenario import scenario_to_dict
 
 
@@ -65,7 +66,24 @@ def falsify(
     """Run ``spec``'s methods, find the best point, replay it and write the folder ``out``
     (module docstring); returns the summary (``falsify.json``'s content). ``compiled``: the
     runs as C (else CasADi's virtual machine); ``gradient_compiled``: the robustness gradient
-    too (default: as the runs; its C takes a minute or two to build once, then is cached)."""
+    too (default: as the runs; its C takes a minute or two to build once, then is cached).
+
+    The folder is held for the whole search (``flightctl.io.OutputFolder``: its lock, its
+    manifest ``run.json`` with the command "falsify", every file written atomically and listed
+    first; a search that fails or is interrupted leaves no result behind)."""
+    if out is None:
+        return _search(spec, compiled, progress, gradient_compiled)[0]
+    with OutputFolder(out, COMMAND) as folder:
+        summary, artefacts = _search(spec, compiled, progress, gradient_compiled)
+        _write(folder, spec, summary, *artefacts)
+    return summary
+
+
+COMMAND = "falsify"
+"""the command name in an output folder's manifest"""
+
+
+def _search(spec: FalsifySpec, compiled, progress, gradient_compiled):
     say = progress or (lambda msg: None)
     t_start = time.perf_counter()
     say("building the runs")
@@ -88,16 +106,16 @@ def falsify(
     bound = None
     if uniform is not None:
         n_ok = uniform.counter.simulations - uniform.failures
+        p = clopper_pearson_upper(uniform.violations, n_ok)
         bound = {
             "runs": n_ok,
             "violations": uniform.violations,
             "confidence": CONFIDENCE,
-            "upper_bound": clopper_pearson_upper(uniform.violations, n_ok),
+            "upper_bound": p,
             "statement": (
                 f"with {n_ok} uniform runs and {uniform.violations} violating, the probability "
                 f"that a state drawn uniformly from the box violates the requirement is at most "
-                f"{clopper_pearson_upper(uniform.violations, n_ok):.3g} at "
-                f"{100 * CONFIDENCE:g} % confidence (one-sided Clopper-Pearson)"
+                f"{p:.3g} at {100 * CONFIDENCE:g} % confidence (one-sided Clopper-Pearson)"
             ),
         }
     axes = spec.axes_of_landscape()
@@ -106,6 +124,7 @@ def falsify(
         say("landscape")
         land = landscape(problem, best.best_u, axes, spec.landscape_points)
     traj = problem.trajectory(best.best_u)
+    changes = mode_changes(traj_full, problem.cfg.controller)
     summary = {
         "name": spec.name,
         "requirement": spec.requirement.to_dict(),
@@ -116,7 +135,7 @@ def falsify(
         "best_method": best.method,
         "best_robustness": replayed,
         "best_point": problem.values(best.best_u),
-        "best_mode_changes": [c._asdict() for c in mode_changes(traj_full, problem.cfg.controller)],
+        "best_mode_changes": [c._asdict() for c in changes],
         "scenario_file": f"{stem}.toml",
         "methods": [r.to_dict(problem) for r in results],
         "clopper_pearson": None if violated else bound,
@@ -125,22 +144,19 @@ def falsify(
         "build_seconds": warm,
         "wall_time_s": time.perf_counter() - t_start,
     }
-    if out is not None:
-        out = Path(out)
-        with FolderLock(out, command=f"falsify {spec.name}"):
-            _write(out, spec, summary, sc, traj, land, stem)
-    return json_safe(summary)
+    return json_safe(summary), (sc, traj, land, stem)
 
 
-def _write(out: Path, spec, summary: dict, sc, traj, land, stem: str) -> None:
+def _write(folder: OutputFolder, spec, summary: dict, sc, traj, land, stem: str) -> None:
     header = (
         f"# {spec.name}: the {stem} of a falsification (flightctl falsify); robustness "
         f"{summary['best_robustness']:.6g}, replayed by 'flightctl simulate --scenario "
         f"{stem}.toml'\n\n"
     )
-    write_atomic(out / f"{stem}.toml", header + tomli_w.dumps(scenario_to_dict(sc)))
-    write_acmi(out / f"{stem}.acmi", [(traj, "F-16")], title=f"{spec.name}: {stem}")
-    write_atomic(out / "spec.toml", spec.to_toml())
+    folder.write(f"{stem}.toml", header + tomli_w.dumps(scenario_to_dict(sc)))
+    acmi = acmi_text([(traj, "F-16")], title=f"{spec.name}: {stem}")
+    folder.write(f"{stem}.acmi", acmi.encode("utf-8-sig"))  # as write_acmi writes it
+    folder.write("spec.toml", spec.to_toml())
     if land is not None:
         x, y, rho = land["x"], land["y"], np.asarray(land["robustness"])
         rows = [f"{land['axes'][0]},{land['axes'][1]},robustness"]
@@ -149,7 +165,7 @@ def _write(out: Path, spec, summary: dict, sc, traj, land, stem: str) -> None:
             for r in range(len(y))
             for c in range(len(x))
         ]
-        write_atomic(out / "landscape.csv", "\n".join(rows) + "\n")
+        folder.write("landscape.csv", "\n".join(rows) + "\n")
         bp = summary["best_point"]
         ax = plot_landscape(
             x, y, rho, land["axes"][0], land["axes"][1],
@@ -157,9 +173,9 @@ def _write(out: Path, spec, summary: dict, sc, traj, land, stem: str) -> None:
             title=f"{spec.name}: robustness ({spec.requirement.kind})",
             unit="ft" if spec.requirement.kind == "altitude" else "",
         )  # fmt: skip
-        write_atomic(out / "landscape.png", figure_png(ax))
-    write_atomic(out / "falsify.json", json.dumps(json_safe(summary), indent=2, allow_nan=False))
-    write_atomic(out / "report.md", report_text(summary))
+        folder.write("landscape.png", figure_png(ax))
+    folder.write("falsify.json", json.dumps(summary, indent=2, allow_nan=False))
+    folder.write("report.md", report_text(summary))
 
 
 def report_text(s: dict) -> str:

@@ -44,8 +44,7 @@ class DamagedCampaign(RuntimeError):
         self.damaged = damaged
         more = f" (and {len(damaged) - 1} more damaged file(s))" if len(damaged) > 1 else ""
         resume = (
-            f"recompute with 'flightctl campaign run {Path(out) / SPEC_FILE} --out {out} "
-            "--resume'"
+            f"recompute with 'flightctl campaign run {Path(out) / SPEC_FILE} --out {out} --resume'"
         )
         super().__init__(f"{Path(out) / damaged[0]}{more}; {remedy or resume}")
 

@@ -245,8 +245,7 @@ def infeasible_report_md(result: TuningResult, source: str, train_seed: int) -> 
         "",
         "![convergence](convergence.png)",
         "",
-        "Files: `history.csv` (every iterate, with `feasible`), `convergence.png`, "
-        "`result.json`.",
+        "Files: `history.csv` (every iterate, with `feasible`), `convergence.png`, `result.json`.",
         "",
     ]
     return "\n".join(lines)
