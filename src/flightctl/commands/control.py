@@ -505,8 +505,7 @@ def _print_summary(s: dict) -> None:
     )
     if s["min_altitude_ft"] is not None:
         print(
-            f"  lowest altitude       {s['min_altitude_ft']:.2f} ft at "
-            f"{s['min_altitude_s']:.3f} s"
+            f"  lowest altitude       {s['min_altitude_ft']:.2f} ft at {s['min_altitude_s']:.3f} s"
         )
     for c in s["mode_changes"]:
         print(f"  mode                  {c['before']} -> {c['after']} at {c['time_s']:.3f} s")

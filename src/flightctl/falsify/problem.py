@@ -31,6 +31,7 @@ from flightctl.sim.scenario import INITIAL_STATE_KEYS, InitialState, Scenario, s
 from flightctl.sim.simulate import (
     BLOCK_STEPS,
     RunSetup,
+    check_memory,
     execute,
     loop_config,
     run_function,
@@ -81,6 +82,12 @@ class Problem:
         self.spec = spec
         self.cfg = loop_config(loop)
         template = setup_run(self.cfg, base)
+        # before anything is built (a run is flown at a time, its outputs kept while judged)
+        check_memory(
+            self.cfg,
+            template.steps,
+            fix="use a shorter falsify.duration_s or a larger step in the scenario's loop",
+        )
         if template.steps > BLOCK_STEPS:
             raise ValueError(
                 f"falsify flies runs of at most {BLOCK_STEPS} steps; {template.steps} steps of "
