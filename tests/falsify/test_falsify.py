@@ -18,6 +18,7 @@ import pytest
 from scipy.stats import binomtest
 
 from flightctl.cli import main
+from flightctl.commands import EXIT_DIVERGED
 from flightctl.falsify import methods as M
 from flightctl.falsify.problem import Problem
 from flightctl.falsify.robustness import robustness_function
@@ -159,7 +160,8 @@ def test_a_replayed_counterexample_reproduces_its_robustness_exactly(tmp_path, c
     assert main(["falsify", "--spec", str(spec_file), "--out", str(out), "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["violated"]
-    assert main(["simulate", "--scenario", str(out / "counterexample.toml"), "--json"]) == 1
+    replayed = main(["simulate", "--scenario", str(out / "counterexample.toml"), "--json"])
+    assert replayed == EXIT_DIVERGED  # the run reaches the ground
     replay = json.loads(capsys.readouterr().out)
     assert replay["requirement"]["robustness"] == s["best_robustness"]  # bit for bit
     assert replay["requirement"]["violated"]
