@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +13,8 @@ import pytest
 from flightctl.campaigns import batch, plan, runner
 from flightctl.campaigns.sampling import draw
 from flightctl.campaigns.spec import from_text
+from flightctl.control.backstepping import Backstepping
+from flightctl.control.registry import register, unregister
 
 pytest.importorskip("pyarrow")
 
@@ -307,3 +309,54 @@ def test_campaign_without_uncertainty_equals_plain_simulate(tmp_path):
             assert (
                 rows[f"max_abs_deflection_{surf}_deg"] == s["max_abs_deflection_deg"][surf]
             ).all(), (c, surf)
+
+
+@dataclass(frozen=True)
+class _UserLaw(Backstepping):
+    """A controller of the user's: backstepping as flightctl has it."""
+
+    name = "test-campaign-user-law"
+
+    def law(self, ctx, state, gains):
+        return super().law(ctx, state, gains)
+
+
+@dataclass(frozen=True)
+class _UserLawEdited(Backstepping):
+    """The same controller after its author edited the law (surface commands scaled)."""
+
+    name = "test-campaign-user-law"
+
+    def law(self, ctx, state, gains):
+        out = super().law(ctx, state, gains)
+        return replace(out, u=0.9 * out.u)
+
+
+def test_resume_after_an_edit_of_the_users_law_refused(tmp_path):
+    """flightctl's source digest does not cover a user's law: its step's graph joins the
+    fingerprint, so a resume after the law was edited (a notebook cell run again with
+    ``register(replace=True)``) is refused, and a resume with the law unchanged is not."""
+    from flightctl.sim import simulate as simulate_mod
+
+    text = NOMINAL_SPEC.replace('["backstepping", "adaptive"]', f'["{_UserLaw.name}"]')
+    register(_UserLaw, replace=True)
+    try:
+        spec = from_text(text, "user.toml")
+        out = tmp_path / "camp"
+        _run(spec, out, workers=1)
+        info = spec.build_info()
+        assert set(info["user_code"]) == {_UserLaw.name}
+        simulate_mod._user_code_digest.cache_clear()  # the digest of a graph built again
+        _run(spec, out, resume=True)
+        before = _snapshot(out)
+        register(_UserLawEdited, replace=True)
+        assert spec.build_info()["user_code"] != info["user_code"]
+        with pytest.raises(ValueError, match="cannot resume.*user_code"):
+            _run(spec, out, resume=True)
+        assert _snapshot(out) == before
+    finally:
+        unregister(_UserLaw.name)
+
+
+def test_flightctls_own_laws_add_no_user_code(ref):
+    assert "user_code" not in ref[0].build_info()

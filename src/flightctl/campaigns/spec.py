@@ -51,6 +51,7 @@ from flightctl.model.aero import AERO_MODELS
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.modes import ControlMode, SpeedMode
 from flightctl.sim.scenario import library_scenarios, load_scenario, scenario
+from flightctl.sim.simulate import user_code_digest
 from flightctl.validation import (
     MISSING,
     AnyOf,
@@ -255,13 +256,9 @@ class CampaignSpec:
         """What besides the spec determines the numbers: the flightctl source, the numerical
         libraries' versions and whether C is compiled (part of ``fingerprint``; recorded in
         campaign.json, so that a refused resume can say what changed)."""
-        return {
-            "flightctl_source": sim_compile.source_digest(),
-            "casadi": casadi.__version__,
-            "numpy": numpy.__version__,
-            "scipy": scipy.__version__,
-            "compiled": sim_compile.c_compiler() is not None,
-        }
+        from flightctl.campaigns.plan import configs_of  # plan builds on this module
+
+        return build_info(configs_of(self))
 
     def fingerprint(self) -> str:
         """A hash of everything that determines the results: the spec, the scenario data, the
@@ -276,6 +273,23 @@ class CampaignSpec:
         doc["build"] = self.build_info()
         text = json.dumps(doc, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def build_info(configs: dict[str, ClosedLoopConfig]) -> dict:
+    """``CampaignSpec.build_info`` of the closed loops ``configs`` (label -> config) fly: a
+    controller of the user's (``user_code_digest``) adds the hash of its law under
+    ``user_code``, since flightctl's source digest does not cover it."""
+    info = {
+        "flightctl_source": sim_compile.source_digest(),
+        "casadi": casadi.__version__,
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "compiled": sim_compile.c_compiler() is not None,
+    }
+    user = {k: d for k, cfg in configs.items() if (d := user_code_digest(cfg)) is not None}
+    if user:
+        info["user_code"] = dict(sorted(user.items()))
+    return info
 
 
 # ----------------------------------------------------------------------------- parsing

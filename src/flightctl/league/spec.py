@@ -286,8 +286,9 @@ class LeagueSpec:
         return "# flightctl league spec (as run)\n\n" + tomli_w.dumps(self.to_dict())
 
     def build_info(self) -> dict:
-        """What besides the spec determines the numbers (the campaign's ``build_info``)."""
-        return self.template.build_info()
+        """What besides the spec determines the numbers (the campaign's ``build_info``, with
+        the entries' own loops)."""
+        return campaign_spec.build_info(self.configs())
 
     def fingerprint(self) -> str:
         """A hash of everything that determines the results: the spec, the scenarios' data,

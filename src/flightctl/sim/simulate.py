@@ -367,6 +367,22 @@ def check_memory(
 
 
 @lru_cache(maxsize=64)
+@lru_cache(maxsize=64)
+def _user_code_digest(structure: ClosedLoopConfig) -> str | None:
+    if own_code(structure):
+        return None
+    return function_key(build_step(structure))
+
+
+def user_code_digest(cfg: ClosedLoopConfig) -> str | None:
+    """None when flightctl's own source determines what ``cfg`` flies (``own_code``); else the
+    hash of its closed-loop step's graph, which changes whenever the user's law (a controller or
+    aero model in a script, a notebook or a plugin) does. Campaigns and leagues put it in their
+    fingerprint, so resuming after an edit of the user's law is refused instead of mixing the
+    old law's chunks with the new one's."""
+    return _user_code_digest(_structure(cfg))
+
+
 def _structure(cfg: ClosedLoopConfig) -> ClosedLoopConfig:
     # structure() validates a new config (~50 us): a run of 4000 steps takes ~4 ms
     return cfg.structure()
