@@ -23,6 +23,7 @@ weights around a trim, with large errors and a network far from its initial weig
 
 from __future__ import annotations
 
+from dataclasses import replace
 from importlib.resources import files
 
 import casadi as ca
@@ -30,21 +31,21 @@ import numpy as np
 import pytest
 
 from flightctl.analysis.affine import split_terms
-from flightctl.analysis.components import MOMENT_COEFFICIENTS, with_moment_error
+from flightctl.analysis.components import MOMENT_COEFFICIENTS
 from flightctl.analysis.trim import TrimCondition, trim
-from flightctl.control.base import ControlContext, Reference
 from flightctl.control.command_filtered_adaptive import CommandFilteredAdaptive
 from flightctl.control.neural import NetworkInputs
 from flightctl.control.registry import describe, make
+from flightctl.io import parse_toml
 from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
-from flightctl.model.state import NX, X
+from flightctl.model.state import X
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.scenario import scenario_from_dict
 from flightctl.sim.simulate import simulate
 from flightctl.uncertainty.modeling_error import paper
-from tests.control.test_cfb_indi_identities import symbolic_context
+from tests.control._symbolic import symbolic_context
 
 NAME = "command-filtered-adaptive"
 I1 = [X.ALPHA, X.BETA, X.PHI]
@@ -52,8 +53,9 @@ I2 = [X.P, X.Q, X.R]
 N_POINTS = 20
 RTOL = 1e-9
 """an identity holds when its residual is below RTOL times its largest term"""
-N_CFB = 18
-"""filters (12) and xi (6) precede the weights in the state (the module's layout)"""
+N_CFB = 21
+"""filters (12), xi1, xi2 and the actuators' part of xi2 (9) precede the weights in the state
+(the module's layout)"""
 HIDDEN = 4
 
 GAINS = {"k1": 2.5, "k2": 7.0, "omega_x2": 35.0, "zeta_x2": 0.8, "omega_u": 55.0, "zeta_u": 0.7,
@@ -81,10 +83,11 @@ def _n_inputs(ctrl):
     return 6 if ctrl.inputs.value == "states" else 9
 
 
-def law_function(ctrl, plant):
-    """(x, state, ref[9], model factors[13], truth factors[13], u_prev[3]) -> u, state rate,
-    diagnostics, and the split terms of the model and of the truth."""
-    (x, st, ref, fac, up), ctx = symbolic_context(ctrl, plant)
+def law_function(ctrl, plant, actuated=True):
+    """(x, state, ref[9], model factors[13], truth factors[13], surfaces[3], u_prev[3]) -> u,
+    state rate, diagnostics, and the split terms of the model and of the truth."""
+    syms, ctx = symbolic_context(ctrl, plant, actuated)
+    x, st, ref, fac = syms.x, syms.state, syms.ref, syms.factors
     tru = ca.SX.sym("tru", len(MOMENT_COEFFICIENTS))
     out = ctrl.law(ctx, st, ctrl.gains)
     model = split_terms(plant, x, plant.thrust(x), fac)
@@ -92,11 +95,13 @@ def law_function(ctrl, plant):
     terms = [model.f1, model.f1g, model.g1 + model.g1a, model.f2, model.f2a, model.g2]
     terms += [truth.f1, truth.f1g, truth.g1 + truth.g1a, truth.f2, truth.f2a, truth.g2]
     diag = [out.diagnostics[n] for n in ctrl.diagnostic_names]
-    return ca.Function("law", [x, st, ref, fac, tru, up], [out.u, out.state_rate, *diag, *terms])
+    args = [x, st, ref, fac, tru, syms.surfaces, syms.u_prev]
+    return ca.Function("law", args, [out.u, out.state_rate, *diag, *terms])
 
 
 def _points(trimmed, ctrl, seed):
-    """Random (x, controller state, ref, u_prev, ideal W, ideal V) around the trim."""
+    """Random (x, controller state, ref, surfaces, u_prev, ideal W, ideal V) around the trim
+    (the surfaces away from the previous command: an actuator's lag)."""
     x_trim = trimmed[0]
     rng = np.random.default_rng(seed)
     n1 = _n_inputs(ctrl)
@@ -111,8 +116,9 @@ def _points(trimmed, ctrl, seed):
         ref = np.concatenate(
             [x_trim[I1] + rng.normal(0.0, 0.2, 3), rng.normal(0.0, 0.5, 3), rng.normal(0, 2, 3)]
         )
-        up = rng.normal(0.0, np.radians(8.0), 3)
-        yield x, st, ref, up, rng.normal(0.0, 0.5, wshape), rng.normal(0.0, 0.5, vshape)
+        surf = rng.normal(0.0, np.radians(8.0), 3)
+        up = surf + rng.normal(0.0, np.radians(3.0), 3)
+        yield x, st, ref, surf, up, rng.normal(0.0, 0.5, wshape), rng.normal(0.0, 0.5, vshape)
 
 
 def _num(fn, *args):
@@ -152,10 +158,10 @@ def _sat(v, lim):
 class _Point:
     """One evaluation of the law with everything the expected sides need, in NumPy."""
 
-    def __init__(self, ctrl, fn, point, model_factors, truth_factors):
-        x, st, ref, up, self.w_ideal, self.v_ideal = point
+    def __init__(self, ctrl, fn, point, model_factors, truth_factors, actuated=True):
+        x, st, ref, surf, up, self.w_ideal, self.v_ideal = point
         g = ctrl.gains
-        out = _num(fn, x, st, ref, model_factors, truth_factors, up)
+        out = _num(fn, x, st, ref, model_factors, truth_factors, surf, up)
         nd = len(ctrl.diagnostic_names)
         self.u, self.rate = out[0].ravel(), out[1].ravel()
         self.diag = dict(zip(ctrl.diagnostic_names, (d.item() for d in out[2 : 2 + nd])))
@@ -167,36 +173,42 @@ class _Point:
         np.testing.assert_array_equal(truth[2], self.g1h)
         self.x1, self.x2 = x[I1], x[I2]
         self.q1x, self.q2x, self.q1u, self.q2u = st[0:3], st[3:6], st[6:9], st[9:12]
-        self.xi1, self.xi2 = st[12:15], st[15:18]
+        self.xi1, self.xi2, self.xi2_act = st[12:15], st[15:18], st[18:21]
         z1 = self.x1 - ref[0:3]
         self.v1 = z1 - self.xi1
         self.z2 = self.x2 - self.q1x
         self.v2 = self.z2 - self.xi2
         n1 = _n_inputs(ctrl)
         self.w, self.v = _weights(st, n1)
-        x0 = np.r_[self.x1, self.x2] if n1 == 6 else np.r_[self.x1, self.x2, up]
+        extra = {"states": [], "states+u": [up], "states+surfaces": [surf]}[ctrl.inputs.value]
+        x0 = np.r_[self.x1, self.x2, *extra]
         self.x_nn = np.r_[1.0, x0]
         self.nu, self.sigma, self.sigma_p = _net(self.w, self.v, self.x_nn)
         self.rob = _robust(self.v2, self.x1, self.x2, self.w, self.v, g)
         self.alpha1 = np.linalg.solve(self.g1h, -g.k1 * z1 - f1 - f1g + ref[3:6])
         self.bracket = -g.k2 * self.z2 - f2m - f2am @ self.x2 + self.q2x - self.g1h.T @ self.v1
-        # the model-minus-truth angular acceleration at the applied (filtered) surfaces
-        u = self.q1u
+        # the model-minus-truth angular acceleration at the surfaces that act: the actuators'
+        # positions, or without actuators the command (the surface filter's output)
+        self.surfaces = surf if actuated else self.q1u
+        u = self.surfaces
         self.delta2 = (f2m + f2am @ self.x2 + self.g2m @ u) - (f2t + f2at @ self.x2 + g2t @ u)
         self.x1_dot = f1 + f1g + self.g1h @ self.x2
         self.x2_dot = f2t + f2at @ self.x2 + g2t @ u
         self.ref_dot = ref[3:6]
 
 
-def _check_lyapunov_identity(ctrl, plant, trimmed, model_factors, truth_factors, seed=3):
+def _check_lyapunov_identity(
+    ctrl, plant, trimmed, model_factors, truth_factors, seed=3, actuated=True
+):
     """The stability statement's V' identity and the error dynamics it rests on, at random
-    points; returns the largest |v2^T (nu - Delta2)| seen (to show the terms are not small)."""
+    points (``actuated``: the loop has actuators, the truth's surfaces are their positions);
+    returns the largest |v2^T (nu - Delta2)| seen (to show the terms are not small)."""
     g = ctrl.gains
-    fn = law_function(ctrl, plant)
+    fn = law_function(ctrl, plant, actuated)
     nw = (HIDDEN + 1) * 3
     largest = 0.0
     for point in _points(trimmed, ctrl, seed):
-        p = _Point(ctrl, fn, point, model_factors, truth_factors)
+        p = _Point(ctrl, fn, point, model_factors, truth_factors, actuated)
         np.testing.assert_array_equal(p.u, p.q1u)  # the surfaces follow the filtered command
         xi1_dot, xi2_dot = p.rate[12:15], p.rate[15:18]
         w_dot = p.rate[N_CFB : N_CFB + nw].reshape(p.w.shape, order="F")
@@ -255,11 +267,34 @@ FACTORS = {
 }
 
 
-@pytest.mark.parametrize("inputs", ["states", "states+u"])
+@pytest.mark.parametrize("actuated", [True, False], ids=["actuators", "no-actuators"])
+@pytest.mark.parametrize("inputs", ["states", "states+u", "states+surfaces"])
 @pytest.mark.parametrize("case", list(FACTORS))
-def test_the_lyapunov_derivative_is_the_stability_statements(plant, trimmed, case, inputs):
-    largest = _check_lyapunov_identity(_ctrl(inputs=inputs), plant, trimmed, *FACTORS[case])
+def test_the_lyapunov_derivative_is_the_stability_statements(
+    plant, trimmed, case, inputs, actuated
+):
+    """With actuators the identity holds with Delta2 at the actuators' positions: the network's
+    tuning signal v2 holds no actuator lag (xi2 is driven by the measured surfaces)."""
+    ctrl = _ctrl(inputs=inputs)
+    largest = _check_lyapunov_identity(ctrl, plant, trimmed, *FACTORS[case], actuated=actuated)
     assert largest > 1e-2  # the network and model-error terms really are in play
+
+
+def test_the_network_sees_the_last_command_or_the_surfaces_as_its_inputs_say(plant, trimmed):
+    """states+u feeds the previous command, states+surfaces the surfaces' positions: a law that
+    reads one where the other is meant fails the identity (the two are different symbols)."""
+
+    class _Swapped(CommandFilteredAdaptive):
+        def adaptation(self, ctx, state, gains, x1, x2, v2):
+            swapped = replace(ctx, u_prev=ctx.surfaces, surfaces=ctx.u_prev)
+            return super().adaptation(swapped, state, gains, x1, x2, v2)
+
+    for inputs in ("states+u", "states+surfaces"):
+        ctrl = _ctrl(inputs=inputs)
+        _check_lyapunov_identity(ctrl, plant, trimmed, *FACTORS["model-table1"])
+        with pytest.raises(AssertionError):
+            wrong = _Swapped(gains=ctrl.gains, hidden=HIDDEN, inputs=inputs)
+            _check_lyapunov_identity(wrong, plant, trimmed, *FACTORS["model-table1"])
 
 
 class _TrainedByZ2(CommandFilteredAdaptive):
@@ -296,9 +331,9 @@ def test_the_identity_check_rejects_wrong_laws(plant, trimmed, monkeypatch, wron
 
 @pytest.mark.parametrize(
     "options",
-    [{}, {"inputs": "states+u"}, {"adapt_v": False}, {"sigma_modification": False},
-     {"robust_term": False}],
-    ids=["default", "states+u", "v-frozen", "no-sigma-mod", "no-robust"],
+    [{}, {"inputs": "states+u"}, {"inputs": "states"}, {"adapt_v": False},
+     {"sigma_modification": False}, {"robust_term": False}],
+    ids=["default", "states+u", "states", "v-frozen", "no-sigma-mod", "no-robust"],
 )  # fmt: skip
 def test_weight_rates_and_surface_demand_are_the_laws_with_v2(plant, trimmed, options):
     ctrl = _ctrl(**options)
@@ -321,7 +356,7 @@ def test_weight_rates_and_surface_demand_are_the_laws_with_v2(plant, trimmed, op
         # u0 = ghat2^-1 (CFB bracket + network + robust term) drives xi2 and the surface filter
         rob = np.zeros(3) if options.get("robust_term") is False else p.rob
         u0 = np.linalg.solve(p.g2m, p.bracket + p.nu + rob)
-        xi2_dot = -g.k2 * p.xi2 + p.g2m @ (p.q1u - u0)
+        xi2_dot = -g.k2 * p.xi2 + p.g2m @ (p.surfaces - u0)
         np.testing.assert_allclose(p.rate[15:18], xi2_dot, rtol=1e-9, atol=1e-9)
         demand = g.omega_u / (2 * g.zeta_u) * (_sat(u0, mag_u) - p.q1u)
         q2u_dot = 2 * g.zeta_u * g.omega_u * (_sat(demand, rate_u) - p.q2u)
@@ -334,19 +369,13 @@ def test_without_the_network_it_is_plain_command_filtered_backstepping(plant, tr
         "command-filtered", gains={k: GAINS[k] for k in make("command-filtered").gains.names()}
     )
     fn = law_function(ctrl, plant)
-    x = ca.SX.sym("x", NX)
-    st = ca.SX.sym("s", 18)
-    ref = ca.SX.sym("ref", 9)
-    fac = ca.SX.sym("fac", len(MOMENT_COEFFICIENTS))
-    up = ca.SX.sym("up", 3)
-    ctx = ControlContext(with_moment_error(plant, fac), x, plant.thrust(x),
-                         Reference(ref[0:3], ref[3:6], ref[6:9]), up, up, 0.005)  # fmt: skip
-    out = cfb.law(ctx, st, cfb.gains)
-    plain = ca.Function("cfb", [x, st, ref, fac, up], [out.u, out.state_rate])
+    syms, ctx = symbolic_context(cfb, plant, actuated=True)
+    out = cfb.law(ctx, syms.state, cfb.gains)
+    plain = ca.Function("cfb", syms.args, [out.u, out.state_rate])
     model, truth = FACTORS["model-table1"]
-    for x0, s0, r0, u_prev, *_ in _points(trimmed, ctrl, seed=5):
-        u, rate, *_ = _num(fn, x0, s0, r0, model, truth, u_prev)
-        u_c, rate_c = _num(plain, x0, s0[:N_CFB], r0, model, u_prev)
+    for x0, s0, r0, surf, u_prev, *_ in _points(trimmed, ctrl, seed=5):
+        u, rate, *_ = _num(fn, x0, s0, r0, model, truth, surf, u_prev)
+        u_c, rate_c = _num(plain, x0, s0[:N_CFB], r0, model, surf, u_prev)
         np.testing.assert_allclose(u, u_c, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(rate[:N_CFB], rate_c, rtol=1e-12, atol=1e-12)
         np.testing.assert_array_equal(rate[N_CFB:], 0.0)  # no adaptation
@@ -358,17 +387,20 @@ def test_initial_state_is_cfbs_filters_then_the_adaptive_controllers_weights(tri
     x0[I2] = [0.1, -0.05, 0.02]  # rolling, so that the rate filter's start is visible
     u0 = u0 + np.radians([1.0, -2.0, 0.5])
     ctrl = make(NAME, hidden=7, seed=11, init_range=0.3)
+    assert ctrl.inputs is NetworkInputs.STATES_SURFACES  # the default: Delta2 is a function of it
     z = np.asarray(ctrl.initial_state(x0, u0), float)
-    n_w, vshape = 8 * 3, (7, 7)
-    assert z.shape == (ctrl.state_size(),) == (N_CFB + n_w + 49,)
+    n_w, vshape = 8 * 3, (10, 7)
+    assert z.shape == (ctrl.state_size(),) == (N_CFB + n_w + 70,)
     np.testing.assert_array_equal(z[0:3], x0[I2])  # the rate filter starts on the measured rates
     np.testing.assert_array_equal(z[6:9], u0)  # the surface filter on the surfaces
-    assert np.all(z[np.r_[3:6, 9:18]] == 0.0)
+    assert np.all(z[np.r_[3:6, 9:21]] == 0.0)
     assert np.all(z[N_CFB : N_CFB + n_w] == 0.0)  # W(0) = 0
     v0 = np.random.default_rng(11).uniform(-0.3, 0.3, size=vshape)
     np.testing.assert_array_equal(z[N_CFB + n_w :], v0.ravel(order="F"))
     z9 = make(NAME, hidden=7, inputs="states+u").initial_state()
     assert z9.size == N_CFB + n_w + 10 * 7
+    z6 = make(NAME, hidden=7, inputs="states").initial_state()
+    assert z6.size == N_CFB + n_w + 7 * 7
 
 
 def test_it_is_registered_with_both_parents_gains_and_checked_options():
@@ -387,9 +419,10 @@ def test_it_is_registered_with_both_parents_gains_and_checked_options():
     with pytest.raises(ValueError, match="^unknown network inputs 'rates': use one of"):
         CommandFilteredAdaptive(inputs="rates")  # the class checks a direct construction too
     assert CommandFilteredAdaptive(inputs="states+u").inputs is NetworkInputs.STATES_U
-    # not in the default league (it is an addition, flown on request)
+    # in the default league, beside plain command-filtered backstepping
     default = files("flightctl.league").joinpath("default_league.toml").read_text()
-    assert "command-filtered" in default and NAME not in default
+    controllers = parse_toml(default, "default_league.toml")["league"]["controllers"]
+    assert "command-filtered" in controllers and NAME in controllers
 
 
 # -- flown ---------------------------------------------------------------------------------------
@@ -416,8 +449,9 @@ def test_with_the_table1_error_it_removes_most_of_the_error_plain_cfb_suffers(tr
     ratio = _rms(adaptive.tracking_error - exact) / _rms(plain.tracking_error - exact)
     g = ad_ctrl.gains
     z0 = ad_ctrl.initial_state()
-    v0 = z0[N_CFB + 11 * 3 :].reshape((7, 10), order="F")
-    x_nn = np.r_[1.0, trimmed[0][X.ALPHA], np.zeros(5)]  # the paper's trim, wings level
+    v0 = z0[N_CFB + 11 * 3 :].reshape((10, 10), order="F")
+    # the paper's trim, wings level, with the trim surfaces (states+surfaces)
+    x_nn = np.r_[1.0, trimmed[0][X.ALPHA], np.zeros(5), trimmed[1]]
     _, sigma, sigma_p = _net(np.zeros((11, 3)), v0, x_nn)
     a_sigma = (sigma - sigma_p @ (v0.T @ x_nn)) @ sigma
     rho = g.k2 * g.kappa / (g.k2 * g.kappa + a_sigma)
@@ -429,25 +463,28 @@ def test_with_the_table1_error_it_removes_most_of_the_error_plain_cfb_suffers(tr
     assert np.all(worst < np.max(np.abs(plain.tracking_error), axis=0)), np.degrees(worst)
 
 
+HARSH = {
+    "scenario": {
+        "name": "harsh",
+        "speed_fps": 500.0,
+        "altitude_ft": 10000.0,
+        "duration_s": 6.0,
+        "command": [
+            {"time_s": 0.0, "alpha_deg": "trim", "beta_deg": 0.0, "phi_deg": 0.0},
+            {"time_s": 0.5, "alpha_deg": 15.0, "beta_deg": 0.0, "phi_deg": 80.0},
+            {"time_s": 3.0, "alpha_deg": 0.0, "beta_deg": 0.0, "phi_deg": -80.0},
+        ],
+    }
+}
+"""a 160-deg bank reversal while pulling 15 deg of alpha: the surfaces saturate for seconds"""
+
+
 def test_commanded_surface_rate_never_exceeds_the_actuator_limit():
-    harsh = scenario_from_dict(
-        {
-            "scenario": {
-                "name": "harsh",
-                "speed_fps": 500.0,
-                "altitude_ft": 10000.0,
-                "duration_s": 6.0,
-                "command": [
-                    {"time_s": 0.0, "alpha_deg": "trim", "beta_deg": 0.0, "phi_deg": 0.0},
-                    {"time_s": 0.5, "alpha_deg": 15.0, "beta_deg": 0.0, "phi_deg": 80.0},
-                    {"time_s": 3.0, "alpha_deg": 0.0, "beta_deg": 0.0, "phi_deg": -80.0},
-                ],
-            }
-        }
-    )
+    """Flown with the rate filter fed alpha1: the literature's back-off leaves the aerodynamic
+    data in this manoeuvre (``test_the_back_off_loses_the_harsh_reversal``)."""
     act = Actuators()
-    cfg = ClosedLoopConfig(controller=make(NAME), actuators=act)
-    traj = simulate(cfg, harsh, paper())
+    cfg = ClosedLoopConfig(controller=make(NAME, rate_filter_input="alpha1"), actuators=act)
+    traj = simulate(cfg, scenario_from_dict(HARSH), paper())
     assert not traj.diverged, traj.reason
     rates = np.abs(np.diff(traj.deflections, axis=0)) / cfg.dt_s
     limit = np.asarray(act.rate_limits_rps)
@@ -455,6 +492,20 @@ def test_commanded_surface_rate_never_exceeds_the_actuator_limit():
     assert np.any(rates.max(axis=0) > 0.9 * limit)  # the limits are really reached
     # the network is working hard meanwhile: the limits hold whatever it outputs
     assert traj.diagnostics["weight_norm"].max() > 2 * traj.diagnostics["weight_norm"][0]
+
+
+def test_the_back_off_loses_the_harsh_reversal():
+    """A finding, kept as a test: with the rate command backing off by the filter's part of
+    xi2 (Farrell et al.'s form, the default), the sustained saturation of the reversal grows xi
+    until the compensated errors hide most of the true error, and alpha leaves the aerodynamic
+    data (below -10 deg) after the reversal; fed alpha1 alone, the same law flies it."""
+    act = Actuators()
+    harsh = scenario_from_dict(HARSH)
+    back_off = simulate(ClosedLoopConfig(controller=make(NAME), actuators=act), harsh)
+    plain_input = make(NAME, rate_filter_input="alpha1")
+    alpha1 = simulate(ClosedLoopConfig(controller=plain_input, actuators=act), harsh)
+    assert back_off.diverged and "alpha" in back_off.reason, back_off.reason
+    assert not alpha1.diverged, alpha1.reason
 
 
 def test_trained_by_z2_the_network_fights_the_filters_and_the_loop_is_lost():
@@ -469,8 +520,27 @@ def test_trained_by_z2_the_network_fights_the_filters_and_the_loop_is_lost():
     w_right = right.diagnostics["weight_norm"].max()
     w_wrong = np.nanmax(wrong.diagnostics["weight_norm"])
     assert w_wrong > 10 * w_right, (w_wrong, w_right, wrong.reason)
-    # with the exact model the network only learns what the lag leaves: no channel's worst
-    # error is above plain command-filtered backstepping's with the same actuators
-    plain = simulate(ClosedLoopConfig(controller=make("command-filtered"), actuators=act))
-    worst = np.max(np.abs(right.tracking_error), axis=0)
-    assert np.all(worst <= np.max(np.abs(plain.tracking_error), axis=0)), np.degrees(worst)
+
+
+def test_with_the_measured_surfaces_the_network_does_not_learn_the_actuator_lag():
+    """With the exact model there is nothing to learn. With xi2 driven by the measured surfaces
+    v2 holds no actuator lag, so the network stays idle and the law flies as plain CFB does (to
+    2 % of CFB's largest error); with xi2 driven by the surface filter's output (the earlier
+    form) v2 holds the lag ghat2 (u_s - u), which the network learns as if it were model error,
+    and its surface commands part from CFB's by degrees."""
+    act = Actuators()
+
+    def gap(xi2_surfaces):
+        ad = make(NAME, xi2_surfaces=xi2_surfaces)
+        cfb = make("command-filtered", xi2_surfaces=xi2_surfaces)
+        a = simulate(ClosedLoopConfig(controller=ad, actuators=act))
+        c = simulate(ClosedLoopConfig(controller=cfb, actuators=act))
+        worst = np.max(np.abs(c.tracking_error))
+        return np.max(np.abs(a.tracking_error - c.tracking_error)) / worst, np.max(
+            np.abs(a.deflections - c.deflections)
+        )
+
+    e_measured, u_measured = gap("measured")
+    e_filter, u_filter = gap("filter")
+    assert e_measured < 0.02, e_measured
+    assert e_filter > 10 * e_measured and u_filter > 10 * u_measured, (e_filter, u_filter)

@@ -5,19 +5,24 @@ controller is given), independently of the law under test; the law's own express
 evaluated, never reused:
 
 * command-filtered backstepping (Farrell et al. 2009, Theorem 1): along the model
-  x1' = f1 + f1g + ghat1 x2, x2' = f2 + f2a x2 + g2 u, the compensated errors v = z - xi obey
-  v1' = -K1 v1 + ghat1 v2 and v2' = -K2 v2 - ghat1^T v1, so V = (|v1|^2 + |v2|^2)/2 has
-  V' = -K1 |v1|^2 - K2 |v2|^2 <= 0, whatever the filters' states and the limits;
+  x1' = f1 + f1g + ghat1 x2, x2' = f2 + f2a x2 + g2 u_s, u_s the surfaces' positions (the
+  actuators' when the loop has actuators, else the command), the compensated errors v = z - xi
+  obey v1' = -K1 v1 + ghat1 v2 and v2' = -K2 v2 - ghat1^T v1, so V = (|v1|^2 + |v2|^2)/2 has
+  V' = -K1 |v1|^2 - K2 |v2|^2 <= 0, whatever the filters' states, the limits and the rate
+  filter's input; the earlier form (xi2 driven by the surface filter's output) fails it with
+  actuators;
 * both command filters are the magnitude- and rate-limited second-order filter, driven by the
-  virtual control and the surface command computed here;
-* INDI (Sieberling et al. 2010): when the filtered measurement of x2' agrees with the model at the
+  virtual control (less the filter's part of xi2, in the literature's form) and the surface
+  command computed here;
+* INDI (Sieberling et al. 2010, with Smeur et al. 2016's synchronised filtering): when the filtered measurement of x2' agrees with the model at the
   filtered surfaces (the synchronised increment), the model's x2' under the law's command equals
   the desired angular acceleration nu = x2c' - K2 (x2 - x2c); the command depends on the moment
   model only through ghat2 (the f2 part of the model drops out exactly).
 
 The identities hold pointwise, so they are checked at random states, controller states and
-references around a trim, with large tracking errors and filters far from steady state, and with
-the Table 1 modeling error in the controller's model.
+references around a trim, with large tracking errors and filters far from steady state, the
+surfaces away from the previous command, and with the Table 1 modeling error in the controller's
+model.
 """
 
 from __future__ import annotations
@@ -27,15 +32,15 @@ import numpy as np
 import pytest
 
 from flightctl.analysis.affine import split_terms
-from flightctl.analysis.components import MOMENT_COEFFICIENTS, with_moment_error
+from flightctl.analysis.components import MOMENT_COEFFICIENTS
 from flightctl.analysis.trim import TrimCondition, trim
-from flightctl.control.base import ControlContext, Reference
 from flightctl.control.registry import make
 from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
 from flightctl.model.state import NX, X
 from flightctl.uncertainty.modeling_error import CONTROL_DERIVATIVES, paper
+from tests.control._symbolic import symbolic_context
 
 I1 = [X.ALPHA, X.BETA, X.PHI]
 I2 = [X.P, X.Q, X.R]
@@ -65,41 +70,23 @@ def trimmed(plant):
     return np.asarray(res.state, float)
 
 
-def symbolic_context(ctrl, plant):
-    """Symbols (x, state, ref[9], factors[13], surfaces[3]) and the ``ControlContext`` of
-    ``ctrl``'s law on them (the surfaces also the previous command)."""
-    x = ca.SX.sym("x", NX)
-    st = ca.SX.sym("s", ctrl.state_size())
-    ref = ca.SX.sym("ref", 9)
-    fac = ca.SX.sym("fac", len(MOMENT_COEFFICIENTS))
-    surf = ca.SX.sym("surf", 3)
-    ctx = ControlContext(
-        model=with_moment_error(plant, fac),
-        x=x,
-        thrust=plant.thrust(x),
-        ref=Reference(ref[0:3], ref[3:6], ref[6:9]),
-        u_prev=surf,
-        surfaces=surf,
-        period_s=0.005,
-    )
-    return (x, st, ref, fac, surf), ctx
-
-
-def _law_function(ctrl, plant):
-    """(x, state, ref[9], factors[13], surfaces[3]) -> (u, state_rate) of ``ctrl``'s law, and the
-    affine split terms of the controller's model at the same point."""
-    (x, st, ref, fac, surf), ctx = symbolic_context(ctrl, plant)
-    out = ctrl.law(ctx, st, ctrl.gains)
+def _law_function(ctrl, plant, actuated=False):
+    """(x, state, ref[9], factors[13], surfaces[3], u_prev[3]) -> (u, state_rate, diagnostics) of
+    ``ctrl``'s law, and the affine split terms of the controller's model at the same point."""
+    syms, ctx = symbolic_context(ctrl, plant, actuated)
+    out = ctrl.law(ctx, syms.state, ctrl.gains)
+    x, fac = syms.x, syms.factors
     sp = split_terms(plant, x, plant.thrust(x), fac)
     terms = [sp.f1, sp.f1g, sp.g1 + sp.g1a, sp.f2, sp.f2a, sp.g2]
     diag = [out.diagnostics[n] for n in ctrl.diagnostic_names]
-    law = ca.Function("law", [x, st, ref, fac, surf], [out.u, out.state_rate, *diag])
+    law = ca.Function("law", syms.args, [out.u, out.state_rate, *diag])
     split = ca.Function("split", [x, fac], terms)
     return law, split
 
 
 def _points(trimmed, n_state, seed):
-    """Random (x, controller state, ref, surfaces) around the trim: large errors everywhere."""
+    """Random (x, controller state, ref, surfaces, previous command) around the trim: large
+    errors everywhere, and the surfaces away from the previous command (an actuator's lag)."""
     rng = np.random.default_rng(seed)
     for _ in range(N_POINTS):
         x = trimmed.copy()
@@ -110,7 +97,8 @@ def _points(trimmed, n_state, seed):
             [trimmed[I1] + rng.normal(0.0, 0.2, 3), rng.normal(0.0, 0.5, 3), rng.normal(0, 2, 3)]
         )
         surf = rng.normal(0.0, np.radians(8.0), 3)
-        yield x, st, ref, surf
+        u_prev = surf + rng.normal(0.0, np.radians(3.0), 3)
+        yield x, st, ref, surf, u_prev
 
 
 def _factor_sets():
@@ -121,8 +109,8 @@ def _num(fn, *args):
     return [np.asarray(o, float) for o in fn(*args)]
 
 
-def _cfb():
-    return make("command-filtered", gains=CFB_GAINS)
+def _cfb(**options):
+    return make("command-filtered", gains=CFB_GAINS, **options)
 
 
 def _indi():
@@ -139,15 +127,16 @@ def limited_filter(q1, q2, target, wn, zeta, mag, rate):
     return q2, 2.0 * zeta * wn * (_sat(demand, rate) - q2)
 
 
-# -- command-filtered backstepping ----------------------------------------------------------------
-@pytest.mark.parametrize("factors", _factor_sets(), ids=["exact", "table1"])
-def test_cfb_compensated_errors_obey_the_skew_coupled_identities(plant, trimmed, factors):
-    ctrl = _cfb()
+def _cfb_residuals(ctrl, plant, trimmed, factors, actuated, seed=3):
+    """Largest relative residuals of v1' = -K1 v1 + ghat1 v2 and v2' = -K2 v2 - ghat1^T v1 at
+    random points, along the model x1' = f1 + f1g + ghat1 x2, x2' = f2 + f2a x2 + g2 u_s, u_s
+    the surfaces' positions with actuators and the law's command without; and the largest
+    |v1^T ghat1 v2| (to show the cross terms are not small)."""
     g = ctrl.gains
-    law, split = _law_function(ctrl, plant)
-    worst = 0.0
-    for x, st, ref, surf in _points(trimmed, ctrl.state_size(), seed=3):
-        u, rate, lyap, xi_norm = _num(law, x, st, ref, factors, surf)
+    law, split = _law_function(ctrl, plant, actuated)
+    worst, cross = 0.0, 0.0
+    for x, st, ref, surf, u_prev in _points(trimmed, ctrl.state_size(), seed):
+        u, rate, lyap, xi_norm = _num(law, x, st, ref, factors, surf, u_prev)
         u, rate = u.ravel(), rate.ravel()
         f1, f1g, g1h, f2, f2a, g2 = _num(split, x, factors)
         f1, f1g, f2 = f1.ravel(), f1g.ravel(), f2.ravel()
@@ -155,13 +144,12 @@ def test_cfb_compensated_errors_obey_the_skew_coupled_identities(plant, trimmed,
         q1x, q2x, q1u = st[0:3], st[3:6], st[6:9]
         xi1, xi2 = st[12:15], st[15:18]
         x1, x2 = x[I1], x[I2]
-        # the surfaces follow the filtered command
-        np.testing.assert_array_equal(u, q1u)
+        np.testing.assert_array_equal(u, q1u)  # the command is the surface filter's output
         z1 = x1 - x1c
         z2 = x2 - q1x
         v1, v2 = z1 - xi1, z2 - xi2
         x1_dot = f1 + f1g + g1h @ x2
-        x2_dot = f2 + f2a @ x2 + g2 @ u
+        x2_dot = f2 + f2a @ x2 + g2 @ (surf if actuated else u)
         xi1_dot, xi2_dot = rate[12:15], rate[15:18]
         v1_dot = (x1_dot - x1c_dot) - xi1_dot
         v2_dot = (x2_dot - q2x) - xi2_dot  # x2c' is the filter's second state
@@ -169,47 +157,90 @@ def test_cfb_compensated_errors_obey_the_skew_coupled_identities(plant, trimmed,
         r2 = v2_dot - (-g.k2 * v2 - g1h.T @ v1)
         s1 = max(np.max(np.abs(x1_dot)), np.max(np.abs(xi1_dot)), np.max(np.abs(g.k1 * v1)))
         s2 = max(np.max(np.abs(x2_dot)), np.max(np.abs(xi2_dot)), np.max(np.abs(g.k2 * v2)))
-        assert np.max(np.abs(r1)) <= RTOL * s1, (r1, s1)
-        assert np.max(np.abs(r2)) <= RTOL * s2, (r2, s2)
+        worst = max(worst, np.max(np.abs(r1)) / s1, np.max(np.abs(r2)) / s2)
         v_dot = v1 @ v1_dot + v2 @ v2_dot
         expected = -g.k1 * v1 @ v1 - g.k2 * v2 @ v2
-        assert abs(v_dot - expected) <= RTOL * max(abs(expected), s1 * s2)
-        worst = max(worst, abs(v1 @ g1h @ v2))
+        worst = max(worst, abs(v_dot - expected) / max(abs(expected), s1 * s2))
+        cross = max(cross, abs(v1 @ g1h @ v2))
         # the monitored diagnostics are this V and |xi|
         np.testing.assert_allclose(lyap.item(), 0.5 * (v1 @ v1 + v2 @ v2), rtol=1e-12)
         np.testing.assert_allclose(xi_norm.item(), np.sqrt(xi1 @ xi1 + xi2 @ xi2), rtol=1e-12)
+    return worst, cross
+
+
+RATE_FILTER_INPUTS = ["alpha1-xi2-filter", "alpha1-xi2", "alpha1"]
+
+
+# -- command-filtered backstepping ----------------------------------------------------------------
+@pytest.mark.parametrize("rate_filter_input", RATE_FILTER_INPUTS)
+@pytest.mark.parametrize("actuated", [True, False], ids=["actuators", "no-actuators"])
+@pytest.mark.parametrize("factors", _factor_sets(), ids=["exact", "table1"])
+def test_cfb_compensated_errors_obey_the_skew_coupled_identities(
+    plant, trimmed, factors, actuated, rate_filter_input
+):
+    """With xi2 driven by the surfaces that act (the actuators' positions when there are
+    actuators), the identities hold whatever the rate filter is fed."""
+    ctrl = _cfb(rate_filter_input=rate_filter_input)
+    worst, cross = _cfb_residuals(ctrl, plant, trimmed, factors, actuated)
+    assert worst <= RTOL, worst
     # the cross terms really are large: the identity is not a cancellation of small numbers
-    assert worst > 1e-3
+    assert cross > 1e-3
 
 
+def test_cfb_driven_by_the_filter_output_loses_the_identity_with_actuators(plant, trimmed):
+    """The earlier form drives xi2 by the surface filter's output: with actuators, v2' then
+    carries ghat2 (u_s - u), the actuators' lag, and the identity fails; without actuators it
+    holds (the surfaces are the filter's output)."""
+    ctrl = _cfb(xi2_surfaces="filter", rate_filter_input="alpha1")
+    zero = _factor_sets()[0]
+    assert _cfb_residuals(ctrl, plant, trimmed, zero, actuated=False)[0] <= RTOL
+    assert _cfb_residuals(ctrl, plant, trimmed, zero, actuated=True)[0] > 1e-3
+
+
+@pytest.mark.parametrize("options", [{}, {"rate_filter_input": "alpha1-xi2"},
+                                     {"rate_filter_input": "alpha1", "xi2_surfaces": "filter"}],
+                         ids=["default", "alpha1-xi2", "earlier"])  # fmt: skip
+@pytest.mark.parametrize("actuated", [True, False], ids=["actuators", "no-actuators"])
 @pytest.mark.parametrize("factors", _factor_sets(), ids=["exact", "table1"])
 def test_cfb_filters_are_driven_by_the_virtual_control_and_the_surface_command(
-    plant, trimmed, factors
+    plant, trimmed, factors, actuated, options
 ):
-    ctrl = _cfb()
+    ctrl = _cfb(**options)
     g = ctrl.gains
-    law, split = _law_function(ctrl, plant)
+    law, split = _law_function(ctrl, plant, actuated)
     act = Actuators()
     mag_u, rate_u = np.asarray(surface_limits_rad()), np.asarray(act.rate_limits_rps)
+    fed = options.get("rate_filter_input", "alpha1-xi2-filter")
+    measured = options.get("xi2_surfaces", "measured") == "measured" and actuated
     limited = 0
-    for x, st, ref, surf in _points(trimmed, ctrl.state_size(), seed=4):
-        _, rate, *_ = _num(law, x, st, ref, factors, surf)
+    for x, st, ref, surf, u_prev in _points(trimmed, ctrl.state_size(), seed=4):
+        _, rate, *_ = _num(law, x, st, ref, factors, surf, u_prev)
         rate = rate.ravel()
         f1, f1g, g1h, f2, f2a, g2 = _num(split, x, factors)
         f1, f1g, f2 = f1.ravel(), f1g.ravel(), f2.ravel()
         q1x, q2x, q1u, q2u, xi1 = st[0:3], st[3:6], st[6:9], st[9:12], st[12:15]
+        xi2, xi2_act = st[15:18], st[18:21]
         z1 = x[I1] - ref[0:3]
         alpha1 = np.linalg.solve(g1h, -g.k1 * z1 - f1 - f1g + ref[3:6])
         v1 = z1 - xi1
         u0 = np.linalg.solve(g2, -g.k2 * (x[I2] - q1x) - f2 - f2a @ x[I2] + q2x - g1h.T @ v1)
-        ex = limited_filter(q1x, q2x, alpha1, g.omega_x2, g.zeta_x2, CFB_RATE_MAG, CFB_RATE_RATE)
+        x2c0 = {
+            "alpha1-xi2-filter": alpha1 - (xi2 - xi2_act),
+            "alpha1-xi2": alpha1 - xi2,
+            "alpha1": alpha1,
+        }[fed]
+        ex = limited_filter(q1x, q2x, x2c0, g.omega_x2, g.zeta_x2, CFB_RATE_MAG, CFB_RATE_RATE)
         eu = limited_filter(q1u, q2u, u0, g.omega_u, g.zeta_u, mag_u, rate_u)
         expected = np.concatenate([*ex, *eu])
         np.testing.assert_allclose(rate[0:12], expected, rtol=1e-9, atol=1e-9)
         # xi1' = -K1 xi1 + ghat1 (x2c - alpha1) + ghat1 xi2 (Farrell et al.'s cross term)
-        xi1_dot = -g.k1 * xi1 + g1h @ (q1x - alpha1) + g1h @ st[15:18]
+        xi1_dot = -g.k1 * xi1 + g1h @ (q1x - alpha1) + g1h @ xi2
         np.testing.assert_allclose(rate[12:15], xi1_dot, rtol=1e-9, atol=1e-9)
-        limited += int(np.any(np.abs(u0) > mag_u) or np.any(np.abs(alpha1) > CFB_RATE_MAG))
+        # xi2' = -K2 xi2 + ghat2 (u_s - u0); its actuators' part -K2 xi2_a + ghat2 (u_s - u)
+        u_s = surf if measured else q1u
+        np.testing.assert_allclose(rate[15:18], -g.k2 * xi2 + g2 @ (u_s - u0), 1e-9, 1e-9)
+        np.testing.assert_allclose(rate[18:21], -g.k2 * xi2_act + g2 @ (u_s - q1u), 1e-9, 1e-9)
+        limited += int(np.any(np.abs(u0) > mag_u) or np.any(np.abs(x2c0) > CFB_RATE_MAG))
     assert limited > 0  # some points exercise the magnitude limits
 
 
@@ -220,8 +251,8 @@ def test_indi_synchronised_increment_achieves_the_desired_angular_acceleration(
 ):
     ctrl = _indi()
     g = ctrl.gains
-    law, split = _law_function(ctrl, plant)
-    for x, st, ref, surf in _points(trimmed, ctrl.state_size(), seed=5):
+    law, split = _law_function(ctrl, plant, actuated=True)
+    for x, st, ref, surf, u_prev in _points(trimmed, ctrl.state_size(), seed=5):
         f1, f1g, g1h, f2, f2a, g2 = _num(split, x, factors)
         f1, f1g, f2 = f1.ravel(), f1g.ravel(), f2.ravel()
         x2 = x[I2]
@@ -230,7 +261,7 @@ def test_indi_synchronised_increment_achieves_the_desired_angular_acceleration(
         x2_dot_meas = f2 + f2a @ x2 + g2 @ uf
         st = st.copy()
         st[6:9] = x2 - x2_dot_meas / g.omega_f
-        u, rate, accel_error = _num(law, x, st, ref, factors, surf)
+        u, rate, accel_error = _num(law, x, st, ref, factors, surf, u_prev)
         u, rate = u.ravel(), rate.ravel()
         q1, q2 = st[0:3], st[3:6]
         nu = q2 - g.k2 * (x2 - q1)
@@ -255,13 +286,12 @@ def test_indi_command_depends_on_the_moment_model_only_through_ghat2(plant, trim
     """d u / d e_j = 0 for every non-control moment coefficient, and not for the control
     derivatives: INDI replaces f2 and f2a by the measurement."""
     ctrl = _indi()
-    args, ctx = symbolic_context(ctrl, plant)
-    fac = args[3]
-    u = ctrl.law(ctx, args[1], ctrl.gains).u
-    jac = ca.Function("du_dfactors", list(args), [ca.jacobian(u, fac)])
+    syms, ctx = symbolic_context(ctrl, plant, actuated=True)
+    u = ctrl.law(ctx, syms.state, ctrl.gains).u
+    jac = ca.Function("du_dfactors", syms.args, [ca.jacobian(u, syms.factors)])
     control = np.array([n in CONTROL_DERIVATIVES for n in MOMENT_COEFFICIENTS])
-    for xv, sv, rv, surfv in _points(trimmed, ctrl.state_size(), seed=6):
-        j = np.asarray(jac(xv, sv, rv, np.asarray(paper().e, float), surfv), float)
+    for xv, sv, rv, surfv, upv in _points(trimmed, ctrl.state_size(), seed=6):
+        j = np.asarray(jac(xv, sv, rv, np.asarray(paper().e, float), surfv, upv), float)
         assert np.all(j[:, ~control] == 0.0), j[:, ~control]
         assert np.max(np.abs(j[:, control])) > 1e-6
 
@@ -279,10 +309,10 @@ def test_a_trimmed_start_moves_only_by_the_terms_the_split_neglects(plant, trimm
     u0 = np.asarray(res.input, float)[1:]
     z0 = np.asarray(ctrl.initial_state(trimmed, u0), float)
     assert z0.shape == (ctrl.state_size(),)
-    law, split = _law_function(ctrl, plant)
+    law, split = _law_function(ctrl, plant, actuated=True)
     ref = np.concatenate([trimmed[I1], np.zeros(6)])
     zero = np.zeros(len(MOMENT_COEFFICIENTS))
-    u, rate, *_ = _num(law, trimmed, z0, ref, zero, u0)
+    u, rate, *_ = _num(law, trimmed, z0, ref, zero, u0, u0)
     rate = rate.ravel()
     assert rate.size == ctrl.state_size()
     x = ca.SX.sym("x", NX)
@@ -297,7 +327,8 @@ def test_a_trimmed_start_moves_only_by_the_terms_the_split_neglects(plant, trimm
         np.testing.assert_allclose(u.ravel(), u0, atol=1e-12)  # the surface filter's output
         np.testing.assert_array_equal(z0[0:3], trimmed[I2])
         np.testing.assert_array_equal(z0[6:9], u0)
-        assert np.all(z0[np.r_[3:6, 9:18]] == 0.0)
+        assert np.all(z0[np.r_[3:6, 9:21]] == 0.0)
+        np.testing.assert_array_equal(rate[18:21], 0.0)  # the surfaces do not lag at the trim
     else:  # the derivative and surface filters start on their inputs: no kick
         np.testing.assert_allclose(u.ravel(), u0, atol=np.radians(0.5))
         np.testing.assert_allclose(rate[6:12], 0.0, atol=1e-15)

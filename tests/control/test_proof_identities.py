@@ -432,22 +432,27 @@ def split_numbers(plant, x, factors=None):
 
 
 def theorem2_function(ctrl: Adaptive, factors, period=0.005):
-    """f(x, xf, weights, u_prev) -> (z1, z2, z2_dot along the truth, u, state rate, state step)
-    with ``ctrl``'s command and the truth's exact affine split."""
+    """f(x, xf, weights, u_prev, surfaces) -> (z1, z2, z2_dot along the truth, u, state rate,
+    state step) with ``ctrl``'s command and the truth's exact affine split (the previous
+    command and the surfaces' positions are different symbols: a law that reads one for the
+    other fails)."""
     plant = _plant()
     x, xf = ca.SX.sym("x", NX), ca.SX.sym("xf", 9)
     wts, u_prev = ca.SX.sym("w", ctrl.state_size()), ca.SX.sym("u_prev", 3)
+    surf = ca.SX.sym("surfaces", 3)
     z1, _, z2, sp = z_of(plant, x, xf, ctrl.gains.k1)
-    out = ctrl.law(context(plant, x, xf, factors, u_prev, period), wts, ctrl.gains)
+    out = ctrl.law(context(plant, x, xf, factors, u_prev, period, surf), wts, ctrl.gains)
     xdot, fdot = model_rates(sp, x, xf, out.u)  # the truth's affine split: exact moments
     z2_dot = ca.jtimes(z2, ca.vertcat(x, xf), ca.vertcat(xdot, fdot))
     step = out.state_step if out.state_step is not None else period * out.state_rate
     return ca.Function(
-        "theorem2", [x, xf, wts, u_prev], [z1, z2, z2_dot, out.u, out.state_rate, step]
+        "theorem2", [x, xf, wts, u_prev, surf], [z1, z2, z2_dot, out.u, out.state_rate, step]
     )
 
 
-def expected_theorem2(ctrl: Adaptive, x, weights, u_prev, z1, z2, u, factors, options=None):
+def expected_theorem2(
+    ctrl: Adaptive, x, weights, u_prev, z1, z2, u, factors, options=None, surfaces=None
+):
     """(z2_dot, vec of the weight rates) from the theory note, in NumPy, for ``ctrl.form``:
 
     R1:      z2_dot = -k2 z2 - (g1+g1a)^T z1 + nu + v(z2) - Delta2,  rates with z2
@@ -462,7 +467,8 @@ def expected_theorem2(ctrl: Adaptive, x, weights, u_prev, z1, z2, u, factors, op
     (wr, wc), (vr, vc) = ctrl.shapes
     w = weights[: wr * wc].reshape(wr, wc, order="F")
     v = weights[wr * wc :].reshape(vr, vc, order="F")
-    x0 = np.concatenate([x1, x2] + ([u_prev] if ctrl.n_inputs == 9 else []))
+    extra = {"states": [], "states+u": [u_prev], "states+surfaces": [surfaces]}
+    x0 = np.concatenate([x1, x2] + extra[ctrl.inputs.value])
     x_nn = np.concatenate([[1.0], x0])
     nu, _, _ = np_network(w, v, x_nn)
     form = str(ctrl.form.value)
@@ -499,6 +505,7 @@ _FORMS = [
     ({"form": "R2"}, "R2"),
     ({"form": "literal"}, "literal"),
     ({"inputs": "states+u"}, "R1, states+u"),
+    ({"inputs": "states+surfaces"}, "R1, states+surfaces"),
     ({"hidden": 4, "form": "R2", "inputs": "states+u"}, "R2, states+u, N2=4"),
 ]
 _ABLATIONS = [{"network": False}, {"robust_term": False}, {"adapt_v": False},
@@ -516,33 +523,63 @@ def test_theorem2_closed_loop_identity_and_weight_rates(adaptive_run, options):
     ablations."""
     structural = {k: v for k, v in options.items() if k in ("form", "inputs", "hidden")}
     ablation = {k: v for k, v in options.items() if k not in structural}
-    ctrl = make("adaptive", **options).with_gains(
-        kappa=0.35, k_v=0.2, eps=0.002, z_m=0.7, gamma_w=21.0, gamma_v=37.0, k2=9.0, k1=2.5
-    )
+    ctrl = make("adaptive", **options).with_gains(**_T2_GAINS)
+    worst, n_checked = _theorem2_residuals(ctrl, adaptive_run, ablation, on_run=not structural)
+    assert worst <= RTOL, worst
+    assert n_checked == len(SAMPLE_TIMES) + N_PERTURBED
+
+
+_T2_GAINS = dict(kappa=0.35, k_v=0.2, eps=0.002, z_m=0.7, gamma_w=21.0, gamma_v=37.0, k2=9.0,
+                 k1=2.5)  # fmt: skip
+
+
+def _theorem2_residuals(ctrl, adaptive_run, ablation=None, on_run=False):
+    """(largest relative residual of the z2_dot identity, points checked); the weight rates and
+    steps are asserted to be Eqs. 69-70 on the way."""
     lay = Layout.of(adaptive_run.cfg)
     fn = theorem2_function(ctrl, adaptive_run.factors)
     rng = np.random.default_rng(5)
-    on_run = not structural
-    n_checked = 0
+    n_checked, worst = 0, 0.0
     for k, x, xf in sample_points(adaptive_run, seed=6):
         if on_run and k is not None:
             wts = adaptive_run.z[lay.controller, k]
             u_prev = adaptive_run.z[lay.u_last, k]
         else:
             wts, u_prev = _random_weights(ctrl, rng), rng.normal(0.0, 0.05, 3)
+        surf = u_prev + rng.normal(0.0, 0.02, 3)  # an actuator's lag: not the last command
         z1, z2, z2_dot, u, rate, step = (np.asarray(o, float).ravel()
-                                         for o in fn(x, xf, wts, u_prev))  # fmt: skip
+                                         for o in fn(x, xf, wts, u_prev, surf))  # fmt: skip
         want, want_rates, base, added = expected_theorem2(
-            ctrl, x, wts, u_prev, z1, z2, u, adaptive_run.factors, ablation
+            ctrl, x, wts, u_prev, z1, z2, u, adaptive_run.factors, ablation, surf
         )
         scale = max(np.max(np.abs(z2_dot)), np.max(np.abs(base)), np.max(np.abs(added)))
-        assert np.max(np.abs(z2_dot - want)) <= RTOL * scale, (k, z2_dot, want)
+        worst = max(worst, np.max(np.abs(z2_dot - want)) / scale)
         np.testing.assert_allclose(
             rate, want_rates, rtol=1e-10, atol=1e-12 * np.max(np.abs(want_rates) + 1e-300)
         )
         np.testing.assert_allclose(step, 0.005 * rate, rtol=1e-12, atol=1e-300)
         n_checked += 1
-    assert n_checked == len(SAMPLE_TIMES) + N_PERTURBED
+    return worst, n_checked
+
+
+@dataclass(frozen=True)
+class _InputsSwapped(Adaptive):
+    """The mutant the shared symbol hid: the network reads the surfaces' positions where its
+    inputs say the last command (and the reverse)."""
+
+    def law(self, ctx, state, gains):
+        return super().law(replace(ctx, u_prev=ctx.surfaces, surfaces=ctx.u_prev), state, gains)
+
+
+@pytest.mark.parametrize("inputs", ["states+u", "states+surfaces"])
+def test_a_law_reading_the_surfaces_for_the_last_command_fails_the_identity(
+    adaptive_run, inputs
+):
+    ctrl = make("adaptive", inputs=inputs).with_gains(**_T2_GAINS)
+    assert _theorem2_residuals(ctrl, adaptive_run)[0] <= RTOL
+    wrong = _InputsSwapped(inputs=inputs, gains=ctrl.gains)
+    with pytest.raises(AssertionError):  # the weight rates or the identity
+        assert _theorem2_residuals(wrong, adaptive_run)[0] <= RTOL
 
 
 def test_adaptive_run_records_its_law(adaptive_run):
@@ -554,7 +591,8 @@ def test_adaptive_run_records_its_law(adaptive_run):
         k = int(round(t / cfg.dt_s))
         x, xf = adaptive_run.z[lay.plant, k], adaptive_run.z[lay.filter, k]
         wts, u_prev = adaptive_run.z[lay.controller, k], adaptive_run.z[lay.u_last, k]
-        _, _, _, u, rate, _ = (np.asarray(o, float).ravel() for o in fn(x, xf, wts, u_prev))
+        out = fn(x, xf, wts, u_prev, u_prev)  # no actuators: the surfaces are the last command
+        _, _, _, u, rate, _ = (np.asarray(o, float).ravel() for o in out)
         np.testing.assert_allclose(
             [adaptive_run.column(n)[k] for n in ("de_cmd", "da_cmd", "dr_cmd")], u, rtol=1e-11,
             atol=1e-14,

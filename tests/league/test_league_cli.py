@@ -34,13 +34,14 @@ def test_the_example_runs_at_reduced_size(tmp_path, capsys):
     cap = capsys.readouterr()
     assert cap.err == ""  # no progress bar when stderr is not a terminal
     res = json.loads(cap.out)
-    assert res["samples"] == 2 and res["cells"] == 30 and res["runs_computed"] == 2 * 5 * 30
+    assert res["samples"] == 2 and res["cells"] == 30 and res["runs_computed"] == 2 * 6 * 30
     r = json.loads((out / "league.json").read_text())
     assert r["league"]["controllers"] == [
         "backstepping",
         "adaptive",
         "two-timescale",
         "command-filtered",
+        "command-filtered-adaptive",
         "indi",
     ]
     assert len(r["cells"]) == 30 and (out / "figures" / "heatmap.png").exists()

@@ -68,6 +68,10 @@ class ControlContext:
     actuators, else the previous command (which the surfaces then follow exactly)"""
     period_s: float
     """the control period [s]: the RK4 step for continuous control"""
+    actuated: bool = False
+    """True when the loop has actuator dynamics between the command and the surfaces:
+    ``surfaces`` are then the actuators' (measured) positions, which lag the command; False: the
+    surfaces follow the command exactly (a structural fact of the loop, not a run input)"""
 
 
 @dataclass(frozen=True)

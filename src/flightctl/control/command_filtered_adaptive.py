@@ -7,7 +7,9 @@ Design. The two backstepping steps, the magnitude- and rate-limited filters and 
 signals xi are exactly those of ``flightctl.control.command_filtered`` (its docstring). What is
 added is an estimate of the controller's angular-acceleration error
 
-    Delta2(x, u) = (fhat2 + fhat2a x2 + ghat2 u) - (f2 + f2a x2 + g2 u)   (model minus truth)
+    Delta2(x, u_s) = (fhat2 + fhat2a x2 + ghat2 u_s) - (f2 + f2a x2 + g2 u_s)  (model - truth)
+
+at the surfaces u_s that act (the actuators' positions when the loop has actuators)
 
 by the single-hidden-layer network of the adaptive controller (``flightctl.control.neural``,
 Eqs. 46-47), nu_ad = What^T sigma(Vhat^T x_nn), plus its robust term v (Eqs. 60-61), both in
@@ -22,18 +24,28 @@ compensated error v2 = z2 - xi2, not by z2 (laws 69-70 with z2 replaced by v2):
     What' = -gamma_w [ (sigma - sigma' Vhat^T x_nn) v2^T + kappa What ]
     Vhat' = -gamma_v [ x_nn (sigma'^T What v2)^T + kappa Vhat ]
 
-z2 = x2 - x2c also holds what the surface filter causes (the surfaces lagging u0, or cut by a
-position or rate limit); xi2 is driven by exactly that, ghat2 (u - u0), so v2 keeps only the
-part the model error causes and the network does not learn to fight the limits (trained by z2
-it does: its own large output is cut by the limits, which grows z2, which trains it further;
-the tests show that loop being lost on the paper's manoeuvre).
+z2 = x2 - x2c also holds what the surface filter and the actuators cause (the surfaces lagging
+u0, or cut by a position or rate limit); xi2 is driven by exactly that, ghat2 (u_s - u0) with
+the measured surfaces (``xi2_surfaces = "measured"``, the default), so v2 keeps only the part
+the model error causes: the network learns neither the limits nor the actuators' lag. Trained
+by z2 it fights the limits (its own large output is cut by the limits, which grows z2, which
+trains it further; the tests show that loop being lost on the paper's manoeuvre); with xi2
+driven by the surface filter's output (``xi2_surfaces = "filter"``, the earlier form) v2 holds
+the actuators' lag ghat2 (u_s - u), which the network then learns as if it were model error.
+
+The network's inputs default to "states+surfaces": the attitude, rates and the surfaces'
+measured positions, so that the control-derivative part of Table 1's error, (ghat2 - g2) u_s,
+is a function of the input and the ideal weights of (ii) below exist. Flown on the paper's
+manoeuvre, "states", "states+u" and "states+surfaces" track alike to 0.01 deg (the network's
+weights on the deflections stay small under the sigma-modification).
 
 Stability (what is proven, in our words). Assume (i) the force model is exact and h1 u and V'
 are neglected (as in Theorems 1 and 2), (ii) on a compact set of x_nn there are ideal weights
 (W, V), |diag(W, V)|_F <= Z_M, with Delta2 = W^T sigma(V^T x_nn) + eps_nn, |eps_nn| <= eps_N
-(with control-derivative errors Delta2 depends on u: then take the "states+u" inputs, or count
-that part in eps_nn). Then along the closed loop, for any filter states and whether or not a
-limit is active,
+(with control-derivative errors Delta2 depends on u_s: the "states+surfaces" inputs hold it;
+with "states" that part is counted in eps_nn), (iii) u_s is the surfaces' true position (no
+sensor error). Then along the closed loop, for any filter states, whether or not a limit is
+active and however the actuators lag,
 
     v1' = -K1 v1 + ghat1 v2,   v2' = -K2 v2 - ghat1^T v1 + nu_ad + v - Delta2,
 
@@ -48,9 +60,9 @@ k_v >= max(C3, C4)) then give, as in Theorem 2, that v1, v2 and the weight error
 ultimately bounded while x_nn stays in the compact set of (ii) (k2 kappa > 4 C2^2); the residual
 set shrinks with larger gamma and smaller eps, not with K1, K2 alone. Not proven: a bound on the
 true errors z = v + xi while a limit is active. xi is the output of a stable linear cascade
-(-K1, -K2) driven by the filters' lag and the limits, so once the limits release it decays to
-the small residual the filters' finite bandwidth leaves; while a surface saturates xi (hence z)
-may grow. The guarantee is that neither the tracking law (on v) nor the adaptation is corrupted
+(-K1, -K2) driven by the filters' and the actuators' lag and the limits, so once the limits
+release it decays to the small residual their finite bandwidth leaves; while a surface
+saturates xi (hence z) may grow. The guarantee is that neither the tracking law (on v) nor the adaptation is corrupted
 meanwhile.
 
 With ``network = False`` (and no robust term) the law is plain command-filtered backstepping.
@@ -71,6 +83,7 @@ from flightctl.control.neural import (
     NetworkInputs,
     lyapunov_v2_weights,
     network,
+    network_input,
     robust_term,
     unpack,
     weight_rates,
@@ -101,8 +114,9 @@ class CommandFilteredAdaptive(CommandFilteredBackstepping):
     computable choice, as for the adaptive controller's lyapunov_v2)"""
 
     gains: CommandFilteredAdaptiveGains = field(default_factory=CommandFilteredAdaptiveGains)
-    inputs: NetworkInputs = NetworkInputs.STATES
-    """the network's inputs (states, or states and the previous surface command)"""
+    inputs: NetworkInputs = NetworkInputs.STATES_SURFACES
+    """the network's inputs (states and the surfaces' positions by default; states; or states
+    and the previous surface command)"""
     hidden: int = 10
     """N2: hidden units"""
     seed: int = 0
@@ -119,6 +133,7 @@ class CommandFilteredAdaptive(CommandFilteredBackstepping):
     """False: kappa = 0 in the weight laws"""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         object.__setattr__(self, "inputs", NetworkInputs.parse(self.inputs, "network inputs"))
         self._net()  # checks hidden and init_range with the adaptive controller's messages
 
@@ -140,10 +155,7 @@ class CommandFilteredAdaptive(CommandFilteredBackstepping):
     def adaptation(self, ctx: ControlContext, state, gains, x1, x2, v2):
         weights = state[CFB_STATES:]
         w, v = unpack(weights, self._net().shapes)
-        x0 = ca.vertcat(x1, x2)
-        if self.inputs is NetworkInputs.STATES_U:
-            x0 = ca.vertcat(x0, ctx.u_prev)
-        x_nn = ca.vertcat(1.0, x0)
+        x_nn = network_input(self.inputs, x1, x2, ctx.u_prev, ctx.surfaces)
         nu_nn, sigma, sigma_p = network(w, v, x_nn)
         if self.network:
             kappa = None if self.sigma_modification else 0.0

@@ -44,7 +44,22 @@ class NetworkInputs(Option):
     STATES = "states"
     """x0 = [alpha, beta, phi, p, q, r] (N1 = 6)"""
     STATES_U = "states+u"
-    """x0 = [alpha, beta, phi, p, q, r, de, da, dr] with the previous deflections (N1 = 9)"""
+    """x0 = [alpha, beta, phi, p, q, r, de, da, dr] with the previous command (N1 = 9)"""
+    STATES_SURFACES = "states+surfaces"
+    """x0 = [alpha, beta, phi, p, q, r, de, da, dr] with the surfaces' measured positions (the
+    deflections that act, so that a control-derivative error (ghat2 - g2) u_s is a function of
+    the input; N1 = 9; without actuators they are the previous command)"""
+
+
+def network_input(inputs: NetworkInputs, x1, x2, u_prev, surfaces):
+    """x_nn = [1; x0] for the network's ``inputs`` (``u_prev``: the previous command,
+    ``surfaces``: the surfaces' measured positions)."""
+    extra = {
+        NetworkInputs.STATES: [],
+        NetworkInputs.STATES_U: [u_prev],
+        NetworkInputs.STATES_SURFACES: [surfaces],
+    }[inputs]
+    return ca.vertcat(1.0, x1, x2, *extra)
 
 
 class WeightUpdate(Option):
@@ -204,7 +219,9 @@ class Adaptive(Controller):
 
     def law(self, ctx: ControlContext, state, gains) -> ControlOutput:
         terms = terms_of(ctx, gains.k1, self.include_vdot_term)
-        u, rates, zhat, _ = adaptive_law(self, terms, state, gains, ctx.u_prev, ctx.period_s)
+        u, rates, zhat, _ = adaptive_law(
+            self, terms, state, gains, ctx.u_prev, ctx.period_s, ctx.surfaces
+        )
         w, v = unpack(state, self.shapes)
         v1 = lyapunov_v1(terms)
         return ControlOutput(
@@ -264,19 +281,23 @@ def lyapunov_v2_weights(w, v, gains):
 
 
 def adaptive_law(
-    ctrl: Adaptive, terms, weights, gains: AdaptiveGains, u_prev=None, period_s: float | None = None
+    ctrl: Adaptive,
+    terms,
+    weights,
+    gains: AdaptiveGains,
+    u_prev=None,
+    period_s: float | None = None,
+    surfaces=None,
 ):
     """(u [de, da, dr] before saturation, weight rates, ||Zhat||_F, NN output in rad/s^2).
 
-    ``terms`` are the backstepping terms with the modeled moments (A-hat, ghat2). With
+    ``terms`` are the backstepping terms with the modeled moments (A-hat, ghat2); ``u_prev`` and
+    ``surfaces`` the previous command and the surfaces' positions (network inputs). With
     ``period_s`` (sampled-data control) the weight rates are the pair (rates, the weights'
     change over the period, as ``ctrl.update`` says)."""
     sp = terms.split
     w, v = unpack(weights, ctrl.shapes)
-    x0 = ca.vertcat(terms.x1, terms.x2)
-    if ctrl.inputs is NetworkInputs.STATES_U:
-        x0 = ca.vertcat(x0, u_prev)
-    x_nn = ca.vertcat(1.0, x0)
+    x_nn = network_input(ctrl.inputs, terms.x1, terms.x2, u_prev, surfaces)
     nu_nn, sigma, sigma_p = network(w, v, x_nn)
     if ctrl.form is AdaptiveForm.R2:
         signal = sp.g2.T @ terms.z2

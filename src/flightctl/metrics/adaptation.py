@@ -55,7 +55,9 @@ def _loop_matrix(cfg: ClosedLoopConfig) -> ca.Function:
     factors = ca.SX.sym("factors", len(MOMENT_COEFFICIENTS))
     w, v = unpack(weights, ctrl.shapes)
     x0 = ca.vertcat(x[X.ALPHA], x[X.BETA], x[X.PHI], x[X.P], x[X.Q], x[X.R])
-    if ctrl.inputs is NetworkInputs.STATES_U:
+    if ctrl.inputs is not NetworkInputs.STATES:
+        # the trajectory's previous commands: what states+u saw, and the surfaces'
+        # positions of states+surfaces without actuators (with actuators, their lagged value)
         x0 = ca.vertcat(x0, u_prev)
     x_nn = ca.vertcat(1.0, x0)
     _, sigma, sigma_p = network(w, v, x_nn)

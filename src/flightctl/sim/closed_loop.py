@@ -417,6 +417,7 @@ def _context(m: _Model, x, ref, u_last, surfaces) -> ControlContext:
         u_prev=u_last,
         surfaces=surfaces,
         period_s=m.cfg.control_period_s,
+        actuated=m.cfg.actuators is not None,
     )
 
 
