@@ -597,6 +597,9 @@ def _controllers(args) -> int:
         return 0
     for c in listing["controllers"]:
         print(f"{c['name']}: {c['description']}")
+        if c["adapts"]:
+            protection = c["saturation_protection"] or "none"
+            print(f"    adapts online; saturation protection: {protection}")
         for g, d in c["gains"].items():
             print(f"    {g:<10} = {d['default']:<8g} [{d['unit']}] in {d['interval']}: {d['doc']}")
         opts = ", ".join(f"{k} = {v}" for k, v in c["options"].items()) or "none"

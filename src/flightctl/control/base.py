@@ -114,7 +114,19 @@ class Controller(ABC):
     commands_throttle: ClassVar[bool] = False
     """True: the law returns a throttle command (``ControlOutput.throttle``); the loop flies it
     with ``SpeedMode.CONTROLLER`` (under another speed mode the loop's throttle is used)"""
+    adapts: ClassVar[bool] = False
+    """True: the law learns online (network weights, parameter estimates), so a surface that
+    saturates or lags can be learned as if it were model error (weight wind-up)"""
+    saturation_protection: ClassVar[str] = ""
+    """how an adaptive law keeps its adaptation from learning the surfaces' saturation and lag
+    (one line; "" when it has none); ``protects_adaptation()`` says whether this instance, with
+    its options, has it on"""
     gains: GainSet
+
+    def protects_adaptation(self) -> bool:
+        """True when the law adapts and its adaptation is protected from the surfaces'
+        saturation and lag (``saturation_protection``) with these options."""
+        return self.adapts and bool(self.saturation_protection)
 
     def state_size(self) -> int:
         """Number of internal states (0: a static law)."""

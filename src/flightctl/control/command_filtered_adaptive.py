@@ -112,6 +112,10 @@ class CommandFilteredAdaptive(CommandFilteredBackstepping):
     diagnostic_names = ("lyapunov_compensated", "xi_norm", "lyapunov_weights", "weight_norm")
     """V = lyapunov_compensated + lyapunov_weights, the ideal weights taken as zero (the only
     computable choice, as for the adaptive controller's lyapunov_v2)"""
+    adapts = True
+    saturation_protection = (
+        "command-filter compensation: trained by the compensated error v2 (Farrell et al. 2009)"
+    )
 
     gains: CommandFilteredAdaptiveGains = field(default_factory=CommandFilteredAdaptiveGains)
     inputs: NetworkInputs = NetworkInputs.STATES_SURFACES

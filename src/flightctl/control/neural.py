@@ -14,6 +14,30 @@ and V ((N1+1) x N2) that are states of the closed loop. Forms:
 
 nu_c = -k2 z2 - (g1 + g1a)^T z1 - A-hat is the backstepping pseudo-control with the modeled
 moments (Eqs. 43-44).
+
+Saturation protection (``protection = "hedged"``; the paper's law has none and stays the
+default). Trained by z2, the network learns everything z2 holds, the surfaces' saturation and
+lag included: a saturated surface leaves z2 large, the weights grow to push harder, the surface
+cannot respond, and they grow on (in bank reversals at 350 ft/s with actuators, |W-hat| jumps
+from 0.49 to 56-79 at the first saturation). Pseudo-control hedging (Johnson and Calise, JGCD
+26(6), 2003) moves the reference by the pseudo-control the surfaces did not deliver, so that the
+error the network is trained by does not see it; written in the error coordinates of Theorem 2,
+as the compensating signals of command-filtered backstepping (Farrell et al. 2009):
+
+    xi1' = -k1 xi1 + (g1 + g1a) xi2
+    xi2' = -k2 xi2 - (g1 + g1a)^T xi1 + ghat2 (u_s - u),     v1 = z1 - xi1,  v2 = z2 - xi2
+
+with u the law's command and u_s the surfaces that act (the actuators' measured positions, or
+without actuators the command clipped at the position limits). The weights and the robust term
+use v2 where the paper's law uses z2 (R2: s = ghat2^T v2); the tracking law itself is
+unchanged. Along the truth, with Delta2 taken at u_s,
+
+    v1' = -k1 v1 + (g1 + g1a) v2 + g1a x2d,   v2' = -k2 v2 - (g1 + g1a)^T v1 + nu_ad + v - Delta2
+
+(R1), which is Theorem 2's closed loop with z replaced by v: its proof carries over word for
+word, whatever the surfaces do. xi is a stable linear system (the coupling is skew) driven only
+by the undelivered acceleration, zero while the surfaces follow the command; so the hedged law
+is the paper's law exactly when nothing saturates and there are no actuators.
 """
 
 from __future__ import annotations
@@ -27,6 +51,7 @@ from flightctl.control.backstepping import lyapunov_v1, pseudo_control, terms_of
 from flightctl.control.base import ControlContext, Controller, ControlOutput
 from flightctl.control.gains import GainSet, gain
 from flightctl.control.linalg import solve3
+from flightctl.model.actuators import surface_limits_rad
 from flightctl.options import Option
 
 
@@ -60,6 +85,16 @@ def network_input(inputs: NetworkInputs, x1, x2, u_prev, surfaces):
         NetworkInputs.STATES_SURFACES: [surfaces],
     }[inputs]
     return ca.vertcat(1.0, x1, x2, *extra)
+
+
+class SaturationProtection(Option):
+    """How the adaptation is kept from learning the surfaces' saturation and lag."""
+
+    NONE = "none"
+    """the paper's law: trained by z2, whatever the surfaces do (the default)"""
+    HEDGED = "hedged"
+    """pseudo-control hedging written as compensating signals: trained by v2 = z2 - xi2, with
+    xi driven by the angular acceleration the surfaces did not deliver (module docstring)"""
 
 
 class WeightUpdate(Option):
@@ -107,10 +142,11 @@ def weight_shapes(hidden: int, n_inputs: int) -> tuple[tuple[int, int], tuple[in
 
 
 def unpack(weights, shapes):
-    """(W, V) as matrices from the flat weight vector (column-major, as CasADi reshapes)."""
+    """(W, V) as matrices from the flat weight vector (column-major, as CasADi reshapes); any
+    states after the weights are ignored."""
     (wr, wc), (vr, vc) = shapes
     w = ca.reshape(weights[: wr * wc], wr, wc)
-    v = ca.reshape(weights[wr * wc :], vr, vc)
+    v = ca.reshape(weights[wr * wc : wr * wc + vr * vc], vr, vc)
     return w, v
 
 
@@ -156,6 +192,8 @@ class Adaptive(Controller):
     name = "adaptive"
     description = "neural-network adaptive backstepping of Theorem 2 (R1 form by default)"
     diagnostic_names = ("lyapunov_v1", "lyapunov_v2", "weight_norm")
+    adapts = True
+    saturation_protection = 'pseudo-control hedging, as an option (protection = "hedged")'
 
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
     form: AdaptiveForm = AdaptiveForm.R1
@@ -181,9 +219,15 @@ class Adaptive(Controller):
     """False: kappa = 0 in the adaptive laws (69)-(70)"""
     update: WeightUpdate = WeightUpdate.EULER
     """sampled-data control: how the weights advance over a control period"""
+    protection: SaturationProtection = SaturationProtection.NONE
+    """saturation protection of the adaptation: none (the paper's law) or pseudo-control
+    hedging (module docstring)"""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "form", AdaptiveForm.parse(self.form, "adaptive form"))
+        object.__setattr__(
+            self, "protection", SaturationProtection.parse(self.protection, "protection")
+        )
         object.__setattr__(self, "inputs", NetworkInputs.parse(self.inputs, "network inputs"))
         object.__setattr__(self, "update", WeightUpdate.parse(self.update, "weight update"))
         if isinstance(self.hidden, bool) or int(self.hidden) != self.hidden or self.hidden < 1:
@@ -204,36 +248,79 @@ class Adaptive(Controller):
         """(shape of W, shape of V)"""
         return weight_shapes(self.hidden, self.n_inputs)
 
-    def state_size(self) -> int:
+    @property
+    def n_weights(self) -> int:
+        """entries of W and V (the state's first part; the hedge's xi1, xi2 follow)"""
         (wr, wc), (vr, vc) = self.shapes
         return wr * wc + vr * vc
 
+    @property
+    def hedged(self) -> bool:
+        return self.protection is SaturationProtection.HEDGED
+
+    def protects_adaptation(self) -> bool:
+        return self.hedged
+
+    def state_size(self) -> int:
+        return self.n_weights + (6 if self.hedged else 0)
+
     def initial_state(self, x0=None, u0=None) -> np.ndarray:
-        """Flattened [vec(W); vec(V)] at t = 0: W = 0, V ~ U(-r, r) from ``seed``.
+        """Flattened [vec(W); vec(V)] at t = 0: W = 0, V ~ U(-r, r) from ``seed`` (then
+        xi1 = xi2 = 0 when hedged).
 
         V(0) = 0 would give every hidden unit the same update forever (symmetry)."""
         (wr, wc), (vr, vc) = self.shapes
         rng = np.random.default_rng(self.seed)
         v0 = rng.uniform(-self.init_range, self.init_range, size=(vr, vc))
-        return np.concatenate([np.zeros(wr * wc), v0.ravel(order="F")])
+        return np.concatenate(
+            [np.zeros(wr * wc), v0.ravel(order="F"), np.zeros(self.state_size() - self.n_weights)]
+        )
 
     def law(self, ctx: ControlContext, state, gains) -> ControlOutput:
         terms = terms_of(ctx, gains.k1, self.include_vdot_term)
+        weights = state[: self.n_weights]
+        xi1 = xi2 = None
+        if self.hedged:
+            xi1, xi2 = state[self.n_weights : self.n_weights + 3], state[self.n_weights + 3 :]
         u, rates, zhat, _ = adaptive_law(
-            self, terms, state, gains, ctx.u_prev, ctx.period_s, ctx.surfaces
+            self, terms, weights, gains, ctx.u_prev, ctx.period_s, ctx.surfaces, xi2
         )
-        w, v = unpack(state, self.shapes)
+        w, v = unpack(weights, self.shapes)
         v1 = lyapunov_v1(terms)
+        lyap = v1
+        rate, step = rates
+        if self.hedged:
+            xi_dot = hedge_rates(terms, xi1, xi2, u, ctx, gains.k1, gains.k2)
+            rate = ca.vertcat(rate, xi_dot)
+            step = ca.vertcat(step, ctx.period_s * xi_dot)
+            lyap = 0.5 * (ca.sumsqr(terms.z1 - xi1) + ca.sumsqr(terms.z2 - xi2))
         return ControlOutput(
             u=u,
-            state_rate=rates[0],
-            state_step=rates[1],
+            state_rate=rate,
+            state_step=step,
             diagnostics={
                 "lyapunov_v1": v1,
-                "lyapunov_v2": v1 + lyapunov_v2_weights(w, v, gains),
+                "lyapunov_v2": lyap + lyapunov_v2_weights(w, v, gains),
                 "weight_norm": zhat,
             },
         )
+
+
+def hedge_rates(terms, xi1, xi2, u, ctx: ControlContext, k1, k2):
+    """(xi1', xi2') of the hedge: the nominal error dynamics of Theorem 1 driven by the
+    angular acceleration the surfaces did not deliver, ghat2 (u_s - u), u_s the surfaces that
+    act (the actuators' measured positions, or without actuators the command clipped at the
+    position limits, as the loop clips it)."""
+    sp = terms.split
+    g1h = sp.g1 + sp.g1a
+    if ctx.actuated:
+        acting = ctx.surfaces
+    else:
+        lim = ca.DM(surface_limits_rad())
+        acting = ca.fmin(ca.fmax(u, -lim), lim)
+    xi1_dot = -k1 * xi1 + g1h @ xi2
+    xi2_dot = -k2 * xi2 - g1h.T @ xi1 + sp.g2 @ (acting - u)
+    return ca.vertcat(xi1_dot, xi2_dot)
 
 
 def adaptation_gain(x_nn, w, v, sigma, sigma_p, gains, adapt_v: bool = True):
@@ -288,21 +375,24 @@ def adaptive_law(
     u_prev=None,
     period_s: float | None = None,
     surfaces=None,
+    xi2=None,
 ):
     """(u [de, da, dr] before saturation, weight rates, ||Zhat||_F, NN output in rad/s^2).
 
     ``terms`` are the backstepping terms with the modeled moments (A-hat, ghat2); ``u_prev`` and
-    ``surfaces`` the previous command and the surfaces' positions (network inputs). With
-    ``period_s`` (sampled-data control) the weight rates are the pair (rates, the weights'
-    change over the period, as ``ctrl.update`` says)."""
+    ``surfaces`` the previous command and the surfaces' positions (network inputs); ``xi2`` the
+    hedge's compensating signal (the tuning error is then v2 = z2 - xi2). With ``period_s``
+    (sampled-data control) the weight rates are the pair (rates, the weights' change over the
+    period, as ``ctrl.update`` says)."""
     sp = terms.split
     w, v = unpack(weights, ctrl.shapes)
     x_nn = network_input(ctrl.inputs, terms.x1, terms.x2, u_prev, surfaces)
     nu_nn, sigma, sigma_p = network(w, v, x_nn)
+    error = terms.z2 if xi2 is None else terms.z2 - xi2
     if ctrl.form is AdaptiveForm.R2:
-        signal = sp.g2.T @ terms.z2
+        signal = sp.g2.T @ error
     else:
-        signal = terms.z2
+        signal = error
     kappa = None if ctrl.sigma_modification else 0.0
 
     def rates_for(scale):

@@ -139,7 +139,9 @@ def make(name: str, gains=None, **options):
 
 
 def describe() -> list[dict]:
-    """name, description, gains (with unit, default, interval) and options of every controller."""
+    """name, description, whether it adapts and how its adaptation is protected from the
+    surfaces' saturation, gains (with unit, default, interval) and options of every
+    controller."""
     out = []
     for name in names():
         cls = controller_class(name)
@@ -148,6 +150,8 @@ def describe() -> list[dict]:
             {
                 "name": name,
                 "description": cls.description,
+                "adapts": cls.adapts,
+                "saturation_protection": cls.saturation_protection,
                 "gains": {
                     g: {"default": v, "unit": s.unit, "interval": s.interval(), "doc": s.doc}
                     for (g, v), s in zip(
