@@ -63,7 +63,7 @@ def test_quiet_sensors_fly_the_exact_run_and_noise_follows_the_seed(tmp_path):
     assert quiet["max_abs_error_deg"] == exact["max_abs_error_deg"]
     assert quiet["rms_error_deg"] == exact["rms_error_deg"]
     assert exact["sensors"] is None and quiet["sensors"]["delay_steps"] == 0
-    noisy = {"delay_steps": 1, "filtered": True, "tau_s": 0.01, "std_rates_dps": 0.2}
+    noisy = {"delay_steps": 1, "filtered": True, "tau_s": 0.01, "noise_rates_dps_rthz": 0.014}
     a = _fly(tmp_path, "noisy", noisy, "--noise-seed", "7")
     b = _fly(tmp_path, "noisy", noisy, "--noise-seed", "7")
     c = _fly(tmp_path, "noisy", noisy, "--noise-seed", "8")
@@ -72,7 +72,7 @@ def test_quiet_sensors_fly_the_exact_run_and_noise_follows_the_seed(tmp_path):
     assert a["rms_error_deg"] != exact["rms_error_deg"]
     # the CLI's run is the library's run with the same levels (converted here by hand) and seed
     levels = sensor_levels({name: noisy.get(name, level.default) for name, level in LEVELS.items()})
-    assert levels.std_rates == pytest.approx(np.radians(0.2), rel=1e-15)
+    assert levels.noise_rates == pytest.approx(np.radians(0.014), rel=1e-15)
     cfg = ClosedLoopConfig(
         controller=make("indi"),
         actuators=Actuators(),
@@ -90,11 +90,12 @@ def test_quiet_sensors_fly_the_exact_run_and_noise_follows_the_seed(tmp_path):
     "content, words",
     [
         (
-            "[sensors]\nstd_rates_dps = {distribution = 'uniform', low = 0.0, high = 0.2}\n",
+            "[sensors]\nnoise_rates_dps_rthz = {distribution = 'uniform', low = 0.0, high = 0.02}\n",
             "numbers",
         ),
         ("[sensors]\nbogus = 1\n", "bogus"),
-        ("[sensors]\nstd_rates_dps = -1.0\n", "std_rates_dps"),
+        ("[sensors]\nnoise_rates_dps_rthz = -1.0\n", "noise_rates_dps_rthz"),
+        ("[sensors]\nstd_rates_dps = 0.1\n", "noise_rates_dps_rthz = 0.00707107"),
         ("[sensors]\ntau_s = 0.01\n", "filtered"),
         ("[plant]\ndt_s = 0.005\n", "one [sensors] table"),
         ("[sensors\n", "toml"),

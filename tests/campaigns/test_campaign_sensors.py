@@ -54,13 +54,13 @@ SENSORS = """
 delay_steps = 1
 filtered = true
 tau_s = { distribution = "uniform", low = 0.01, high = 0.03 }
-std_rates_dps = { distribution = "uniform", low = 0.05, high = 0.3 }
+noise_rates_dps_rthz = { distribution = "uniform", low = 0.0035, high = 0.021 }
 bias_rates_dps = { distribution = "normal", std = 0.05 }
-std_attitude_deg = 0.05
-std_air_angles_deg = { distribution = "uniform", low = 0.1, high = 0.2 }
+noise_attitude_deg_rthz = 0.0035
+noise_air_angles_deg_rthz = { distribution = "uniform", low = 0.007, high = 0.014 }
 bias_air_angles_deg = -0.1
-std_airspeed_fps = 2.0
-std_surfaces_deg = 0.1
+noise_airspeed_fps_rthz = 0.14
+noise_surfaces_deg_rthz = 0.007
 """
 """every kind of level (sampled, fixed, left to its default) on a delayed, filtered structure"""
 
@@ -101,11 +101,11 @@ def sensed(tmp_path_factory):
 def _levels_of(row) -> SensorLevels:
     """The row's recorded levels in SI, converted here (deg -> rad by hand)."""
     return SensorLevels(
-        std_rates=row["sensor_std_rates_dps"] * DEG,
-        std_attitude=row["sensor_std_attitude_deg"] * DEG,
-        std_air_angles=row["sensor_std_air_angles_deg"] * DEG,
-        std_airspeed=row["sensor_std_airspeed_fps"],
-        std_surfaces=row["sensor_std_surfaces_deg"] * DEG,
+        noise_rates=row["sensor_noise_rates_dps_rthz"] * DEG,
+        noise_attitude=row["sensor_noise_attitude_deg_rthz"] * DEG,
+        noise_air_angles=row["sensor_noise_air_angles_deg_rthz"] * DEG,
+        noise_airspeed=row["sensor_noise_airspeed_fps_rthz"],
+        noise_surfaces=row["sensor_noise_surfaces_deg_rthz"] * DEG,
         bias_rates=row["sensor_bias_rates_dps"] * DEG,
         bias_attitude=row["sensor_bias_attitude_deg"] * DEG,
         bias_air_angles=row["sensor_bias_air_angles_deg"] * DEG,
@@ -126,9 +126,9 @@ def test_the_levels_are_recorded_and_drawn_from_their_distributions(sensed):
     first = df.drop_duplicates("sample")
     assert first["sensor_noise_seed"].nunique() == spec.runs
     assert first["sensor_tau_s"].between(0.01, 0.03).all() and first["sensor_tau_s"].nunique() == 4
-    assert first["sensor_std_rates_dps"].between(0.05, 0.3).all()
+    assert first["sensor_noise_rates_dps_rthz"].between(0.0035, 0.021).all()
     assert (first["sensor_bias_rates_dps"].abs() <= 3 * 0.05).all()
-    assert (first["sensor_std_airspeed_fps"] == 2.0).all()
+    assert (first["sensor_noise_airspeed_fps_rthz"] == 0.14).all()
     assert (first["sensor_bias_air_angles_deg"] == -0.1).all()
     # left out: the league's typical levels (league.md), as SensorLevels has them
     assert (first["sensor_bias_surfaces_deg"] == 0.0).all()
@@ -199,7 +199,7 @@ def test_quiet_sensors_reproduce_the_sensors_off_campaign(tmp_path):
     runner.run_campaign(off, tmp_path / "off", figures=False)
     runner.run_campaign(quiet, tmp_path / "quiet", figures=False)
     a, b = _metrics(tmp_path / "off"), _metrics(tmp_path / "quiet")
-    assert b["sensor_std_rates_dps"].eq(0.0).all() and "sensor_noise_seed" not in a
+    assert b["sensor_noise_rates_dps_rthz"].eq(0.0).all() and "sensor_noise_seed" not in a
     assert b["mass_slug"].nunique() == quiet.runs  # the dispersions were sampled
     shared = [c for c in a.columns]
     pd.testing.assert_frame_equal(a[shared], b[shared])
@@ -227,7 +227,7 @@ def test_the_sensors_table_round_trips_and_changes_the_fingerprint():
     assert from_text(BASE, "off.toml").sensors is None
     assert plan.configs_of(from_text(BASE, "off.toml"))["indi"].sensors is None
     other = from_text(
-        BASE + SENSORS.replace("std_airspeed_fps = 2.0", "std_airspeed_fps = 3.0"), "o"
+        BASE + SENSORS.replace("noise_airspeed_fps_rthz = 0.14", "noise_airspeed_fps_rthz = 0.21"), "o"
     )
     assert other.fingerprint() != spec.fingerprint()
 
@@ -244,8 +244,10 @@ def _bad_sensor_documents():
     for key, decl in SENSOR_KEYS.items():
         yield f"sensors.{key}", _doc({"filtered": True, key: decl.constraint.invalid()})
     yield "sensors", _doc({"colour": 1})
-    yield "sensors.std_rates_dps.std", _doc({"std_rates_dps": {"distribution": "normal"}})
-    yield "sensors.std_rates_dps.distribution", _doc({"std_rates_dps": {"distribution": "beta"}})
+    key = "noise_rates_dps_rthz"
+    yield f"sensors.{key}.std", _doc({key: {"distribution": "normal"}})
+    yield f"sensors.{key}.distribution", _doc({key: {"distribution": "beta"}})
+    yield "sensors.std_rates_dps", _doc({"std_rates_dps": 0.1})  # the earlier per-sample sigma
     yield (
         "sensors.tau_s.high",
         _doc({"filtered": True, "tau_s": {"distribution": "uniform", "low": 0.02, "high": 0.01}}),
@@ -270,11 +272,14 @@ def test_bad_sensor_key_names_it_in_one_line(field, doc):
         ("delay_steps = 1.5", "sensors.delay_steps must be an int in [0, 200]; got 1.5."),
         ("delay_steps = 201", "sensors.delay_steps must be an int in [0, 200]; got 201."),
         ("filtered = 1", "sensors.filtered must be true or false; got 1."),
-        ("std_rates_dps = -0.1", "sensors.std_rates_dps must be a number in [0, 10] or"),
+        ("noise_rates_dps_rthz = -0.1",
+         "sensors.noise_rates_dps_rthz must be a number in [0, 1] or"),
+        ("std_rates_dps = 0.1", "sensors.std_rates_dps must be given as "
+         "sensors.noise_rates_dps_rthz, the noise's spectral density"),
         ("bias_airspeed_fps = 60.0", "sensors.bias_airspeed_fps must be a number in [-50, 50]"),
         (
-            'std_air_angles_deg = { distribution = "normal", mean = 0.1, std = 0.1 }',
-            "sensors.std_air_angles_deg must be a distribution with values in [0, 5]; "
+            'noise_air_angles_deg_rthz = { distribution = "normal", mean = 0.1, std = 0.1 }',
+            "sensors.noise_air_angles_deg_rthz must be a distribution with values in [0, 0.5]; "
             "got one that can give -0.2..0.4.",
         ),
         ("tau_s = 0.05", "sensors.filtered must be true when sensors.tau_s is given"),
@@ -331,9 +336,9 @@ def test_sampled_sensor_levels_count_as_varying_parameters_but_the_noise_seed_do
     df = pd.DataFrame(
         {
             "factor_Cl": [0.1, 0.2, 0.3],
-            "sensor_std_rates_dps": [0.1, 0.15, 0.2],
+            "sensor_noise_rates_dps_rthz": [0.1, 0.15, 0.2],
             "sensor_bias_rates_dps": [0.05, 0.05, 0.05],
             "sensor_noise_seed": [11, 12, 13],
         }
     )
-    assert varying_parameters(df) == ["factor_Cl", "sensor_std_rates_dps"]
+    assert varying_parameters(df) == ["factor_Cl", "sensor_noise_rates_dps_rthz"]

@@ -68,8 +68,8 @@ duration_s = 2.0
 actuators = true
 control_mode = "sampled"
 [sensors]
-std_rates_dps = 0.3
-std_air_angles_deg = 0.2
+noise_rates_dps_rthz = 0.021
+noise_air_angles_deg_rthz = 0.014
 """
 
 

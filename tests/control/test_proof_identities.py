@@ -788,11 +788,12 @@ SENSOR_GROUPS = {
 
 
 def np_measure(sensors, levels, dt, truth16, noise, memory):
-    """y = [x; surfaces] + bias + std n, delayed by whole steps, then a first-order filter
-    (exact over a step): (what the controller sees, the sensor memory's next value)."""
+    """y = [x; surfaces] + bias + (N / sqrt(dt)) n, N the noise density, delayed by whole
+    steps, then a first-order filter (exact over a step): (what the controller sees, the
+    sensor memory's next value)."""
     std, bias = np.zeros(16), np.zeros(16)
     for i, idx in enumerate(SENSOR_GROUPS.values()):
-        std[idx], bias[idx] = levels[i], levels[len(SENSOR_GROUPS) + i]
+        std[idx], bias[idx] = levels[i] / np.sqrt(dt), levels[len(SENSOR_GROUPS) + i]
     tau = levels[2 * len(SENSOR_GROUPS)]
     y = truth16 + bias + std * noise
     d = sensors.delay_steps
@@ -970,8 +971,8 @@ _STEP_CASES = {
     "echo continuous": (dict(controller=_Echo(), control_mode="continuous"), {}),
     "echo sampled actuators, sensors with delay and filter": (dict(controller=_Echo(),
         actuators=Actuators(), sensors=Sensors(delay_steps=2, filtered=True),
-        sensor_levels=SensorLevels(std_rates=0.01, std_attitude=0.002, std_air_angles=0.003,
-            std_airspeed=2.0, std_surfaces=0.004, bias_rates=0.001, bias_attitude=-0.002,
+        sensor_levels=SensorLevels(noise_rates=0.01, noise_attitude=0.002, noise_air_angles=0.003,
+            noise_airspeed=2.0, noise_surfaces=0.004, bias_rates=0.001, bias_attitude=-0.002,
             bias_air_angles=0.0005, bias_airspeed=-1.5, bias_surfaces=0.003, tau_s=0.03)), {}),
     "adaptive sampled/2, plain sensors": (dict(controller="adaptive", control_period_steps=2,
         actuators=Actuators(), sensors=Sensors()), {}),

@@ -31,9 +31,9 @@ SENSORS = """
 delay_steps = 1
 filtered = true
 tau_s = { distribution = "uniform", low = 0.01, high = 0.03 }
-std_rates_dps = { distribution = "uniform", low = 0.05, high = 0.3 }
+noise_rates_dps_rthz = { distribution = "uniform", low = 0.0035, high = 0.021 }
 bias_rates_dps = { distribution = "normal", std = 0.05 }
-std_air_angles_deg = 0.15
+noise_air_angles_deg_rthz = 0.0106
 """
 
 SENSED = SMALL + SENSORS
@@ -66,10 +66,10 @@ def test_every_cell_flies_the_sensors(sensed):
     assert len(df) == 2 * 2 * 2 * 5
     # common random numbers: one noise seed and one set of levels per sample, in every cell
     # and for every controller
-    for col in ("sensor_noise_seed", "sensor_tau_s", "sensor_std_rates_dps"):
+    for col in ("sensor_noise_seed", "sensor_tau_s", "sensor_noise_rates_dps_rthz"):
         assert df.groupby("sample")[col].nunique().eq(1).all(), col
     assert df.drop_duplicates("sample")["sensor_noise_seed"].nunique() == 5
-    assert (df["sensor_std_air_angles_deg"] == 0.15).all()
+    assert (df["sensor_noise_air_angles_deg_rthz"] == 0.0106).all()
 
 
 def test_a_cell_is_the_campaign_with_those_sensors(sensed):
@@ -152,7 +152,8 @@ def test_a_league_with_other_sensors_is_not_resumed(sensed, tmp_path, capsys):
     ("table", "message"),
     [
         ("delay_steps = -1", "sensors.delay_steps must be an int in [0, 200]; got -1."),
-        ("std_rates_dps = 20.0", "sensors.std_rates_dps must be a number in [0, 10]"),
+        ("noise_rates_dps_rthz = 20.0", "sensors.noise_rates_dps_rthz must be a number in [0, 1]"),
+        ("std_rates_dps = 0.1", "sensors.std_rates_dps must be given as sensors.noise_rates_dps"),
         ("tau_s = 0.02", "sensors.filtered must be true when sensors.tau_s is given"),
         ("noise = 1", "sensors must be a table with only the keys"),
     ],
@@ -173,12 +174,19 @@ def test_the_default_league_has_actuators_and_sensors_on():
     assert t.actuators and t.sensors is not None
     assert t.sensors.structure() == Sensors(delay_steps=2, filtered=True)
     assert t.sensors.level("tau_s").value == 0.01
-    # league.md's one-sigma levels (deg, deg/s, ft/s)
+    # league.md's one-sigma levels of a 5-ms sample (deg, deg/s, ft/s), as noise densities
     lv = dict(t.sensors.levels)
-    assert lv["std_rates_dps"].value == 0.1
+    root = math.sqrt(0.005)
+
+    def sigma(key):
+        return lv[key].value / root
+
+    assert sigma("noise_rates_dps_rthz") == pytest.approx(0.1, rel=1e-15)
     assert lv["bias_rates_dps"].kind == "normal" and lv["bias_rates_dps"].std == 0.05
-    assert lv["std_attitude_deg"].value == 0.05
-    assert lv["std_air_angles_deg"].support() == (0.1, 0.2)
-    assert lv["std_airspeed_fps"].value == 1.0 and lv["std_surfaces_deg"].value == 0.05
+    assert sigma("noise_attitude_deg_rthz") == pytest.approx(0.05, rel=1e-15)
+    low, high = lv["noise_air_angles_deg_rthz"].support()
+    assert (low / root, high / root) == pytest.approx((0.1, 0.2), rel=1e-15)
+    assert sigma("noise_airspeed_fps_rthz") == pytest.approx(1.0, rel=1e-15)
+    assert sigma("noise_surfaces_deg_rthz") == pytest.approx(0.05, rel=1e-15)
     assert all(cfg.sensors is not None for cfg in spec.configs().values())
     assert math.isclose(spec.configs()["indi"].dt_s * 2, 0.01)  # 10 ms of delay

@@ -71,5 +71,5 @@ def test_sensors_need_sampled_control():
         ClosedLoopConfig(sensors=Sensors(), control_mode="continuous")
     with pytest.raises(ValueError, match="delay_steps"):
         Sensors(delay_steps=-1)
-    with pytest.raises(ValueError, match="std_rates"):
-        SensorLevels(std_rates=-1.0)
+    with pytest.raises(ValueError, match="noise_rates"):
+        SensorLevels(noise_rates=-1.0)

@@ -24,7 +24,7 @@ SENSORS = """
 delay_steps = 1
 filtered = true
 tau_s = 0.01
-std_rates_dps = { distribution = "uniform", low = 0.1, high = 0.3 }
+noise_rates_dps_rthz = { distribution = "uniform", low = 0.007, high = 0.021 }
 """
 
 

@@ -214,7 +214,7 @@ def varying_columns(spec: CampaignSpec) -> list[str]:
     out.extend(f"{GAIN_PREFIX}{n}" for n, d in spec.gains if d.varies())
     if spec.sensors is not None:
         out.extend(f"{SENSOR_PREFIX}{n}" for n, d in spec.sensors.levels if d.varies())
-        if any(d.support() != (0.0, 0.0) for n, d in spec.sensors.levels if n.startswith("std_")):
+        if any(d.support() != (0.0, 0.0) for n, d in spec.sensors.levels if n.startswith("noise_")):
             out.append(NOISE_SEED_COLUMN)
     return out
 

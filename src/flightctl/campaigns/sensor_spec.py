@@ -8,10 +8,13 @@ table holds
   ``delay_steps`` (a transport delay of whole RK4 steps) and ``filtered`` (a first-order filter
   on every measured channel);
 * the levels, each a number (fixed) or a distribution table like an ``[uncertainty]`` entry,
-  in the units of its name (``LEVELS``): the white noise's one sigma ``std_<group>_<unit>`` and
-  the constant bias ``bias_<group>_<unit>`` of each channel group, and the filter's time
-  constant ``tau_s``. A level left out takes the league's typical value (``LEVELS``; the
-  defaults of ``SensorLevels``).
+  in the units of its name (``LEVELS``): the white noise's spectral density
+  ``noise_<group>_<unit>_rthz`` (per root hertz, ``flightctl.sim.sensors``: a sample over a
+  step dt has the sigma density / sqrt(dt), so the step does not change the noise) and the
+  constant bias ``bias_<group>_<unit>`` of each channel group, and the filter's time constant
+  ``tau_s``. A level left out takes the league's typical value (``LEVELS``; the defaults of
+  ``SensorLevels``). The earlier per-sample sigmas ``std_<group>_<unit>`` are refused with one
+  line giving the density to write instead.
 
 Each sampled level has a random stream of its own (``flightctl.campaigns.sampling``) and is
 recorded as the column ``sensor_<key>`` of metrics.parquet. The noise of sample ``i`` comes
@@ -25,9 +28,15 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from flightctl.campaigns.distributions import DISTRIBUTION, KINDS, Distribution, parse_distribution
-from flightctl.sim.sensors import MAX_DELAY_STEPS, SensorLevels, Sensors
+from flightctl.sim.sensors import (
+    LEVELS_STEP_S,
+    MAX_DELAY_STEPS,
+    SensorLevels,
+    Sensors,
+    density_of_sigma,
+)
 from flightctl.units import RAD_PER_DEG as DEG
-from flightctl.validation import MISSING, AnyOf, Boolean, Interval, Key, check_table, fail
+from flightctl.validation import MISSING, AnyOf, Boolean, Interval, Key, check_table, fail, show
 
 
 class Level(NamedTuple):
@@ -44,6 +53,12 @@ class Level(NamedTuple):
     meaning: str
 
 
+def _noise(field: str, sigma_5ms: float, hi: float, to_si: float, meaning: str) -> Level:
+    """A noise density level in [0, ``hi``] whose default is the typical one-sigma
+    ``sigma_5ms`` of a 5-ms sample (key units)."""
+    return Level(field, to_si, density_of_sigma(sigma_5ms), _std(hi), meaning)
+
+
 def _std(hi: float) -> Interval:
     return Interval(float, 0.0, hi)
 
@@ -53,16 +68,22 @@ def _bias(hi: float) -> Interval:
 
 
 # The bounds only catch unit slips (a level in rad given as deg, a bias of a whole degree per
-# second of a rate gyro): they are 50 to 100 times the league's typical levels.
+# second of a rate gyro): they are 35 to 140 times the league's typical levels.
 LEVELS: dict[str, Level] = {
-    "std_rates_dps": Level("std_rates", DEG, 0.1, _std(10.0), "noise of p, q, r [deg/s]"),
-    "std_attitude_deg": Level("std_attitude", DEG, 0.05, _std(5.0), "noise of phi, theta, psi"),
-    "std_air_angles_deg": Level(
-        "std_air_angles", DEG, 0.15, _std(5.0), "noise of alpha, beta [deg] (vanes)"
+    "noise_rates_dps_rthz": _noise(
+        "noise_rates", 0.1, 1.0, DEG, "noise density of p, q, r [deg/s/sqrt(Hz)]"
     ),
-    "std_airspeed_fps": Level("std_airspeed", 1.0, 1.0, _std(50.0), "noise of VT [ft/s]"),
-    "std_surfaces_deg": Level(
-        "std_surfaces", DEG, 0.05, _std(5.0), "noise of the surfaces' positions [deg]"
+    "noise_attitude_deg_rthz": _noise(
+        "noise_attitude", 0.05, 0.5, DEG, "noise density of phi, theta, psi [deg/sqrt(Hz)]"
+    ),
+    "noise_air_angles_deg_rthz": _noise(
+        "noise_air_angles", 0.15, 0.5, DEG, "noise density of alpha, beta [deg/sqrt(Hz)] (vanes)"
+    ),
+    "noise_airspeed_fps_rthz": _noise(
+        "noise_airspeed", 1.0, 5.0, 1.0, "noise density of VT [ft/s/sqrt(Hz)]"
+    ),
+    "noise_surfaces_deg_rthz": _noise(
+        "noise_surfaces", 0.05, 0.5, DEG, "noise density of the surfaces' positions [deg/sqrt(Hz)]"
     ),
     "bias_rates_dps": Level("bias_rates", DEG, 0.05, _bias(10.0), "bias of p, q, r [deg/s]"),
     "bias_attitude_deg": Level("bias_attitude", DEG, 0.0, _bias(5.0), "bias of phi, theta, psi"),
@@ -82,7 +103,12 @@ LEVELS: dict[str, Level] = {
     ),
 }
 """key -> (SensorLevels field, unit factor, default, domain, meaning); a bias applies with the
-same sign to every channel of its group"""
+same sign to every channel of its group. The noise defaults are the typical one-sigma levels of
+a 5-ms sample as densities (0.1 deg/s is 0.1 sqrt(0.005) = 0.00707 deg/s/sqrt(Hz))"""
+
+RENAMED = {name.replace("noise_", "std_").removesuffix("_rthz"): name for name in LEVELS
+           if name.startswith("noise_")}  # fmt: skip
+"""the earlier per-sample sigma keys -> the density keys that replace them"""
 
 SENSOR_KEYS = {
     "delay_steps": Key(Interval(int, 0, MAX_DELAY_STEPS), 0),
@@ -130,8 +156,30 @@ def sensor_levels(values: dict[str, float]) -> SensorLevels:
     )
 
 
-def parse_sensors(table: dict, control_mode: str) -> SensorSpec:
-    """Validate a [sensors] table (``control_mode``: the [plant]'s, sensors need "sampled")."""
+def _refuse_per_sample_sigmas(table, dt_s: float) -> None:
+    """One line for an earlier ``std_*`` key: the density key and value to give instead."""
+    if not isinstance(table, dict):
+        return
+    for old, new in RENAMED.items():
+        if old not in table:
+            continue
+        value = table[old]
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            hint = f"{value:g} per {dt_s:g}-s sample is {new} = {density_of_sigma(value, dt_s):.6g}"
+        else:
+            hint = f"each value times sqrt(dt_s) = sqrt({dt_s:g})"
+        fail(
+            f"sensors.{old}",
+            f"given as sensors.{new}, the noise's spectral density (a per-sample sigma changes "
+            f"with the step; sigma = density / sqrt(dt_s)): {hint}",
+            show(value),
+        )
+
+
+def parse_sensors(table: dict, control_mode: str, dt_s: float = LEVELS_STEP_S) -> SensorSpec:
+    """Validate a [sensors] table (``control_mode``: the [plant]'s, sensors need "sampled";
+    ``dt_s``: the run's step, for the message that converts an earlier per-sample sigma)."""
+    _refuse_per_sample_sigmas(table, dt_s)
     t = check_table("sensors", table, SENSOR_KEYS)
     levels = []
     for name, level in LEVELS.items():
@@ -169,6 +217,7 @@ def parse_sensors(table: dict, control_mode: str) -> SensorSpec:
 __all__ = [
     "LEVELS",
     "MAX_DELAY_STEPS",
+    "RENAMED",
     "SENSOR_KEYS",
     "Level",
     "SensorSpec",

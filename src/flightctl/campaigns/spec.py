@@ -336,7 +336,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
     gains = _parse_gains(top["gains"], camp["controllers"], plant["dt_s"])
     sensors = None
     if top["sensors"] is not None:
-        sensors = parse_sensors(top["sensors"], plant["control_mode"])
+        sensors = parse_sensors(top["sensors"], plant["control_mode"], plant["dt_s"])
     return CampaignSpec(
         gains=gains,
         sensors=sensors,

@@ -289,7 +289,7 @@ def _sensors(args):
             f"(found: {', '.join(sorted(doc)) or 'nothing'})"
         )
     try:
-        spec = parse_sensors(doc["sensors"], args.control_mode)
+        spec = parse_sensors(doc["sensors"], args.control_mode, args.dt_s)
     except ParameterError as exc:
         if exc.field == "plant.control_mode":
             raise UsageError(str(exc.renamed("--control-mode"))) from None

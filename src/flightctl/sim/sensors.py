@@ -3,21 +3,27 @@
 The controller reads a measured vector y instead of the plant's state: the 13 plant states and
 the three surfaces' positions (INDI needs those),
 
-    y_k = [x_k; surfaces_k] + bias + std * n_k,
+    y_k = [x_k; surfaces_k] + bias + (N / sqrt(dt)) n_k,
 
 delayed by ``delay_steps`` whole steps (a shift register in the closed-loop state), optionally
-through a first-order filter yf' = (y - yf) / tau (exact over a step). The noise n_k is white
-and standard normal, one value per step and channel, drawn in NumPy from the run's seed and
-passed to the compiled run as an input sequence beside the commands, so runs stay deterministic
-and another noise level needs no compilation: the standard deviations and biases are run
-parameters, per channel group (``GROUPS``). Position, altitude and engine power are measured
-exactly (std 0). The structure (delay, filter on or off) is compile-time.
+through a first-order filter yf' = (y - yf) / tau (exact over a step). The noise is white, given
+by its spectral density N per channel group (``GROUPS``), in units per root hertz: N^2 is the
+two-sided power spectral density (the one-sided PSD is 2 N^2, flat up to the Nyquist frequency),
+so a sample, the noise averaged over a step dt, has the standard deviation N / sqrt(dt), and a
+change of step leaves the noise's spectrum where it was. (A datasheet's one-sided density ND,
+with sigma = ND sqrt(fs / 2), is N = ND / sqrt(2).) n_k is standard normal, one value per step
+and channel, drawn in NumPy from the run's seed and passed to the compiled run as an input
+sequence beside the commands, so runs stay deterministic and another noise level needs no
+compilation: the densities and biases are run parameters. Position, altitude and engine power
+are measured exactly (density 0). The structure (delay, filter on or off) is compile-time.
 
 Sensors need sampled-data control: a measurement exists at the sample instants only.
 
-Typical one-sigma levels for a fighter's sensors (``shared/design/league.md``, defaults of the
-league, not published constants): body rates 0.1 deg/s plus a bias of 0.05 deg/s, attitude
-0.05 deg, alpha and beta 0.1 to 0.2 deg, airspeed 1 ft/s, surfaces 0.05 deg.
+Typical levels for a fighter's sensors (defaults of the league, not published constants), given
+as the one sigma of a 5-ms sample: body rates 0.1 deg/s plus a bias of 0.05 deg/s, attitude
+0.05 deg, alpha and beta 0.1 to 0.2 deg, airspeed 1 ft/s, surfaces 0.05 deg; as densities,
+those sigmas times sqrt(0.005 s) (0.1 deg/s per sample is 0.00707 deg/s/sqrt(Hz)), so 5-ms runs
+fly the noise they flew when the levels were per-sample sigmas.
 """
 
 from __future__ import annotations
@@ -43,21 +49,38 @@ GROUPS = {
 """channel groups sharing a standard deviation and a bias (indices into y)"""
 
 
+LEVELS_STEP_S = 0.005
+"""the step at which the league's typical levels were one-sigma samples [s]: the default
+densities are those sigmas times sqrt(LEVELS_STEP_S)"""
+
+
+def density_of_sigma(sigma: float, dt_s: float = LEVELS_STEP_S) -> float:
+    """The spectral density [unit/sqrt(Hz)] of white noise whose samples over steps of ``dt_s``
+    have the standard deviation ``sigma`` (module docstring)."""
+    return sigma * math.sqrt(dt_s)
+
+
+def sigma_of_density(density: float, dt_s: float) -> float:
+    """The standard deviation of a sample over a step ``dt_s`` [s] of white noise of spectral
+    density ``density`` [unit/sqrt(Hz)]."""
+    return density / math.sqrt(dt_s)
+
+
 @dataclass(frozen=True)
 class SensorLevels:
     """The numbers of the sensor model (run parameters), SI units (rad, rad/s, ft/s). The
     defaults are the league's typical levels (module docstring)."""
 
-    std_rates: float = math.radians(0.1)
-    """white noise of p, q, r [rad/s], one sigma"""
-    std_attitude: float = math.radians(0.05)
-    """... of phi, theta, psi [rad]"""
-    std_air_angles: float = math.radians(0.15)
-    """... of alpha, beta [rad]"""
-    std_airspeed: float = 1.0
-    """... of the airspeed [ft/s]"""
-    std_surfaces: float = math.radians(0.05)
-    """... of the surfaces' positions [rad]"""
+    noise_rates: float = density_of_sigma(math.radians(0.1))
+    """white noise of p, q, r: spectral density [rad/s/sqrt(Hz)] (N, two-sided PSD N^2)"""
+    noise_attitude: float = density_of_sigma(math.radians(0.05))
+    """... of phi, theta, psi [rad/sqrt(Hz)]"""
+    noise_air_angles: float = density_of_sigma(math.radians(0.15))
+    """... of alpha, beta [rad/sqrt(Hz)]"""
+    noise_airspeed: float = density_of_sigma(1.0)
+    """... of the airspeed [ft/s/sqrt(Hz)]"""
+    noise_surfaces: float = density_of_sigma(math.radians(0.05))
+    """... of the surfaces' positions [rad/sqrt(Hz)]"""
     bias_rates: float = math.radians(0.05)
     """constant bias of each of p, q, r [rad/s]"""
     bias_attitude: float = 0.0
@@ -72,15 +95,16 @@ class SensorLevels:
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"sensors.{f.name} must be a finite number, got {v!r}")
-            if f.name.startswith("std_") and v < 0:
+            if f.name.startswith("noise_") and v < 0:
                 raise ValueError(f"sensors.{f.name} = {v} must be >= 0")
         if not self.tau_s > 0:
             raise ValueError(f"sensors.tau_s = {self.tau_s} must be a positive number of seconds")
 
     def vector(self) -> np.ndarray:
-        """[std per group, bias per group, tau] in ``GROUPS`` order (the run parameters)."""
+        """[density per group, bias per group, tau] in ``GROUPS`` order (the run
+        parameters)."""
         return np.array(
-            [getattr(self, f"std_{g}") for g in GROUPS]
+            [getattr(self, f"noise_{g}") for g in GROUPS]
             + [getattr(self, f"bias_{g}") for g in GROUPS]
             + [self.tau_s],
             dtype=float,
@@ -89,7 +113,7 @@ class SensorLevels:
     @staticmethod
     def quiet() -> SensorLevels:
         """No noise and no bias (delay and filter only)."""
-        return SensorLevels(**{f"{k}_{g}": 0.0 for g in GROUPS for k in ("std", "bias")})
+        return SensorLevels(**{f"{k}_{g}": 0.0 for g in GROUPS for k in ("noise", "bias")})
 
 
 N_SENSOR_PARAMS = 2 * len(GROUPS) + 1
@@ -125,14 +149,15 @@ class Sensors:
         return N_MEASURED * (self.delay_steps + (1 if self.filtered else 0))
 
 
-def _scales(params):
-    """(std per channel, bias per channel, tau) expressions from the sensor parameters."""
+def _scales(params, dt: float):
+    """(standard deviation of a sample over ``dt`` per channel, bias per channel, tau)
+    expressions from the sensor parameters (densities, biases, tau)."""
     std = ca.SX.zeros(N_MEASURED)
     bias = ca.SX.zeros(N_MEASURED)
     n = len(GROUPS)
     for i, idx in enumerate(GROUPS.values()):
         for j in idx:
-            std[j] = params[i]
+            std[j] = params[i] / math.sqrt(dt)
             bias[j] = params[n + i]
     return std, bias, params[2 * n]
 
@@ -141,8 +166,9 @@ def measure(sensors: Sensors, params, dt: float, truth, noise, memory):
     """(measured y at this step, the sensor memory's next value).
 
     ``truth`` = [x; surfaces] (16), ``noise`` the step's standard normals (16), ``memory`` the
-    delay register (oldest first) followed by the filter state."""
-    std, bias, tau = _scales(params)
+    delay register (oldest first) followed by the filter state; a sample over the step ``dt``
+    [s] has the standard deviation density / sqrt(dt)."""
+    std, bias, tau = _scales(params, dt)
     y = truth + bias + std * noise
     d = sensors.delay_steps
     reg = memory[: N_MEASURED * d]
@@ -178,13 +204,16 @@ def draw_noise(seed: int, steps: int, sample: int = 0) -> np.ndarray:
 
 __all__ = [
     "GROUPS",
+    "LEVELS_STEP_S",
     "MAX_DELAY_STEPS",
     "N_MEASURED",
     "N_SENSOR_PARAMS",
     "NOISE_STREAM",
     "SensorLevels",
     "Sensors",
+    "density_of_sigma",
     "draw_noise",
     "initial_memory",
     "measure",
+    "sigma_of_density",
 ]
