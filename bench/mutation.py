@@ -52,9 +52,12 @@ TESTS = [
     "tests/control/test_proof_identities.py",
     "tests/control/test_cfb_indi_identities.py",
     "tests/control/test_cfb_adaptive.py",
+    "tests/control/test_saturation_protection.py",
 ]
 """the fast test set (about 10 s together, no C compilation); the unit tests first, so that
 with ``-x`` most mutants die within a second"""
+SUPPORT = ["tests/control/_symbolic.py"]
+"""modules the tests import that are not tests themselves (copied beside them)"""
 
 CLOSED_LOOP_CONTROL = [
     "x__control",
@@ -251,7 +254,7 @@ def make_workdir(work: Path) -> None:
         shutil.rmtree(work)
     work.mkdir(parents=True)
     shutil.copytree(ROOT / "src", work / "src", ignore=shutil.ignore_patterns("__pycache__"))
-    for t in TESTS:
+    for t in TESTS + SUPPORT:
         (work / t).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / t, work / t)
     text = (ROOT / "pyproject.toml").read_text()

@@ -227,7 +227,8 @@ def test_the_sensors_table_round_trips_and_changes_the_fingerprint():
     assert from_text(BASE, "off.toml").sensors is None
     assert plan.configs_of(from_text(BASE, "off.toml"))["indi"].sensors is None
     other = from_text(
-        BASE + SENSORS.replace("noise_airspeed_fps_rthz = 0.14", "noise_airspeed_fps_rthz = 0.21"), "o"
+        BASE + SENSORS.replace("noise_airspeed_fps_rthz = 0.14", "noise_airspeed_fps_rthz = 0.21"),
+        "o",
     )
     assert other.fingerprint() != spec.fingerprint()
 
@@ -272,10 +273,15 @@ def test_bad_sensor_key_names_it_in_one_line(field, doc):
         ("delay_steps = 1.5", "sensors.delay_steps must be an int in [0, 200]; got 1.5."),
         ("delay_steps = 201", "sensors.delay_steps must be an int in [0, 200]; got 201."),
         ("filtered = 1", "sensors.filtered must be true or false; got 1."),
-        ("noise_rates_dps_rthz = -0.1",
-         "sensors.noise_rates_dps_rthz must be a number in [0, 1] or"),
-        ("std_rates_dps = 0.1", "sensors.std_rates_dps must be given as "
-         "sensors.noise_rates_dps_rthz, the noise's spectral density"),
+        (
+            "noise_rates_dps_rthz = -0.1",
+            "sensors.noise_rates_dps_rthz must be a number in [0, 1] or",
+        ),
+        (
+            "std_rates_dps = 0.1",
+            "sensors.std_rates_dps must be given as "
+            "sensors.noise_rates_dps_rthz, the noise's spectral density",
+        ),
         ("bias_airspeed_fps = 60.0", "sensors.bias_airspeed_fps must be a number in [-50, 50]"),
         (
             'noise_air_angles_deg_rthz = { distribution = "normal", mean = 0.1, std = 0.1 }',

@@ -181,7 +181,7 @@ class _Point:
         n1 = _n_inputs(ctrl)
         self.w, self.v = _weights(st, n1)
         extra = {"states": [], "states+u": [up], "states+surfaces": [surf]}[ctrl.inputs.value]
-        x0 = np.r_[self.x1, self.x2, *extra]
+        x0 = np.concatenate([self.x1, self.x2, *extra])
         self.x_nn = np.r_[1.0, x0]
         self.nu, self.sigma, self.sigma_p = _net(self.w, self.v, self.x_nn)
         self.rob = _robust(self.v2, self.x1, self.x2, self.w, self.v, g)

@@ -572,9 +572,7 @@ class _InputsSwapped(Adaptive):
 
 
 @pytest.mark.parametrize("inputs", ["states+u", "states+surfaces"])
-def test_a_law_reading_the_surfaces_for_the_last_command_fails_the_identity(
-    adaptive_run, inputs
-):
+def test_a_law_reading_the_surfaces_for_the_last_command_fails_the_identity(adaptive_run, inputs):
     ctrl = make("adaptive", inputs=inputs).with_gains(**_T2_GAINS)
     assert _theorem2_residuals(ctrl, adaptive_run)[0] <= RTOL
     wrong = _InputsSwapped(inputs=inputs, gains=ctrl.gains)

@@ -106,7 +106,10 @@ def test_at_the_5_ms_step_the_default_densities_are_the_typical_sigmas():
 
 @pytest.mark.parametrize(
     "old,new",
-    [("std_rates_dps", "noise_rates_dps_rthz"), ("std_air_angles_deg", "noise_air_angles_deg_rthz")],
+    [
+        ("std_rates_dps", "noise_rates_dps_rthz"),
+        ("std_air_angles_deg", "noise_air_angles_deg_rthz"),
+    ],
 )
 def test_a_per_sample_sigma_key_is_refused_with_the_density_to_give(old, new):
     assert new in LEVELS

@@ -62,8 +62,8 @@ set shrinks with larger gamma and smaller eps, not with K1, K2 alone. Not proven
 true errors z = v + xi while a limit is active. xi is the output of a stable linear cascade
 (-K1, -K2) driven by the filters' and the actuators' lag and the limits, so once the limits
 release it decays to the small residual their finite bandwidth leaves; while a surface
-saturates xi (hence z) may grow. The guarantee is that neither the tracking law (on v) nor the adaptation is corrupted
-meanwhile.
+saturates xi (hence z) may grow. The guarantee is that neither the tracking law (on v) nor the
+adaptation is corrupted meanwhile.
 
 With ``network = False`` (and no robust term) the law is plain command-filtered backstepping.
 """
