@@ -113,8 +113,8 @@ def _cfb(**options):
     return make("command-filtered", gains=CFB_GAINS, **options)
 
 
-def _indi():
-    return make("indi", gains=INDI_GAINS)
+def _indi(**options):
+    return make("indi", gains=INDI_GAINS, **options)
 
 
 def _sat(v, lim):
@@ -245,19 +245,20 @@ def test_cfb_filters_are_driven_by_the_virtual_control_and_the_surface_command(
 
 
 # -- INDI -----------------------------------------------------------------------------------------
-@pytest.mark.parametrize("factors", _factor_sets(), ids=["exact", "table1"])
-def test_indi_synchronised_increment_achieves_the_desired_angular_acceleration(
-    plant, trimmed, factors
-):
-    ctrl = _indi()
+def _indi_case(ctrl, plant, trimmed, factors, truth_factors=None, seed=5):
+    """At random points with the filtered measurement of x2' set to agree with the truth at the
+    filtered surfaces: (u, state rate, the truth's x2' under u, nu, x2'_f, u_m, u_f, g2 of the
+    truth) per point; ``truth_factors`` None: the truth is the controller's model."""
     g = ctrl.gains
     law, split = _law_function(ctrl, plant, actuated=True)
-    for x, st, ref, surf, u_prev in _points(trimmed, ctrl.state_size(), seed=5):
-        f1, f1g, g1h, f2, f2a, g2 = _num(split, x, factors)
-        f1, f1g, f2 = f1.ravel(), f1g.ravel(), f2.ravel()
+    truth = factors if truth_factors is None else truth_factors
+    for x, st, ref, surf, u_prev in _points(trimmed, ctrl.state_size(), seed):
+        f1, f1g, g1h, *_ = _num(split, x, factors)
+        _, _, _, f2, f2a, g2 = _num(split, x, truth)
+        f2 = f2.ravel()
         x2 = x[I2]
         uf = st[9:12]
-        # the measured angular acceleration agrees with the model at the filtered surfaces
+        # the measured angular acceleration agrees with the truth at the filtered surfaces
         x2_dot_meas = f2 + f2a @ x2 + g2 @ uf
         st = st.copy()
         st[6:9] = x2 - x2_dot_meas / g.omega_f
@@ -266,20 +267,64 @@ def test_indi_synchronised_increment_achieves_the_desired_angular_acceleration(
         q1, q2 = st[0:3], st[3:6]
         nu = q2 - g.k2 * (x2 - q1)
         np.testing.assert_allclose(accel_error.item(), np.linalg.norm(nu - x2_dot_meas), 1e-12)
-        achieved = f2 + f2a @ x2 + g2 @ u
-        np.testing.assert_allclose(achieved, nu, rtol=1e-9, atol=1e-9 * np.max(np.abs(nu)))
+        u_m = surf if ctrl.increment.value == "measured" else u_prev
         # the outer loop and the filters
-        alpha1 = np.linalg.solve(g1h, -g.k1 * (x[I1] - ref[0:3]) - f1 - f1g + ref[3:6])
+        alpha1 = np.linalg.solve(g1h, -g.k1 * (x[I1] - ref[0:3]) - f1.ravel() - f1g.ravel()
+                                 + ref[3:6])  # fmt: skip
         wn, zeta = g.omega_x2, g.zeta_x2
         expected = np.concatenate(
             [
                 q2,
                 wn**2 * (alpha1 - q1) - 2 * zeta * wn * q2,
                 g.omega_f * (x2 - st[6:9]),
-                g.omega_f * (surf - uf),
+                g.omega_f * (u_m - uf),
             ]
         )
         np.testing.assert_allclose(rate, expected, rtol=1e-9, atol=1e-9)
+        yield u, f2 + f2a @ x2 + g2 @ u, nu, x2_dot_meas
+
+
+INDI_FORMS = [{}, {"acceleration": "predicted"}, {"increment": "command"},
+              {"acceleration": "predicted", "increment": "command"}]  # fmt: skip
+INDI_IDS = ["synchronised", "predicted", "command", "predicted-command"]
+
+
+@pytest.mark.parametrize("options", INDI_FORMS, ids=INDI_IDS)
+@pytest.mark.parametrize("factors", _factor_sets(), ids=["exact", "table1"])
+def test_indi_synchronised_increment_achieves_the_desired_angular_acceleration(
+    plant, trimmed, factors, options
+):
+    """The synchronised increment (Smeur et al.) and Sieberling et al.'s prediction, about the
+    measured surfaces or the last command, all command the x2' asked for."""
+    ctrl = _indi(**options)
+    for _, achieved, nu, _ in _indi_case(ctrl, plant, trimmed, factors):
+        np.testing.assert_allclose(achieved, nu, rtol=1e-9, atol=1e-9 * np.max(np.abs(nu)))
+
+
+@pytest.mark.parametrize("increment", ["measured", "command"])
+def test_the_prediction_is_the_synchronised_law_written_again(plant, trimmed, increment):
+    """Predicting x2'_f forward by ghat2 (u_m - u_f) and incrementing about u_m gives the
+    synchronised command to rounding, whatever the surfaces and filter states."""
+    table1 = _factor_sets()[1]
+    sync = _indi_case(_indi(increment=increment), plant, trimmed, table1, seed=8)
+    pred = _indi_case(_indi(increment=increment, acceleration="predicted"), plant, trimmed,
+                      table1, seed=8)  # fmt: skip
+    for (u_s, *_), (u_p, *_) in zip(sync, pred, strict=True):
+        np.testing.assert_allclose(u_p, u_s, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("e", [-0.4, 0.5, 3.0])
+def test_an_effectiveness_error_scales_the_incremental_step(plant, trimmed, e):
+    """With ghat2 = (1 + e) g2 (every control derivative in error by e, of either sign), the
+    truth's x2' under the command is x2'_f + (nu - x2'_f) / (1 + e): the loop's gain is divided
+    by 1 + e, so an over-estimated effectiveness slows the rate loop and an under-estimated one
+    speeds it up (and eats its delay margin, ``test_indi_robustness``)."""
+    model = np.array([e if n in CONTROL_DERIVATIVES else 0.0 for n in MOMENT_COEFFICIENTS])
+    zero = np.zeros(len(MOMENT_COEFFICIENTS))
+    for _, achieved, nu, meas in _indi_case(_indi(), plant, trimmed, model, zero, seed=9):
+        want = meas + (nu - meas) / (1.0 + e)
+        np.testing.assert_allclose(achieved, want, rtol=1e-9, atol=1e-9 * np.max(np.abs(nu)))
+        assert np.max(np.abs(achieved - nu)) > 1e-3 * np.max(np.abs(nu - meas))  # e shows
 
 
 def test_indi_command_depends_on_the_moment_model_only_through_ghat2(plant, trimmed):

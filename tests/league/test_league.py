@@ -296,3 +296,11 @@ def test_gain_files_and_labelled_entries(tmp_path):
     (tmp_path / "bs.toml").write_text('controller = "indi"\n[gains]\nk2 = 13.0\n')
     with pytest.raises(ValueError, match="gains_file must be a gain file made for backstepping"):
         from_text(text, "gains.toml", tmp_path)
+
+
+def test_an_entry_of_a_controller_that_needs_actuators_takes_its_gains():
+    """INDI's entry gains are checked on a loop with actuators (the controller refuses one
+    without): the spec's gains reach its config."""
+    text = SMALL + "\n[controller.indi]\ngains = { k2 = 12.0, omega_f = 40.0 }\n"
+    cfg = from_text(text, "indi-gains.toml").configs()["indi"]
+    assert cfg.gains()["k2"] == 12.0 and cfg.gains()["omega_f"] == 40.0

@@ -56,14 +56,14 @@ def test_with_a_delay_the_controller_sees_only_the_delayed_measurement():
 def test_indi_degrades_as_the_delay_grows():
     """Between u and the measured angular acceleration sits the delay: beyond a few steps the
     incremental inversion acts on stale increments and its error grows until it diverges."""
-    delays = (8, 12, 16, 24)
+    delays = (8, 12, 16, 20)
     errors = [
         np.max(np.abs(simulate(_indi(delay_steps=d), duration_s=12.0).tracking_error))
         for d in delays
     ]
     assert all(b > a for a, b in zip(errors, errors[1:])), np.degrees(errors)
     assert errors[-1] > 5 * errors[0]
-    assert simulate(_indi(delay_steps=32), duration_s=12.0).diverged
+    assert simulate(_indi(delay_steps=24), duration_s=12.0).diverged
 
 
 def test_sensors_need_sampled_control():

@@ -1,0 +1,94 @@
+"""INDI's robustness, flown on the paper's manoeuvre with actuators: the errors it cannot see
+(ghat2 of either sign, delay, actuator bandwidth), each through run inputs (no recompilation).
+
+The bounds are the lag argument of ``test_indi.py``: between the desired and the achieved
+angular acceleration sit the rate-command filter (2 zeta / wn), the derivative filter (1 / wf)
+and the actuator (tau), so the tracking error is at most that lag times max|x1c_ddot| / k1. With
+ghat2 = (1 + e) g2 the incremental step achieves only 1 / (1 + e) of the asked increment, so the
+filter's lag becomes (1 + e) / wf (the pointwise identity is in ``test_cfb_indi_identities``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from flightctl.analysis.components import MOMENT_COEFFICIENTS
+from flightctl.control.registry import make
+from flightctl.model.actuators import Actuators
+from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.scenario import paper_scenario
+from flightctl.sim.sensors import SensorLevels, Sensors
+from flightctl.sim.simulate import execute, setup_run, to_trajectory
+from flightctl.uncertainty.modeling_error import CONTROL_DERIVATIVES, ModelingError
+
+
+def _ghat2_error(e: float) -> ModelingError:
+    """Every control derivative of the controller's model in error by the factor e."""
+    return ModelingError(
+        tuple(e if n in CONTROL_DERIVATIVES else 0.0 for n in MOMENT_COEFFICIENTS), f"g2 {e:+g}"
+    )
+
+
+def _fly(error=None, tau_s=None, delay_steps=None):
+    """The paper's manoeuvre with INDI and actuators; the actuators' time constant is a run
+    input (the compiled run is the same for every tau)."""
+    kw = {}
+    if delay_steps is not None:
+        kw = dict(sensors=Sensors(delay_steps=delay_steps), sensor_levels=SensorLevels.quiet())
+    cfg = ClosedLoopConfig(controller=make("indi"), actuators=Actuators(), **kw)
+    setup = setup_run(cfg, paper_scenario(), error)
+    if tau_s is not None:
+        setup = replace(setup, params=replace(setup.params, actuator_tau_s=tau_s))
+    zs, outs, _ = execute(cfg, setup, True)
+    return cfg, to_trajectory(cfg, setup, zs, outs)
+
+
+def _lag_bound(cfg, traj, e=0.0, tau_s=None):
+    g = cfg.controller.gains
+    tau = Actuators().time_constant_s if tau_s is None else tau_s
+    lag = 2 * g.zeta_x2 / g.omega_x2 + (1.0 + e) / g.omega_f + tau
+    x1d_ddot = np.gradient(traj.reference_rates, traj.time_s, axis=0)
+    return lag * np.max(np.linalg.norm(x1d_ddot, axis=1)) / g.k1
+
+
+def _worst(traj):
+    return float(np.max(np.abs(traj.tracking_error)))
+
+
+def test_ghat2_errors_of_either_sign_stay_within_the_scaled_lag():
+    """Under-estimated (e < 0: a faster rate loop) INDI tracks better, over-estimated (e > 0)
+    worse, monotonically in e, and every run within its lag bound with (1 + e) / wf."""
+    errors = (-0.4, -0.2, 0.0, 0.5, 1.0, 2.0, 4.0)
+    worst = []
+    for e in errors:
+        cfg, traj = _fly(_ghat2_error(e))
+        assert not traj.diverged, (e, traj.reason)
+        worst.append(_worst(traj))
+        assert worst[-1] <= _lag_bound(cfg, traj, e), (e, np.degrees(worst[-1]))
+    assert all(b > a for a, b in zip(worst, worst[1:])), np.degrees(worst)
+    assert worst[-1] > 2.5 * worst[2] and worst[0] < 0.85 * worst[2]  # the error really acts
+
+
+def test_a_slower_actuator_grows_the_error_within_the_lag_bound():
+    taus = (0.025, 0.0495, 0.1, 0.2)
+    worst = []
+    for tau in taus:
+        cfg, traj = _fly(tau_s=tau)
+        assert not traj.diverged, (tau, traj.reason)
+        worst.append(_worst(traj))
+        assert worst[-1] <= _lag_bound(cfg, traj, tau_s=tau), (tau, np.degrees(worst[-1]))
+    assert all(b > a for a, b in zip(worst, worst[1:])), np.degrees(worst)
+    assert worst[-1] > 2 * worst[0]
+
+
+def test_an_under_estimated_ghat2_eats_the_delay_margin():
+    """With 60 ms of delay both fly; at 80 ms the exact ghat2 still flies, while an
+    effectiveness under-estimated by 40 % (rate-loop gain 1 / 0.6) loses the aircraft; an
+    over-estimated one (e = 1, gain halved) keeps flying, slower."""
+    for e in (-0.4, 0.0, 1.0):
+        assert not _fly(_ghat2_error(e), delay_steps=12)[1].diverged, e
+    assert not _fly(_ghat2_error(0.0), delay_steps=16)[1].diverged
+    assert not _fly(_ghat2_error(1.0), delay_steps=16)[1].diverged
+    assert _fly(_ghat2_error(-0.4), delay_steps=16)[1].diverged
