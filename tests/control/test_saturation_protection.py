@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from flightctl.analysis.components import with_moment_error
 from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.control.registry import describe, make
 from flightctl.model.actuators import surface_limits_rad
@@ -58,7 +59,7 @@ def _law_and_truth(ctrl, factors, actuated):
     positions, or without actuators the command clipped at the position limits."""
     plant = _plant()
     syms, ctx = symbolic_context(ctrl, plant, actuated)
-    ctx = replace(ctx, moment_factors=ca.DM(factors))
+    ctx = replace(ctx, model=with_moment_error(plant, ca.DM(factors)))
     out = ctrl.law(ctx, syms.state, ctrl.gains)
     lim = ca.DM(surface_limits_rad())
     acting = syms.surfaces if actuated else ca.fmin(ca.fmax(out.u, -lim), lim)
