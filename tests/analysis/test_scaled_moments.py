@@ -111,3 +111,57 @@ def test_wrong_factor_count_is_refused():
     sym = ca.SX.sym("c")
     with pytest.raises(ValueError, match="numeric span, chord and c.g., got the expression c"):
         ScaledMomentsAero(MorelliAero(), E).coefficients(0.1, 0, 0, 0, 0, 500, 0, 0, 0, sym, 30, 11)
+
+
+FORCES = (0.15, -0.2, 0.1)
+"""distinct errors of the controller's Cx, Cy, Cz"""
+
+
+def test_a_force_error_scales_the_static_force_functions_and_their_totals():
+    """Cx_hat = Cx + e_Cx Cx(alpha) (Cy, Cz alike), the moments untouched by it; the derived
+    functions are the exact ones scaled (the generic path through the totals)."""
+    a, b, p, q, r, vt, de, da, dr = 0.2, 0.03, 0.4, -0.3, 0.2, 480.0, -0.05, 0.08, -0.04
+    args = (a, b, p, q, r, vt, de, da, dr, PAR.xcg, PAR.b_ft, PAR.cbar_ft)
+    zero = (0.0,) * len(MOMENT_COEFFICIENTS)
+    exact = MorelliAero().coefficients(*args)
+    hat = ScaledMomentsAero(MorelliAero(), zero, FORCES).coefficients(*args)
+    k = component_function(MorelliAero(), PAR.b_ft, PAR.cbar_ft, PAR.xcg).call(
+        {"alpha": a, "beta": b}
+    )
+    for total, name, e in (("cx", "Cx", 0.15), ("cy", "Cy", -0.2), ("cz", "Cz", 0.1)):
+        want = float(getattr(exact, total)) + e * float(k[name])
+        assert float(getattr(hat, total)) == pytest.approx(want, rel=1e-12), name
+    for total in ("cl", "cm", "cn"):
+        assert float(getattr(hat, total)) == float(getattr(exact, total)), total
+    scaled = component_function(ScaledMomentsAero(MorelliAero(), zero, FORCES), PAR.b_ft,
+                                PAR.cbar_ft, PAR.xcg).call({"alpha": a, "beta": b})  # fmt: skip
+    for name, e in zip(("Cx", "Cy", "Cz"), FORCES, strict=True):
+        assert float(scaled[name]) == pytest.approx((1 + e) * float(k[name]), rel=1e-12), name
+
+
+def test_with_a_force_error_the_split_moves_f1_only():
+    """The model's f1 (the outer loops' force term) carries the force error exactly as the
+    components scaled by hand give it; g2, f2 and f2a are untouched."""
+    plant = _plant()
+    x = ca.DM(X0)
+    thrust = plant.thrust(x)
+    zero = (0.0,) * len(MOMENT_COEFFICIENTS)
+    got = split_terms(with_moment_error(plant, zero, FORCES), x, thrust)
+    exact = split_terms(plant, x, thrust)
+    for name in ("g1", "g1a", "f1g", "f2", "f2a", "g2", "f3"):
+        np.testing.assert_array_equal(
+            np.asarray(getattr(got, name)), np.asarray(getattr(exact, name)), name
+        )
+    k = component_function(MorelliAero(), PAR.b_ft, PAR.cbar_ft, PAR.xcg).call(
+        {"alpha": X0[X.ALPHA], "beta": X0[X.BETA]}
+    )
+    rho = float(plant.atmosphere.density(X0[X.ALT]))
+    qs = 0.5 * rho * X0[X.VT] ** 2 * PAR.s_ft2
+    sa, ca_, sb, cb = (np.sin(X0[X.ALPHA]), np.cos(X0[X.ALPHA]), np.sin(X0[X.BETA]),
+                       np.cos(X0[X.BETA]))  # fmt: skip
+    dx, dy, dz = (qs * e * float(k[n]) for n, e in zip(("Cx", "Cy", "Cz"), FORCES, strict=True))
+    mv = PAR.mass_slug * X0[X.VT]
+    want = np.array([(-sa * dx + ca_ * dz) / cb, -ca_ * sb * dx + cb * dy - sa * sb * dz, 0.0]) / mv
+    np.testing.assert_allclose(np.asarray(got.f1 - exact.f1).ravel(), want, rtol=1e-9, atol=1e-15)
+    with pytest.raises(ValueError, match="need 3 force factors"):
+        ScaledMomentsAero(MorelliAero(), zero, (0.1, 0.2))

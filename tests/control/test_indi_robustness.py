@@ -1,5 +1,6 @@
 """INDI's robustness, flown on the paper's manoeuvre with actuators: the errors it cannot see
-(ghat2 of either sign, delay, actuator bandwidth), each through run inputs (no recompilation).
+(ghat2 of either sign, delay, actuator bandwidth) and the force-model errors of its outer loop,
+each through run inputs (no recompilation).
 
 The bounds are the lag argument of ``test_indi.py``: between the desired and the achieved
 angular acceleration sit the rate-command filter (2 zeta / wn), the derivative filter (1 / wf)
@@ -12,11 +13,17 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import casadi as ca
 import numpy as np
+import pytest
 
-from flightctl.analysis.components import MOMENT_COEFFICIENTS
+from flightctl.analysis.affine import split_terms
+from flightctl.analysis.components import MOMENT_COEFFICIENTS, with_moment_error
 from flightctl.control.registry import make
 from flightctl.model.actuators import Actuators
+from flightctl.model.dynamics import F16
+from flightctl.model.params import f16_params
+from flightctl.model.state import NX
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.scenario import paper_scenario
 from flightctl.sim.sensors import SensorLevels, Sensors
@@ -92,3 +99,52 @@ def test_an_under_estimated_ghat2_eats_the_delay_margin():
     assert not _fly(_ghat2_error(0.0), delay_steps=16)[1].diverged
     assert not _fly(_ghat2_error(1.0), delay_steps=16)[1].diverged
     assert _fly(_ghat2_error(-0.4), delay_steps=16)[1].diverged
+
+
+# -- force-model errors: the outer loop's ----------------------------------------------------------
+def _force_error(cx=0.0, cy=0.0, cz=0.0, thrust=0.0) -> ModelingError:
+    zero = (0.0,) * len(MOMENT_COEFFICIENTS)
+    return ModelingError(zero, "forces", (cx, cy, cz, thrust))
+
+
+def _f1_error():
+    """(x, force factors) -> fhat1 - f1: the outer loop's force term with the controller's
+    force model in error (Cx, Cy, Cz scaled, thrust scaled) minus the exact one."""
+    plant = F16(params=f16_params(inertia_constants="exact"))
+    x, f = ca.SX.sym("x", NX), ca.SX.sym("f", 4)
+    model = with_moment_error(plant, ca.DM.zeros(len(MOMENT_COEFFICIENTS)), f[:3])
+    hat = split_terms(model, x, (1 + f[3]) * plant.thrust(x)).f1
+    return ca.Function("df1", [x, f], [hat - split_terms(plant, x, plant.thrust(x)).f1])
+
+
+@pytest.mark.parametrize(
+    "forces",
+    [dict(cz=0.1), dict(cz=-0.1), dict(cx=0.2), dict(cx=0.2, cy=0.2, cz=0.2, thrust=0.1)],
+    ids=["Cz+10%", "Cz-10%", "Cx+20%", "all"],
+)
+def test_a_force_model_error_offsets_alpha_as_the_outer_loop_predicts(forces):
+    """INDI's rate loop never sees the force model, but its outer loop is backstepping's first
+    step on it: with x2 following alpha1, z1' = -K1 z1 - (fhat1 - f1), so while the reference
+    holds (6 to 9.5 s of the paper's manoeuvre, in the 50-deg bank) alpha settles off the
+    reference by -(fhat1 - f1)_alpha / k1, the force error computed here from the affine split
+    along the flown states. Measured against the exact-model run, within 5 %."""
+    err = _force_error(**forces)
+    cfg, traj = _fly(err)
+    _, exact = _fly()
+    assert not traj.diverged, traj.reason
+    hold = (traj.time_s > 6.0) & (traj.time_s < 9.5)
+    measured = np.mean(traj.tracking_error[hold, 0]) - np.mean(exact.tracking_error[hold, 0])
+    df1 = _f1_error()
+    predicted = -np.mean([float(df1(s, err.forces)[0]) for s in traj.states[hold]])
+    predicted /= cfg.controller.gains.k1
+    assert abs(measured / predicted - 1.0) < 0.05, np.degrees([measured, predicted])
+    assert abs(np.degrees(predicted)) > 0.004  # the error really acts
+
+
+def test_force_errors_are_checked():
+    with pytest.raises(ValueError, match="force factor for Cz is -1: use -1 < e"):
+        _force_error(cz=-1.0)
+    with pytest.raises(ValueError, match="needs 4 factors"):
+        ModelingError((0.0,) * len(MOMENT_COEFFICIENTS), "f", (0.1, 0.1))
+    assert "forces" in _force_error(thrust=0.1).to_dict()
+    assert "forces" not in _force_error().to_dict()

@@ -40,7 +40,10 @@ MOMENT_COEFFICIENTS = (
 """the 13 moment functions of the controller's model, in the order of Table 1's rows"""
 
 FORCE_COEFFICIENTS = ("Cx", "Cxde", "Cxq", "Cy", "Cyda", "Cydr", "Cyp", "Cyr", "Cz", "Czde", "Czq")
-"""the force functions (exact in the controller)"""
+"""the force functions (exact in the controller unless a force-model error is given)"""
+
+STATIC_FORCES = ("Cx", "Cy", "Cz")
+"""the static force functions a force-model error scales (the f1 of the outer loop)"""
 
 ALPHA_ONLY = (
     "Clp",
@@ -124,7 +127,11 @@ def components(aero, alpha, beta, b: float, cbar: float, xcg: float) -> dict:
     """
     b, cbar, xcg = _geometry(b, cbar, xcg)
     if isinstance(aero, ScaledMomentsAero):
-        return scale_moments(components(aero._exact, alpha, beta, b, cbar, xcg), aero._factors)
+        k = scale_moments(components(aero._exact, alpha, beta, b, cbar, xcg), aero._factors)
+        if aero._forces is not None:
+            for j, f in enumerate(STATIC_FORCES):
+                k[f] = k[f] * (1 + aero._forces[j])
+        return k
     return component_function(aero, b, cbar, xcg)(alpha=alpha, beta=beta)
 
 
@@ -183,16 +190,25 @@ class ScaledMomentsAero:
     laws are built, neglects it anyway. The factors may be numbers or CasADi expressions (an
     input of the compiled run).
 
+    ``forces`` (optional): relative errors of the three static force functions Cx, Cy, Cz
+    (``STATIC_FORCES``), which the outer loops' f1 is built from; they scale the functions and the
+    totals alike (Cx_hat = Cx + e_Cx Cx(alpha), ...). None: the forces exact, as in Table 1.
+
     The exact model it wraps is deliberately no attribute of its interface: a law handed this
     model (``ControlContext.model``) cannot reach the truth's coefficients through it.
     """
 
-    __slots__ = ("_exact", "_factors")
+    __slots__ = ("_exact", "_factors", "_forces")
 
-    def __init__(self, aero, factors) -> None:
+    def __init__(self, aero, factors, forces=None) -> None:
         _check_count(factors)
+        if forces is not None:
+            n = forces.numel() if hasattr(forces, "numel") else len(forces)
+            if n != len(STATIC_FORCES):
+                raise ValueError(f"need {len(STATIC_FORCES)} force factors (Cx, Cy, Cz), got {n}")
         self._exact = aero
         self._factors = factors
+        self._forces = forces
 
     @property
     def name(self) -> str:
@@ -231,10 +247,16 @@ class ScaledMomentsAero:
         cl = co.cl + scaled("Cl", (("Clp", ph), ("Clr", rh), ("Clda", da), ("Cldr", dr)))
         cm = co.cm + scaled("Cm", (("Cmq", qh), ("Cmde", de)))
         cn = co.cn + scaled("Cn", (("Cnp", ph), ("Cnr", rh), ("Cnda", da), ("Cndr", dr)))
-        return AeroCoefficients(co.cx, co.cy, co.cz, cl, cm, cn)
+        cx, cy, cz = co.cx, co.cy, co.cz
+        if self._forces is not None:
+            cx = cx + self._forces[0] * k["Cx"]
+            cy = cy + self._forces[1] * k["Cy"]
+            cz = cz + self._forces[2] * k["Cz"]
+        return AeroCoefficients(cx, cy, cz, cl, cm, cn)
 
 
-def with_moment_error(model: F16, factors) -> F16:
+def with_moment_error(model: F16, factors, forces=None) -> F16:
     """``model`` with its aerodynamics' 13 moment functions scaled by (1 + factors[j]) (Table 1
-    order; numbers or CasADi expressions): the controller's model under a modeling error."""
-    return replace(model, aero=ScaledMomentsAero(model.aero, factors))
+    order; numbers or CasADi expressions), and with ``forces`` its static force functions Cx, Cy,
+    Cz by (1 + forces[j]): the controller's model under a modeling error."""
+    return replace(model, aero=ScaledMomentsAero(model.aero, factors, forces))

@@ -8,9 +8,9 @@ Closed-loop state, in order (see ``Layout``):
 
 Per-run numbers are inputs, never baked-in constants, so one compilation serves a whole campaign:
 the commands r_k (3 per step) and the run parameters (``RunParams``: airspeed reference, trim
-throttle, the 13 modeling-error factors, plant mass/inertia/c.g., actuator lag and
-effectiveness, and every gain of the loop: the controller's, the command filter's omega and
-zeta, the autothrottle's). Only structure is compile-time: the controller's type and options,
+throttle, the 13 modeling-error factors and the force model's 4, plant mass/inertia/c.g.,
+actuator lag and effectiveness, and every gain of the loop: the controller's, the command
+filter's omega and zeta, the autothrottle's). Only structure is compile-time: the controller's type and options,
 the actuators on or off, the control mode, the step.
 
 Control is either continuous (the controller inside every RK4 stage, its state integrated with
@@ -54,6 +54,8 @@ from flightctl.sim.sensors import (
 
 N_SURFACES = 3
 """elevator, aileron, rudder"""
+N_FORCE_FACTORS = 4
+"""the controller's force-model errors: Cx, Cy, Cz and thrust"""
 N_CHANNELS = 3
 """tracked channels alpha, beta, phi"""
 N_FILTER = 3 * N_CHANNELS
@@ -247,10 +249,14 @@ class RunParams:
     """multipliers of the truth's (elevator, aileron, rudder) effectiveness"""
     sensor_levels: tuple = ()
     """``SensorLevels.vector()`` when the loop has sensors, else empty"""
+    force_factors: tuple = (0.0,) * N_FORCE_FACTORS
+    """relative errors of the controller's force model: its Cx, Cy, Cz and thrust (zero: exact,
+    as in Table 1; ``flightctl.uncertainty.modeling_error.FORCE_ERRORS``)"""
 
     def __post_init__(self) -> None:
         for name, want in (
             ("moment_factors", (len(MOMENT_COEFFICIENTS),)),
+            ("force_factors", (N_FORCE_FACTORS,)),
             ("plant_params", (0, len(PLANT_PARAM_NAMES))),
             ("effectiveness", (N_SURFACES,)),
         ):
@@ -270,6 +276,7 @@ class RunParams:
                 plant,
                 [self.actuator_tau_s],
                 self.effectiveness,
+                self.force_factors,
                 self.sensor_levels,
                 self.gains,
             ]
@@ -292,6 +299,7 @@ PARAM_SLICES = _slices(
         ("plant_params", len(PLANT_PARAM_NAMES)),
         ("actuator_tau", 1),
         ("effectiveness", N_SURFACES),
+        ("force_factors", N_FORCE_FACTORS),
     )
 )
 """where each run parameter but the gains sits in the params input of the compiled run"""
@@ -394,10 +402,13 @@ class _Model:
         self.throttle_trim = params[sl["throttle_trim"]]
         # The controller's model: its moment functions in error by the run's factors. The law
         # sees only this model (ControlContext.model), never the exact one.
+        forces = params[sl["force_factors"]]
         self.model = with_moment_error(
             F16(aero=cfg.model_aero, atmosphere=cfg.atmosphere, params=base),
             params[sl["moment_factors"]],
+            forces[:3],
         )
+        self.thrust_scale = 1 + forces[3]
         self.tau = params[sl["actuator_tau"]]
         self.eff = params[sl["effectiveness"]]
         gains = params[sl["gains"]]
@@ -408,11 +419,12 @@ class _Model:
 
 def _context(m: _Model, x, ref, u_last, surfaces) -> ControlContext:
     """What the controller may read at an instant."""
-    # The controller knows the engine model: thrust from the measured power state.
+    # The controller knows the engine model (in error by the run's thrust factor): thrust from
+    # the measured power state.
     return ControlContext(
         model=m.model,
         x=x,
-        thrust=m.model.thrust(x),
+        thrust=m.thrust_scale * m.model.thrust(x),
         ref=Reference(*ref),
         u_prev=u_last,
         surfaces=surfaces,

@@ -35,6 +35,7 @@ from flightctl.model.params import f16_params
 from flightctl.model.state import NU, NX, X
 from flightctl.sim.closed_loop import (
     N_CHANNELS,
+    N_FORCE_FACTORS as N_FORCE,
     ClosedLoopConfig,
     Layout,
     RunParams,
@@ -226,6 +227,7 @@ def setup_run(
         throttle_trim=float(res.input[0]),
         gains=tuple(cfg.gain_vector()),
         moment_factors=_factors(modeling_error),
+        force_factors=modeling_error.forces if modeling_error is not None else (0.0,) * N_FORCE,
         actuator_tau_s=tau,
         sensor_levels=tuple(cfg.sensor_levels.vector()) if cfg.sensors is not None else (),
     )

@@ -100,14 +100,43 @@ def check_factor(name: str, value: float) -> None:
         )
 
 
+FORCE_ERRORS = ("Cx", "Cy", "Cz", "thrust")
+"""what a force-model error scales: the controller's static force functions (the f1 of its outer
+loop) and its engine model's thrust"""
+
+
+def check_force_factor(name: str, value: float) -> None:
+    """Raise ``ValueError`` unless ``value`` is an admissible relative error [-] of the
+    controller's force model entry ``name`` (``FORCE_ERRORS``)."""
+    _check_number(name, value)
+    if not -1.0 < value <= MAX_FACTOR:
+        raise ValueError(
+            f"force factor for {name} is {value:g}: use -1 < e <= {MAX_FACTOR:g} ((1 + e) <= 0 "
+            "would zero or flip the force)"
+        )
+
+
 @dataclass(frozen=True)
 class ModelingError:
-    """13 relative factors ``e`` [-] in Table 1 order: the controller uses (1 + e_j) C_j."""
+    """13 relative factors ``e`` [-] in Table 1 order: the controller uses (1 + e_j) C_j; and,
+    beyond Table 1, relative errors of its force model."""
 
     e: tuple[float, ...]
     name: str = "custom"
+    forces: tuple[float, ...] = (0.0,) * len(FORCE_ERRORS)
+    """relative errors [-] of the controller's Cx, Cy, Cz (static functions) and thrust
+    (``FORCE_ERRORS``): it uses (1 + e) times each; zero in the paper's scheme"""
 
     def __post_init__(self) -> None:
+        forces = tuple(self.forces)
+        if len(forces) != len(FORCE_ERRORS):
+            raise ValueError(
+                f"a force-model error needs {len(FORCE_ERRORS)} factors "
+                f"({', '.join(FORCE_ERRORS)}); got {len(forces)}"
+            )
+        for n, v in zip(FORCE_ERRORS, forces, strict=True):
+            check_force_factor(n, v)
+        object.__setattr__(self, "forces", tuple(float(v) for v in forces))
         values = tuple(self.e)
         if len(values) != len(MOMENT_COEFFICIENTS):
             raise ValueError(
@@ -131,8 +160,12 @@ class ModelingError:
         return 1.0 + self.e[MOMENT_COEFFICIENTS.index(name)]
 
     def to_dict(self) -> dict:
-        """``{"name": ..., "factors": {coefficient: e_j}}`` (relative units, JSON-ready)"""
-        return {"name": self.name, "factors": dict(zip(MOMENT_COEFFICIENTS, self.e, strict=True))}
+        """``{"name": ..., "factors": {coefficient: e_j}}`` (relative units, JSON-ready), with
+        ``"forces"`` when the force model is in error"""
+        out = {"name": self.name, "factors": dict(zip(MOMENT_COEFFICIENTS, self.e, strict=True))}
+        if any(self.forces):
+            out["forces"] = dict(zip(FORCE_ERRORS, self.forces, strict=True))
+        return out
 
     @classmethod
     def from_mapping(
