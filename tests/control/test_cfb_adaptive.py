@@ -46,6 +46,7 @@ from flightctl.sim.scenario import scenario_from_dict
 from flightctl.sim.simulate import simulate
 from flightctl.uncertainty.modeling_error import paper
 from tests.control._symbolic import symbolic_context
+from tests.control.test_command_filtered import HARSH
 
 NAME = "command-filtered-adaptive"
 I1 = [X.ALPHA, X.BETA, X.PHI]
@@ -461,22 +462,6 @@ def test_with_the_table1_error_it_removes_most_of_the_error_plain_cfb_suffers(tr
     assert _rms(adaptive.tracking_error) < _rms(plain.tracking_error)
     worst = np.max(np.abs(adaptive.tracking_error), axis=0)
     assert np.all(worst < np.max(np.abs(plain.tracking_error), axis=0)), np.degrees(worst)
-
-
-HARSH = {
-    "scenario": {
-        "name": "harsh",
-        "speed_fps": 500.0,
-        "altitude_ft": 10000.0,
-        "duration_s": 6.0,
-        "command": [
-            {"time_s": 0.0, "alpha_deg": "trim", "beta_deg": 0.0, "phi_deg": 0.0},
-            {"time_s": 0.5, "alpha_deg": 15.0, "beta_deg": 0.0, "phi_deg": 80.0},
-            {"time_s": 3.0, "alpha_deg": 0.0, "beta_deg": 0.0, "phi_deg": -80.0},
-        ],
-    }
-}
-"""a 160-deg bank reversal while pulling 15 deg of alpha: the surfaces saturate for seconds"""
 
 
 def test_commanded_surface_rate_never_exceeds_the_actuator_limit():

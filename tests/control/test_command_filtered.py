@@ -29,23 +29,25 @@ def test_tracks_the_paper_manoeuvre_within_the_lag_of_its_rate_filter():
     assert v_norm < 0.2 * err
 
 
+HARSH = {
+    "scenario": {
+        "name": "harsh",
+        "speed_fps": 500.0,
+        "altitude_ft": 10000.0,
+        "duration_s": 6.0,
+        "command": [
+            {"time_s": 0.0, "alpha_deg": "trim", "beta_deg": 0.0, "phi_deg": 0.0},
+            {"time_s": 0.5, "alpha_deg": 15.0, "beta_deg": 0.0, "phi_deg": 80.0},
+            {"time_s": 3.0, "alpha_deg": 0.0, "beta_deg": 0.0, "phi_deg": -80.0},
+        ],
+    }
+}
+"""a 160-deg bank reversal while pulling 15 deg of alpha: the surfaces saturate for seconds"""
+
+
 @pytest.mark.parametrize("error", [None, "paper"])
 def test_commanded_surface_rate_never_exceeds_the_actuator_limit(error):
-    harsh = scenario_from_dict(
-        {
-            "scenario": {
-                "name": "harsh",
-                "speed_fps": 500.0,
-                "altitude_ft": 10000.0,
-                "duration_s": 6.0,
-                "command": [
-                    {"time_s": 0.0, "alpha_deg": "trim", "beta_deg": 0.0, "phi_deg": 0.0},
-                    {"time_s": 0.5, "alpha_deg": 15.0, "beta_deg": 0.0, "phi_deg": 80.0},
-                    {"time_s": 3.0, "alpha_deg": 0.0, "beta_deg": 0.0, "phi_deg": -80.0},
-                ],
-            }
-        }
-    )
+    harsh = scenario_from_dict(HARSH)
     act = Actuators()
     cfg = ClosedLoopConfig(controller=make("command-filtered"), actuators=act)
     traj = simulate(cfg, harsh, paper() if error else None)

@@ -60,7 +60,8 @@ def _x2(x):
 
 
 def virtual_control(plant: F16, x, thrust, x1d, x1d_dot, k1):
-    """x2d of Eq. 28 (force model only, so it is exact for any moment-model error)."""
+    """x2d of Eq. 28 (force model only: untouched by a moment-model error, moved by a
+    force-model error)."""
     sp = split_terms(plant, x, thrust)
     z1 = _x1(x) - x1d
     return solve3(sp.g1, -k1 * z1 - sp.f1 - sp.f1g + x1d_dot), sp
@@ -92,13 +93,18 @@ def backstepping_terms(
     outs = [x2d_s, drift, cmd_terms, jac[:, 4]]
     if include_vdot_term:
         outs.append(_vdot_model(plant, xs))
-    fn = ca.Function("x2d_terms", [xs, t_s, x1d_s, x1d_dot_s, k1_s], outs)
-    res = fn(x, thrust, x1d, x1d_dot, k1)
+    inputs = [xs, t_s, x1d_s, x1d_dot_s, k1_s]
+    # The model's own symbols (a force-model error given as run inputs) stay what they are: the
+    # partials are taken at fixed commands, V, T and k1 only.
+    own = ca.symvar(ca.veccat(*inputs))
+    extra = [v for v in ca.symvar(ca.veccat(*outs)) if not any(ca.is_equal(v, o) for o in own)]
+    fn = ca.Function("x2d_terms", inputs + extra, outs)
+    res = fn(x, thrust, x1d, x1d_dot, k1, *extra)
     x2d, drift, cmd_k1 = res[0], res[1], res[2]
 
     sp = split_terms(plant, x, thrust)
     x2 = _x2(x)
-    # -g1^-1 [k1 x1d_dot + x1d_ddot] of Eq. 29 (g1 is exact: force/kinematic model).
+    # -g1^-1 [k1 x1d_dot + x1d_ddot] of Eq. 29 (g1 is kinematics only).
     a = sp.f2 + sp.f2a @ x2 - drift - cmd_k1 - solve3(sp.g1, x1d_ddot)
     if include_vdot_term:
         a = a - res[3] * res[4]

@@ -128,24 +128,19 @@ class ModelingError:
     (``FORCE_ERRORS``): it uses (1 + e) times each; zero in the paper's scheme"""
 
     def __post_init__(self) -> None:
-        forces = tuple(self.forces)
-        if len(forces) != len(FORCE_ERRORS):
-            raise ValueError(
-                f"a force-model error needs {len(FORCE_ERRORS)} factors "
-                f"({', '.join(FORCE_ERRORS)}); got {len(forces)}"
-            )
-        for n, v in zip(FORCE_ERRORS, forces, strict=True):
-            check_force_factor(n, v)
-        object.__setattr__(self, "forces", tuple(float(v) for v in forces))
-        values = tuple(self.e)
-        if len(values) != len(MOMENT_COEFFICIENTS):
-            raise ValueError(
-                f"a modeling error needs exactly {len(MOMENT_COEFFICIENTS)} factors "
-                f"in the order {_NAMES}; got {len(values)}"
-            )
-        for n, v in zip(MOMENT_COEFFICIENTS, values, strict=True):
-            check_factor(n, v)
-        object.__setattr__(self, "e", tuple(float(v) for v in values))
+        for field_name, names, check, what in (
+            ("e", MOMENT_COEFFICIENTS, check_factor, "a modeling error needs exactly"),
+            ("forces", FORCE_ERRORS, check_force_factor, "a force-model error needs"),
+        ):
+            values = tuple(getattr(self, field_name))
+            if len(values) != len(names):
+                raise ValueError(
+                    f"{what} {len(names)} factors in the order {', '.join(names)}; "
+                    f"got {len(values)}"
+                )
+            for n, v in zip(names, values, strict=True):
+                check(n, v)
+            object.__setattr__(self, field_name, tuple(float(v) for v in values))
         if not isinstance(self.name, str):
             raise ValueError(f"modeling error name must be a string, got {self.name!r}")
 
