@@ -34,6 +34,12 @@ import pytest
 from flightctl.analysis.affine import split_terms
 from flightctl.analysis.components import MOMENT_COEFFICIENTS
 from flightctl.analysis.trim import TrimCondition, trim
+from flightctl.control.command_filtered import (
+    CommandFilteredBackstepping,
+    RateFilterInput,
+    Xi2Surfaces,
+)
+from flightctl.control.indi import INDI, AccelerationEstimate, IncrementBase
 from flightctl.control.registry import make
 from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.dynamics import F16
@@ -391,3 +397,23 @@ def test_a_trimmed_start_moves_only_by_the_terms_the_split_neglects(plant, trimm
     if which == "indi":  # the filtered rates start on the measured rates: no derivative kick
         np.testing.assert_array_equal(z1[6:9], x[I2])
         np.testing.assert_array_equal(z1[3:6], 0.0)
+
+
+# -- the options, constructed directly (strings from a spec or the CLI) -----------------------------
+@pytest.mark.parametrize(
+    "cls, option, value, member, label",
+    [
+        (CommandFilteredBackstepping, "rate_filter_input", "alpha1", RateFilterInput.ALPHA1,
+         "rate filter input"),
+        (CommandFilteredBackstepping, "xi2_surfaces", "filter", Xi2Surfaces.FILTER,
+         "xi2 surfaces"),
+        (INDI, "acceleration", "predicted", AccelerationEstimate.PREDICTED,
+         "acceleration estimate"),
+        (INDI, "increment", "command", IncrementBase.COMMAND, "increment"),
+    ],
+)  # fmt: skip
+def test_a_law_parses_its_options_into_their_enums_with_one_line(cls, option, value, member, label):
+    assert getattr(cls(**{option: value}), option) is member
+    assert getattr(cls(**{option: member}), option) is member
+    with pytest.raises(ValueError, match=rf"^unknown {label} 'bogus': use one of "):
+        cls(**{option: "bogus"})

@@ -164,14 +164,19 @@ def filter_rates(xf):
     return fdot
 
 
-def context(plant, x, xf, factors, u_prev, period, surfaces=None):
+def context(plant, x, xf, factors, u_prev, period, surfaces=None, forces=None, actuated=False):
+    """The law's context with the model in error by ``factors`` (13 moment factors) and
+    ``forces`` (Cx, Cy, Cz and thrust factors; None: exact forces)."""
+    force = None if forces is None else ca.DM(forces[:3])
+    scale = 1.0 if forces is None else 1.0 + forces[3]
     kw = dict(
-        model=with_moment_error(plant, ca.DM(factors)),
+        model=with_moment_error(plant, ca.DM(factors), force),
         x=x,
-        thrust=plant.thrust(x),
+        thrust=scale * plant.thrust(x),
         ref=Reference(*channels(xf)),
         u_prev=u_prev,
         period_s=period,
+        actuated=actuated,
     )
     if "surfaces" in {f.name for f in fields(ControlContext)}:  # the surfaces' positions
         kw["surfaces"] = u_prev if surfaces is None else surfaces
@@ -763,13 +768,14 @@ def np_autothrottle(kp, ki, v_ref, vt, integral, trim):
     return min(max(raw, 0.0), 1.0), 0.0 if saturated else err
 
 
-def law_function(ctrl, factors, period, plant):
+def law_function(ctrl, factors, period, plant, forces=None, actuated=False):
     """(x, xf, state, u_prev, surfaces) -> (u, state rate, state step): the law as a black
     box."""
     x, xf = ca.SX.sym("x", NX), ca.SX.sym("xf", 9)
     st, u_prev = ca.SX.sym("s", ctrl.state_size()), ca.SX.sym("u_prev", 3)
     surf = ca.SX.sym("surfaces", 3)
-    out = ctrl.law(context(plant, x, xf, factors, u_prev, period, surf), st, ctrl.gains)
+    ctx = context(plant, x, xf, factors, u_prev, period, surf, forces, actuated)
+    out = ctrl.law(ctx, st, ctrl.gains)
     step = out.state_step if out.state_step is not None else period * out.state_rate
     f = ca.Function("law", [x, xf, st, u_prev, surf], [out.u, out.state_rate, step])
     return lambda *a: [np.asarray(o, float).ravel() for o in f(*a)]
@@ -814,7 +820,8 @@ def reference_step(cfg: ClosedLoopConfig, z, r, rp, truth: F16, noise=None):
     lay, dt = Layout.of(cfg), cfg.dt_s
     ctrl = cfg.controller
     period = dt * cfg.control_period_steps
-    law = law_function(ctrl, np.asarray(rp.moment_factors), period, loop_model(cfg))
+    law = law_function(ctrl, np.asarray(rp.moment_factors), period, loop_model(cfg),
+                       np.asarray(rp.force_factors), cfg.actuators is not None)  # fmt: skip
     g = dict(zip(cfg.gain_names(), rp.gains, strict=True))
     om, ze = g["filter_omega_rps"], g["filter_zeta"]
     xf0 = z[lay.filter]
@@ -953,6 +960,10 @@ _STEP_CASES = {
     "adaptive states+u sampled": (dict(controller=("adaptive", {"inputs": "states+u"})), {}),
     "adaptive states+u continuous": (dict(controller=("adaptive", {"inputs": "states+u",
         "form": "R2"}), control_mode="continuous"), {}),
+    "backstepping sampled, force-model error": (dict(controller="backstepping"),
+        {"forces": (0.1, -0.15, 0.08, 0.06)}),
+    "adaptive hedged sampled actuators, force-model error": (dict(controller=("adaptive",
+        {"protection": "hedged"}), actuators=Actuators()), {"forces": (-0.1, 0.1, -0.05, -0.04)}),
     "two-timescale sampled fixed throttle": (dict(controller="two-timescale",
         speed_mode="fixed_throttle"), {"plant": (620.0, 9000.0, 60000.0, 61000.0, 900.0, 0.3)}),
     "backstepping sampled actuators": (dict(controller="backstepping", actuators=Actuators(),
@@ -1031,7 +1042,8 @@ def test_one_closed_loop_step_against_the_loop_written_by_hand(adaptive_run, cas
     rp = RunParams(v_ref_fps=500.0, throttle_trim=src.throttle, gains=tuple(cfg.gain_vector()),
                    moment_factors=tuple(src.factors), plant_params=plant_params,
                    effectiveness=extra.get("effectiveness", (1.0, 1.0, 1.0)),
-                   actuator_tau_s=extra.get("tau", 0.05), **sensor)  # fmt: skip
+                   actuator_tau_s=extra.get("tau", 0.05),
+                   force_factors=extra.get("forces", (0.0,) * 4), **sensor)  # fmt: skip
     truth = F16(aero=cfg.plant_aero, atmosphere=cfg.atmosphere,
                 params=f16_params(inertia_constants="exact"))  # fmt: skip
     if plant_params:
@@ -1058,8 +1070,10 @@ def test_one_closed_loop_step_against_the_loop_written_by_hand(adaptive_run, cas
     ratio = abs(np.linalg.det(g2)) / np.prod(np.linalg.norm(g2, axis=0))
     assert o["g2_ratio"] == pytest.approx(ratio, rel=1e-10)
     np.testing.assert_allclose([o["alpha_dot"], o["beta_dot"], o["phi_dot"]], xd[I1], rtol=1e-10)
-    if "weight_norm" in o:
-        assert o["weight_norm"] == pytest.approx(np.linalg.norm(z[lay.controller]), rel=1e-12)
+    if "weight_norm" in o:  # the weights lead the state (a hedge's xi follows them)
+        n_w = getattr(cfg.controller, "n_weights", lay.controller.stop - lay.controller.start)
+        weights = z[lay.controller][:n_w]
+        assert o["weight_norm"] == pytest.approx(np.linalg.norm(weights), rel=1e-12)
     if "echo" in o:  # the surfaces' positions the law was given
         assert o["echo"] == pytest.approx(_echo_seen_surfaces(cfg, z, lay, rp, noise)[1], rel=1e-12)
 

@@ -18,6 +18,7 @@ import pytest
 
 from flightctl.analysis.components import with_moment_error
 from flightctl.analysis.trim import TrimCondition, trim
+from flightctl.control.neural import Adaptive, SaturationProtection
 from flightctl.control.registry import describe, make
 from flightctl.model.actuators import surface_limits_rad
 from flightctl.model.state import X
@@ -194,3 +195,7 @@ def test_the_state_and_the_registry_say_which_laws_protect_their_adaptation():
     assert entries["backstepping"]["saturation_protection"] == ""
     with pytest.raises(ValueError, match="unknown adaptive option protection 'pch': use one of"):
         make("adaptive", protection="pch")
+    # constructed directly (a string from a spec), the class parses it itself
+    assert Adaptive(protection="hedged").protection is SaturationProtection.HEDGED
+    with pytest.raises(ValueError, match="^unknown protection 'pch': use one of none, hedged"):
+        Adaptive(protection="pch")
