@@ -56,8 +56,8 @@ TESTS = [
 ]
 """the fast test set (about 10 s together, no C compilation); the unit tests first, so that
 with ``-x`` most mutants die within a second"""
-SUPPORT = ["tests/control/_symbolic.py"]
-"""modules the tests import that are not tests themselves (copied beside them)"""
+SUPPORT = ["tests/control/_symbolic.py", "tests/control/test_command_filtered.py"]
+"""modules the tests import (copied beside them, not run: test_command_filtered compiles)"""
 
 CLOSED_LOOP_CONTROL = [
     "x__control",
