@@ -189,6 +189,10 @@ def test_the_state_and_the_registry_say_which_laws_protect_their_adaptation():
     assert make("command-filtered-adaptive").protects_adaptation()
     for name in ("backstepping", "command-filtered", "indi", "two-timescale"):
         assert not make(name).adapts and not make(name).protects_adaptation()
+    # a law that names a protection but does not adapt has nothing to protect
+    assert not type(
+        "Named", (type(make("backstepping")),), {"saturation_protection": "x"}
+    )().protects_adaptation()
     entries = {d["name"]: d for d in describe()}
     assert entries["adaptive"]["adapts"] and "hedg" in entries["adaptive"]["saturation_protection"]
     assert entries["command-filtered-adaptive"]["saturation_protection"]
