@@ -60,6 +60,7 @@ SUPPORT = ["tests/control/_symbolic.py", "tests/control/test_command_filtered.py
 """modules the tests import (copied beside them, not run: test_command_filtered compiles)"""
 
 CLOSED_LOOP_CONTROL = [
+    "x__context",
     "x__control",
     "x__checked",
     "x__plant_rates",

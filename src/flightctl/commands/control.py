@@ -96,8 +96,8 @@ def _build_simulate(p) -> None:
         default=None,
         metavar="FILE.toml",
         help="the controller reads measured states: a [sensors] table as in a campaign spec "
-        "(delay_steps, filtered, tau_s, std_* and bias_* levels; fixed values only), with "
-        "sampled control",
+        "(delay_steps, filtered, tau_s, noise_*_rthz densities and bias_* levels; fixed values "
+        "only), with sampled control",
     )
     p.add_argument(
         "--noise-seed",

@@ -10,8 +10,8 @@ Per-run numbers are inputs, never baked-in constants, so one compilation serves 
 the commands r_k (3 per step) and the run parameters (``RunParams``: airspeed reference, trim
 throttle, the 13 modeling-error factors and the force model's 4, plant mass/inertia/c.g.,
 actuator lag and effectiveness, and every gain of the loop: the controller's, the command
-filter's omega and zeta, the autothrottle's). Only structure is compile-time: the controller's type and options,
-the actuators on or off, the control mode, the step.
+filter's omega and zeta, the autothrottle's). Only structure is compile-time: the controller's
+type and options, the actuators on or off, the control mode, the step.
 
 Control is either continuous (the controller inside every RK4 stage, its state integrated with
 the plant) or sampled-data (controller evaluated at the start of each control period and held,

@@ -35,7 +35,6 @@ from flightctl.model.params import f16_params
 from flightctl.model.state import NU, NX, X
 from flightctl.sim.closed_loop import (
     N_CHANNELS,
-    N_FORCE_FACTORS as N_FORCE,
     ClosedLoopConfig,
     Layout,
     RunParams,
@@ -44,6 +43,7 @@ from flightctl.sim.closed_loop import (
     initial_state,
     n_run_params,
 )
+from flightctl.sim.closed_loop import N_FORCE_FACTORS as N_FORCE
 from flightctl.sim.compile import (
     CompileInfo,
     cache_dir,
