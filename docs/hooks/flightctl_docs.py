@@ -49,6 +49,7 @@ def _key_tables() -> dict:
     from flightctl.campaigns import distributions, sensor_spec
     from flightctl.campaigns import spec as campaign
     from flightctl.falsify import spec as falsify
+    from flightctl.league import cases as league_cases
     from flightctl.league import spec as league
     from flightctl.sim import scenario
 
@@ -74,6 +75,8 @@ def _key_tables() -> dict:
         "league.conditions": (league.CONDITION_KEYS, "[conditions]"),
         "league.controller": (league.CONTROLLER_KEYS, "[controller.LABEL]"),
         "league.report": (league.REPORT_KEYS, "[report]"),
+        "league.robustness": (league_cases.CASE_KEYS, "[robustness.LABEL]"),
+        "league.force_model": (league_cases.FORCE_KEYS, "[robustness.LABEL.force_model_rel]"),
     }
 
 

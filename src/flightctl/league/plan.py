@@ -10,7 +10,10 @@ chunk exactly as it flies a campaign's. Every cell shares the spec's closed loop
 levels and noise seed from the league's seed and the sample's index alone: the same in every
 cell (common random numbers, like the model errors). A cell that cannot be flown (the condition
 does not trim, the commands leave the aerodynamic model's envelope there, or the sampled command
-scales would) is kept as a failed cell with the reason; it has no chunks.
+scales would) is kept as a failed cell with the reason; it has no chunks. In a robustness case
+(``flightctl.league.cases``) a cell's campaign spec is the template with the case's fixed ghat2
+factors and actuator time constant, its loops have the case's sensor delay, and its nominal runs
+the case's force-model errors, which every sample's parameters keep.
 
 The chunks of the league are numbered across the cells (scenario-major, then condition):
 chunk k holds samples ``chunks[k]`` of cell ``chunk_cells[k]``. ``LeaguePlan`` has the
@@ -75,7 +78,8 @@ class LeaguePlan:
     spec: LeagueSpec
     cells: tuple[Cell, ...]
     configs: dict[str, ClosedLoopConfig]
-    """label -> closed loop (one structure each)"""
+    """label -> closed loop (one structure each; a robustness case's delay gives its cells'
+    plans loops of their own)"""
     fingerprint: str
     chunks: tuple[tuple[int, int], ...]
     """[start, stop) sample range of each chunk"""
@@ -148,14 +152,19 @@ def file_trim_alpha(cfg: ClosedLoopConfig, scen: Scenario) -> float:
 
 def _cell_plan(spec: LeagueSpec, configs, scen: Scenario, source: str, cond: Condition,
                fingerprint: str, shift) -> Plan:  # fmt: skip
-    setups = {c: cell_setup(cfg, scen, cond, spec.duration_s, shift) for c, cfg in configs.items()}
+    case = spec.case(cond.case)
+    template = case.template(spec.template)
+    setups = {}
+    for c, cfg in configs.items():
+        setup = cell_setup(cfg, scen, cond, spec.duration_s, shift)
+        setups[c] = replace(setup, params=replace(setup.params, force_factors=case.force_factors))
     first = next(iter(configs))
-    check_command_envelope(spec.template, configs[first], setups[first])
+    check_command_envelope(template, configs[first], setups[first])
     nominal = list(nominal_plant_params())
     nominal[PLANT_PARAM_NAMES.index("xcg")] = cond.xcg
     n, m = spec.samples, spec.chunk_runs
     return Plan(
-        spec=spec.template,
+        spec=template,
         scenario=replace(scen, speed_fps=cond.speed_fps, altitude_ft=cond.altitude_ft),
         configs=configs,
         setups=setups,
@@ -170,6 +179,7 @@ def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> LeaguePlan:
     docstring); cells that cannot be flown are kept with the reason."""
     fingerprint = fingerprint or spec.fingerprint()
     configs = spec.configs()
+    by_case = {case.label: spec.configs(case) for case in spec.cases}
     first_cfg = next(iter(configs.values()))
     cells, chunks, chunk_cells, chunk_local = [], [], [], []
     for source in spec.scenarios:
@@ -178,7 +188,7 @@ def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> LeaguePlan:
         for cond in spec.conditions():
             index = len(cells)
             try:
-                plan = _cell_plan(spec, configs, scen, source, cond, fingerprint, shift)
+                plan = _cell_plan(spec, by_case[cond.case], scen, source, cond, fingerprint, shift)
             except ValueError as exc:  # includes ParameterError (sampled command scales)
                 cells.append(Cell(index, scen.name, source, cond, None, str(exc)))
                 continue

@@ -111,6 +111,17 @@ def _cell_controller(d, statistic: str, metric: str, max_rate: float) -> dict:
     }
 
 
+def adaptation(law) -> dict:
+    """Whether a league entry's law learns online (``adapts``) and, if its options protect the
+    learning from the surfaces' saturation and lag, how (``saturation_protection``; None: not
+    protected). The paper's adaptive law has none by default: it can wind up."""
+    protected = law.protects_adaptation()
+    return {
+        "adapts": law.adapts,
+        "saturation_protection": law.saturation_protection if protected else None,
+    }
+
+
 def compute_results(df, plan: LeaguePlan) -> dict:
     """The results dict of a league's metrics table (see the module docstring)."""
     spec = plan.spec
@@ -128,6 +139,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
             "speed_fps": c.speed_fps,
             "altitude_ft": c.altitude_ft,
             "xcg": c.xcg,
+            "case": c.case,
         }
         if not cell.ok:
             entry.update(flown=False, reason=cell.reason)
@@ -179,6 +191,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
         values = [e["controllers"][ctrl]["value"] for e in flown]
         values = np.array([math.nan if v is None else v for v in values], dtype=float)
         overall[ctrl] = {
+            **adaptation(plan.configs[ctrl].controller),
             "cells_flown": len(flown),
             "cells_won": sum(e["best"] == ctrl for e in flown),
             "cells_failed": sum(e["controllers"][ctrl]["fails_cell"] for e in flown),
@@ -197,6 +210,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
             "controllers": controllers,
             "scenarios": [plan.spec.scenario_name(s) for s in spec.scenarios],
             "conditions": [c.key for c in spec.conditions()],
+            "robustness": {c.label: c.to_dict() for c in spec.cases if c.label},
             "fingerprint": plan.fingerprint,
             "max_failure_rate": spec.max_failure_rate,
         },
@@ -214,6 +228,14 @@ def compute_results(df, plan: LeaguePlan) -> dict:
 
 def _fmt(v, digits: int = 3) -> str:
     return "-" if v is None else f"{v:.{digits}g}"
+
+
+def _adapts(overall: dict) -> str:
+    """The ranking's adapts column of one controller."""
+    if not overall.get("adapts"):
+        return "no"
+    protection = overall.get("saturation_protection")
+    return f"yes, protected: {protection}" if protection else "yes, unprotected"
 
 
 def league_markdown(results: dict) -> str:
@@ -239,8 +261,9 @@ def league_markdown(results: dict) -> str:
         "",
         "## Ranking",
         "",
-        "| controller | cells won | cells failed | mean rank | median value | runs failed |",
-        "|---|---|---|---|---|---|",
+        "| controller | cells won | cells failed | mean rank | median value | runs failed | "
+        "adapts |",
+        "|---|---|---|---|---|---|---|",
     ]
     order = sorted(ctrls, key=lambda c: results["overall"][c]["mean_rank"] or math.inf)
     for c in order:
@@ -248,8 +271,20 @@ def league_markdown(results: dict) -> str:
         lines.append(
             f"| {c} | {o['cells_won']} / {o['cells_flown']} | {o['cells_failed']} | "
             f"{_fmt(o['mean_rank'])} | {_fmt(o['median_value'])} | "
-            f"{o['runs_failed']} / {o['runs']} |"
+            f"{o['runs_failed']} / {o['runs']} | {_adapts(o)} |"
         )
+    lines += [
+        "",
+        "Adapts: whether the law learns online, and whether its learning is protected from the "
+        "surfaces' saturation and lag (an unprotected network can learn a saturated surface as "
+        "model error and wind up).",
+    ]
+    if lg.get("robustness"):
+        lines += ["", "Robustness cases (the end of a condition's label):", ""]
+        lines += [
+            f"- {label}: " + (", ".join(f"{k} = {v}" for k, v in case.items()) or "nominal")
+            for label, case in lg["robustness"].items()
+        ]
     lines += [
         "",
         f"## Cells: {rep['statistic']} `{rep['metric']}`",
@@ -319,6 +354,7 @@ def write_results(out: str | Path, df, plan: LeaguePlan) -> dict:
 __all__ = [
     "PAIRED_METRICS",
     "SUMMARY_METRICS",
+    "adaptation",
     "compute_results",
     "failure_key",
     "league_markdown",

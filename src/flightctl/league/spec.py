@@ -22,6 +22,9 @@ condition). The tables of a spec::
                     gains_file (a ``flightctl tune`` gains.toml, relative to the spec), gains
                     (numbers; over the file's): one entry of ``league.controllers``
     [report]        metric and statistic of the heat map and the ranking
+    [robustness.LABEL]  one case of the robustness axis (``flightctl.league.cases``): a fixed
+                    force-model error, ghat2 error, actuator time constant or sensor delay;
+                    every scenario is flown at every condition in every case
 
 The [plant], [uncertainty], [gains] and [sensors] tables are validated by the campaign spec's
 own code (``flightctl.campaigns.spec.from_dict``), with the same keys and messages. Every key is
@@ -49,6 +52,7 @@ from flightctl.campaigns.spec import CampaignSpec
 from flightctl.control import registry
 from flightctl.control.gain_file import read_gains
 from flightctl.io import parse_toml, read_text
+from flightctl.league.cases import NOMINAL, Case, parse_cases
 from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators
 from flightctl.sim.closed_loop import ClosedLoopConfig
@@ -137,6 +141,7 @@ TOP_KEYS = {
     "sensors": Key(Table(), None),
     "controller": Key(Table(), {}),
     "report": Key(Table(), {}),
+    "robustness": Key(Table(), {}),
 }
 """the tables of a league spec"""
 
@@ -149,16 +154,20 @@ class Condition:
     altitude_ft: float
     xcg: float
     """the truth's c.g. [fraction of cbar] (the controllers' model keeps the nominal 0.35)"""
+    case: str = ""
+    """the label of its robustness case ("" without [robustness] tables)"""
 
     @property
     def label(self) -> str:
-        """``"350 ft/s, 5000 ft, xcg 0.35"``"""
-        return f"{self.speed_fps:g} ft/s, {self.altitude_ft:g} ft, xcg {self.xcg:g}"
+        """``"350 ft/s, 5000 ft, xcg 0.35"`` (then ``", CASE"`` in a robustness case)"""
+        text = f"{self.speed_fps:g} ft/s, {self.altitude_ft:g} ft, xcg {self.xcg:g}"
+        return f"{text}, {self.case}" if self.case else text
 
     @property
     def key(self) -> str:
-        """``"V350-h5000-cg0.35"`` (the ``condition`` column)"""
-        return f"V{self.speed_fps:g}-h{self.altitude_ft:g}-cg{self.xcg:g}"
+        """``"V350-h5000-cg0.35"`` (then ``"-CASE"``; the ``condition`` column)"""
+        text = f"V{self.speed_fps:g}-h{self.altitude_ft:g}-cg{self.xcg:g}"
+        return f"{text}-{self.case}" if self.case else text
 
 
 @dataclass(frozen=True)
@@ -213,6 +222,9 @@ class LeagueSpec:
     max_failure_rate: float = 0.0
     report_metric: str = "rms_norm_error_deg"
     report_statistic: str = "median"
+    cases: tuple[Case, ...] = (NOMINAL,)
+    """the robustness axis ([robustness.LABEL] tables, in file order; one nominal case
+    without)"""
 
     @property
     def controllers(self) -> tuple[str, ...]:
@@ -220,13 +232,18 @@ class LeagueSpec:
         return tuple(e.label for e in self.entries)
 
     def conditions(self) -> tuple[Condition, ...]:
-        """The grid: altitude-major, then speed, then c.g."""
+        """The grid: altitude-major, then speed, then c.g., then robustness case."""
         return tuple(
-            Condition(v, h, cg)
+            Condition(v, h, cg, case.label)
             for h in self.altitudes_ft
             for v in self.speeds_fps
             for cg in self.xcgs
+            for case in self.cases
         )
+
+    def case(self, label: str) -> Case:
+        """The robustness case named ``label`` ("" : the nominal case of a league without)."""
+        return next(c for c in self.cases if c.label == label)
 
     def scenario(self, source: str) -> Scenario:
         """The scenario of ``scenarios`` entry ``source``."""
@@ -236,11 +253,13 @@ class LeagueSpec:
         """The name a scenario entry is reported under (its ``name``)."""
         return self.scenario(source).name
 
-    def configs(self) -> dict[str, ClosedLoopConfig]:
-        """label -> closed loop (plant options of [plant], the entry's options and gains)."""
+    def configs(self, case: Case = NOMINAL) -> dict[str, ClosedLoopConfig]:
+        """label -> closed loop (plant options of [plant], the entry's options and gains; the
+        sensors' delay of ``case``)."""
+        template = case.template(self.template)
         out = {}
         for e in self.entries:
-            cfg = loop_config(self.template, registry.make(e.type, **dict(e.options)))
+            cfg = loop_config(template, registry.make(e.type, **dict(e.options)))
             out[e.label] = cfg.with_gains(e.all_gains()) if e.all_gains() else cfg
         return out
 
@@ -279,6 +298,11 @@ class LeagueSpec:
             **({"sensors": camp["sensors"]} if "sensors" in camp else {}),
             **({"controller": controllers} if controllers else {}),
             "report": {"metric": self.report_metric, "statistic": self.report_statistic},
+            **(
+                {"robustness": {c.label: c.to_dict() for c in self.cases}}
+                if self.cases != (NOMINAL,)
+                else {}
+            ),
         }
 
     def to_toml(self) -> str:
@@ -412,6 +436,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
     needs = [e.label for e in entries if registry.controller_class(e.type)().requires_actuators]
     if needs and not template.actuators:
         fail("plant.actuators", f"true: {needs[0]} reads the surfaces' positions", "false")
+    cases = parse_cases(top["robustness"], template.actuators, template.sensors is not None)
     return LeagueSpec(
         name=lg["name"],
         samples=lg["samples"],
@@ -430,6 +455,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
         max_failure_rate=lg["max_failure_rate"],
         report_metric=rep["metric"],
         report_statistic=rep["statistic"],
+        cases=cases,
     )
 
 
