@@ -369,7 +369,6 @@ def check_memory(
 
 
 @lru_cache(maxsize=64)
-@lru_cache(maxsize=64)
 def _user_code_digest(structure: ClosedLoopConfig) -> str | None:
     if own_code(structure):
         return None
@@ -385,6 +384,7 @@ def user_code_digest(cfg: ClosedLoopConfig) -> str | None:
     return _user_code_digest(_structure(cfg))
 
 
+@lru_cache(maxsize=64)
 def _structure(cfg: ClosedLoopConfig) -> ClosedLoopConfig:
     # structure() validates a new config (~50 us): a run of 4000 steps takes ~4 ms
     return cfg.structure()
