@@ -14,9 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightctl.campaigns.sampling import scaled_commands
-from flightctl.campaigns.spec import CampaignSpec
-from flightctl.model.actuators import Actuators
-from flightctl.model.aero import aero_model
+from flightctl.campaigns.spec import CampaignSpec, configs_of, loop_config
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import ClosedLoopConfig, nominal_plant_params
 from flightctl.sim.scenario import Scenario
@@ -49,25 +47,6 @@ class Plan:
     def chunk_samples(self, k: int) -> range:
         start, stop = self.chunks[k]
         return range(start, stop)
-
-
-def loop_config(spec: CampaignSpec, controller) -> ClosedLoopConfig:
-    """The closed loop of ``controller`` (a registered name or a ``Controller``) with the
-    spec's plant options (aero, actuators, step, modes, sensors)."""
-    return ClosedLoopConfig(
-        controller=controller,
-        plant_aero=aero_model(spec.aero),
-        actuators=Actuators() if spec.actuators else None,
-        dt_s=spec.dt_s,
-        control_mode=spec.control_mode,
-        speed_mode=spec.speed_mode,
-        sensors=spec.sensors.structure() if spec.sensors is not None else None,
-    )
-
-
-def configs_of(spec: CampaignSpec) -> dict[str, ClosedLoopConfig]:
-    """controller -> ClosedLoopConfig for the spec's plant options."""
-    return {c: loop_config(spec, c) for c in spec.controllers}
 
 
 def prepare(
@@ -115,4 +94,10 @@ def check_command_envelope(spec: CampaignSpec, cfg: ClosedLoopConfig, setup: Run
             )
 
 
-__all__ = ["Plan", "check_command_envelope", "configs_of", "prepare"]
+__all__ = [
+    "Plan",
+    "check_command_envelope",
+    "configs_of",
+    "loop_config",
+    "prepare",
+]

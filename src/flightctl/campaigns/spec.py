@@ -47,7 +47,7 @@ from flightctl.campaigns.sensor_spec import SensorSpec, parse_sensors
 from flightctl.control import registry
 from flightctl.io import parse_toml, read_text
 from flightctl.model.actuators import Actuators
-from flightctl.model.aero import AERO_MODELS
+from flightctl.model.aero import AERO_MODELS, aero_model
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.modes import ControlMode, SpeedMode
 from flightctl.sim.scenario import library_scenarios, load_scenario, scenario
@@ -256,8 +256,6 @@ class CampaignSpec:
         """What besides the spec determines the numbers: the flightctl source, the numerical
         libraries' versions and whether C is compiled (part of ``fingerprint``; recorded in
         campaign.json, so that a refused resume can say what changed)."""
-        from flightctl.campaigns.plan import configs_of  # plan builds on this module
-
         return build_info(configs_of(self))
 
     def fingerprint(self) -> str:
@@ -273,6 +271,25 @@ class CampaignSpec:
         doc["build"] = self.build_info()
         text = json.dumps(doc, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def loop_config(spec: CampaignSpec, controller) -> ClosedLoopConfig:
+    """The closed loop of ``controller`` (a registered name or a ``Controller``) with the
+    spec's plant options (aero, actuators, step, modes, sensors)."""
+    return ClosedLoopConfig(
+        controller=controller,
+        plant_aero=aero_model(spec.aero),
+        actuators=Actuators() if spec.actuators else None,
+        dt_s=spec.dt_s,
+        control_mode=spec.control_mode,
+        speed_mode=spec.speed_mode,
+        sensors=spec.sensors.structure() if spec.sensors is not None else None,
+    )
+
+
+def configs_of(spec: CampaignSpec) -> dict[str, ClosedLoopConfig]:
+    """controller -> ClosedLoopConfig for the spec's plant options."""
+    return {c: loop_config(spec, c) for c in spec.controllers}
 
 
 def build_info(configs: dict[str, ClosedLoopConfig]) -> dict:
@@ -438,6 +455,9 @@ __all__ = [
     "TOP_KEYS",
     "UNCERTAINTY_KEYS",
     "CampaignSpec",
+    "build_info",
+    "configs_of",
+    "loop_config",
     "Distribution",
     "FactorSpec",
     "example_spec",

@@ -47,8 +47,7 @@ import tomli_w
 
 from flightctl.campaigns import spec as campaign_spec
 from flightctl.campaigns.columns import DEFLECTION_METRICS, ERROR_METRICS, RMS_METRICS
-from flightctl.campaigns.plan import loop_config
-from flightctl.campaigns.spec import CampaignSpec
+from flightctl.campaigns.spec import CampaignSpec, loop_config
 from flightctl.control import registry
 from flightctl.control.gain_file import read_gains
 from flightctl.io import parse_toml, read_text
