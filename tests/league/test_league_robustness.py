@@ -208,7 +208,8 @@ def test_each_case_changes_its_perturbation_and_nothing_else(flown):
     assert r["league"]["robustness"]["forces"]["force_model_rel"]["Cz"] == -0.15
     assert [c["case"] for c in r["cells"]] == [c.label for c in spec.cases]
     md = league_markdown(r)
-    assert "- ghat2+100%: ghat2_rel = 1.0" in md and "| no |" in md
+    assert "- ghat2+100%: ghat2_rel = 1" in md and "| no |" in md
+    assert "- forces: force_model_rel Cx +0.2, Cz -0.15, thrust +0.1" in md
 
 
 def test_a_force_case_is_the_run_simulate_flies_with_that_error(flown):

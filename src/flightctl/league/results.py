@@ -230,6 +230,18 @@ def _fmt(v, digits: int = 3) -> str:
     return "-" if v is None else f"{v:.{digits}g}"
 
 
+def _case_text(case: dict) -> str:
+    """A robustness case in words: ``force model Cx +0.2, Cz -0.15; ghat2_rel = -0.3``."""
+    parts = []
+    for key, value in case.items():
+        if isinstance(value, dict):
+            errs = ", ".join(f"{n} {v:+g}" for n, v in value.items() if v)
+            parts.append(f"{key} {errs}")
+        else:
+            parts.append(f"{key} = {value:g}")
+    return "; ".join(parts) or "nominal"
+
+
 def _adapts(overall: dict) -> str:
     """The ranking's adapts column of one controller."""
     if not overall.get("adapts"):
@@ -281,10 +293,7 @@ def league_markdown(results: dict) -> str:
     ]
     if lg.get("robustness"):
         lines += ["", "Robustness cases (the end of a condition's label):", ""]
-        lines += [
-            f"- {label}: " + (", ".join(f"{k} = {v}" for k, v in case.items()) or "nominal")
-            for label, case in lg["robustness"].items()
-        ]
+        lines += [f"- {label}: {_case_text(case)}" for label, case in lg["robustness"].items()]
     lines += [
         "",
         f"## Cells: {rep['statistic']} `{rep['metric']}`",
