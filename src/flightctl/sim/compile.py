@@ -181,7 +181,7 @@ def source_digest() -> str:
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256(ca.__version__.encode())
     for path in sorted(root.rglob("*")):
-        if path.suffix in (".py", ".json", ".toml") and "__pycache__" not in path.parts:
+        if path.suffix in (".py", ".json", ".toml", ".gz") and "__pycache__" not in path.parts:
             h.update(str(path.relative_to(root)).encode())
             h.update(path.read_bytes())
     return h.hexdigest()[:20]

@@ -1,6 +1,8 @@
-"""Aerodynamic models of the F-16: Morelli (1998) polynomials and Stevens & Lewis tables."""
+"""Aerodynamic models of the F-16: Morelli (1998) polynomials, Stevens & Lewis tables and the
+DAVE-ML model of NASA's check cases."""
 
 from flightctl.model.aero.base import AeroCoefficients, AeroModel
+from flightctl.model.aero.daveml import DaveMLAero
 from flightctl.model.aero.morelli import MorelliAero
 from flightctl.model.aero.tables import TableAero
 
@@ -8,14 +10,16 @@ __all__ = [
     "AERO_MODELS",
     "AeroCoefficients",
     "AeroModel",
+    "DaveMLAero",
     "MorelliAero",
     "TableAero",
     "aero_model",
 ]
 
-AERO_MODELS = ("morelli", "tables", "tables-aerobench")
+AERO_MODELS = ("morelli", "tables", "tables-aerobench", "daveml")
 """the names of the aero models at the CLI and in TOML (the one list of them):
-"tables-aerobench" is the table transcription AeroBench flies (``TableAero("aerobench")``)"""
+"tables-aerobench" is the table transcription AeroBench flies (``TableAero("aerobench")``),
+"daveml" NASA's DAVE-ML F-16 of the check cases"""
 
 
 def aero_model(name) -> AeroModel:
@@ -28,4 +32,6 @@ def aero_model(name) -> AeroModel:
         return TableAero()
     if name == "tables-aerobench":
         return TableAero("aerobench")
+    if name == "daveml":
+        return DaveMLAero()
     raise ValueError(f"unknown aero model {name!r}: use one of {', '.join(AERO_MODELS)}")

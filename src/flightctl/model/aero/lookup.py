@@ -103,3 +103,36 @@ def _combine_terms(terms, basis):
         if not (isinstance(t, float) and t == 0.0):
             total = total + t * b
     return total
+
+
+def lookup_nd(point, axes, data):
+    """Multilinear interpolation of the N-dimensional table ``data`` (axis k along breakpoints
+    ``axes[k]``) at ``point`` (one value per axis), with the end segments continued linearly
+    beyond the breakpoints: ``lookup_1d`` and ``lookup_2d`` for any number of axes.
+
+    The table is transformed into the ramp basis along every axis once (constants), then
+    contracted with the basis of each input, the last axis innermost. A caller that wants a
+    table held at its ends clamps the inputs first (``flightctl.model.daveml.tables``)."""
+    xs = [_axis(a) for a in axes]
+    if len(point) != len(xs):
+        raise ValueError(f"a table of {len(xs)} axes needs {len(xs)} inputs, got {len(point)}")
+    table = np.asarray(data, dtype=float)
+    if table.shape != tuple(x.size for x in xs):
+        raise ValueError(
+            f"table shape {table.shape} does not match its breakpoints "
+            f"({' x '.join(str(x.size) for x in xs)})"
+        )
+    coeffs = table
+    for k, x in enumerate(xs):
+        coeffs = np.moveaxis(_ramp_coefficients(x, np.moveaxis(coeffs, k, 0)), 0, k)
+    bases = [_ramp_basis(p, x) for p, x in zip(point, xs)]
+
+    def contract(c, level):
+        if level == len(xs) - 1:
+            return _combine(c, bases[level])
+        return _combine_terms([contract(row, level + 1) for row in c], bases[level])
+
+    total = contract(coeffs, 0)
+    for p in point:  # a symbolic (or DM) result even for a constant table
+        total = total + 0.0 * p
+    return total
