@@ -38,9 +38,16 @@ def _layer_pressure(p0, t0, lapse, dz, g0, gas):
 
 @dataclass(frozen=True)
 class US1976:
-    """U.S. Standard Atmosphere 1976, troposphere and stratosphere up to 32 km (104,987 ft)."""
+    """U.S. Standard Atmosphere 1976, troposphere and stratosphere up to 32 km (104,987 ft).
+
+    The standard's layers are in geopotential altitude. ``geometric=False`` (the default, the
+    paper's runs) reads the altitude given as geopotential; ``geometric=True`` converts a
+    geometric altitude z first, H = r0 z / (r0 + z) with the standard's r0 = 6,356,766 m (the
+    round-Earth plant of NASA's check cases: 1.5 m lower at 10,013 ft, 0.01 K warmer)."""
 
     name: str = "us76"
+    geometric: bool = False
+    """the altitude argument is geometric (True) or geopotential (False)"""
 
     @property
     def altitude_range_ft(self) -> tuple[float, float]:
@@ -53,6 +60,9 @@ class US1976:
         d = load("us1976")
         g0, gas = d["g0_m_s2"], d["gas_constant_J_kg_K"]
         h = alt_ft / d["ft_per_m"]
+        if self.geometric:
+            r0 = d["earth_radius_m"]
+            h = r0 * h / (r0 + h)
         layers = _us76_layers()
         temp = pres = None
         # Build from the top layer down so that the lowest matching layer wins.
