@@ -89,7 +89,7 @@ CAMPAIGN_KEYS = {
     "name": Key(String(), "campaign"),
     "runs": Key(Interval(int, 1, MAX_RUNS)),
     "seed": Key(Interval(int, 0, MAX_SEED)),
-    "controllers": Key(ListOf(Options(lambda: registry.names()))),
+    "controllers": Key(ListOf(Options(lambda: registry.tracking_names()))),
     "chunk_runs": Key(Interval(int, 1, MAX_CHUNK_RUNS), DEFAULT_CHUNK_RUNS),
 }
 """[campaign]: the samples and who flies them"""

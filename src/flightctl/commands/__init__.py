@@ -117,6 +117,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scenarios": ("scenarios", "list the shipped scenario library"),
     "league": ("league", "the controller league: controllers x scenarios x flight conditions"),
     "falsify": ("falsify", "search a box of initial states for a violation (AeroBench's GCAS)"),
+    "checkcase": (
+        "checkcase",
+        "fly one of NASA's F-16 check cases and compare it with NASA's runs",
+    ),
 }
 """command -> (module of ``flightctl.commands`` that builds it, one-line help)"""
 

@@ -35,7 +35,7 @@ def _seed(text: str) -> int:
 
 def build(name: str, p) -> None:
     """Fill in the parser of ``tune``."""
-    from flightctl.control.registry import names
+    from flightctl.control.registry import tracking_names
 
     p.description = (
         "Tune the numeric gains of a controller: minimise the mean, CVaR or maximum of a "
@@ -44,7 +44,7 @@ def build(name: str, p) -> None:
         "of the compiled runs, under a bound on the RMS surface-command rate and the surface "
         "limits; then compare start and tuned gains on validation samples of another seed."
     )
-    p.add_argument("--controller", required=True, choices=names(), help="the controller")
+    p.add_argument("--controller", required=True, choices=tracking_names(), help="the controller")
     p.add_argument(
         "--spec",
         default="table1",

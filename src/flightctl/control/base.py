@@ -72,6 +72,12 @@ class ControlContext:
     """True when the loop has actuator dynamics between the command and the surfaces:
     ``surfaces`` are then the actuators' (measured) positions, which lag the command; False: the
     surfaces follow the command exactly (a structural fact of the loop, not a run input)"""
+    commands: Any = None
+    """the controller's own per-step inputs (its ``command_names``, in that order); None for a
+    controller that declares none"""
+    navigation: Any = None
+    """(geodetic latitude [rad], longitude [rad], velocity relative to the Earth in NED [ft/s]
+    3x1) on a round-Earth plant; None on the flat Earth"""
 
 
 @dataclass(frozen=True)
@@ -121,6 +127,12 @@ class Controller(ABC):
     """how an adaptive law keeps its adaptation from learning the surfaces' saturation and lag
     (one line; "" when it has none); ``protects_adaptation()`` says whether this instance, with
     its options, has it on"""
+    requires_navigation: ClassVar[bool] = False
+    """True: the law reads ``ControlContext.navigation`` and needs a round-Earth plant"""
+    command_names: ClassVar[tuple[str, ...]] = ()
+    """names (with units) of the controller's own per-step inputs besides the filtered alpha,
+    beta, phi commands (an autopilot's altitude or airspeed command): rows of the run's
+    per-step input after the three alpha, beta, phi commands"""
     gains: GainSet
 
     def protects_adaptation(self) -> bool:
@@ -131,6 +143,14 @@ class Controller(ABC):
     def state_size(self) -> int:
         """Number of internal states (0: a static law)."""
         return 0
+
+    def command_defaults(self, x0, u0, throttle0: float, model: F16) -> np.ndarray:
+        """Values of ``command_names`` that hold the initial flight (trimmed state ``x0`` (13),
+        surfaces ``u0`` [rad], throttle ``throttle0``): what a run without a schedule of these
+        commands flies; a controller with commands overrides it."""
+        if self.command_names:
+            raise NotImplementedError(f"{self.name} declares commands but no command_defaults")
+        return np.zeros(0)
 
     def initial_state(self, x0=None, u0=None) -> np.ndarray:
         """Internal state at t = 0, given the initial plant state ``x0`` (13) and surfaces ``u0``

@@ -29,6 +29,8 @@ _REGISTRY: dict[str, object] = {
         "flightctl.control.command_filtered_adaptive:CommandFilteredAdaptive"
     ),
     "gcas": "flightctl.control.gcas:Gcas",
+    "nesc-autopilot": "flightctl.control.nesc:NescAutopilot",
+    "nesc-gnc": "flightctl.control.nesc:NescGnc",
 }
 """name -> controller class, or "module:Class" for the built-ins: listing the names (CLI help,
 spec checks) must not import CasADi, so a built-in is loaded on first use."""
@@ -66,6 +68,12 @@ def unregister(name: str) -> None:
 def names() -> tuple[str, ...]:
     """Registered controller names, in registration order."""
     return tuple(_REGISTRY)
+
+
+def tracking_names() -> tuple[str, ...]:
+    """Registered controllers that track the filtered alpha, beta, phi reference (the paper's
+    task, scored by campaigns, the league and tuning), in registration order."""
+    return tuple(n for n in names() if controller_class(n).tracks_commands)
 
 
 def controller_class(name: str):

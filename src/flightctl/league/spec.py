@@ -118,7 +118,7 @@ CONDITION_KEYS = {
 truth's c.g. [fraction of the mean chord]"""
 
 CONTROLLER_KEYS = {
-    "type": Key(Options(lambda: registry.names()), None),
+    "type": Key(Options(lambda: registry.tracking_names()), None),
     "options": Key(Table(), {}),
     "gains_file": Key(String(".toml", "a .toml gain file"), None),
     "gains": Key(Table(), {}),
@@ -349,10 +349,11 @@ def _entry(label: str, table, base_dir: Path | None) -> Entry:
     where = f"controller.{label}"
     t = check_table(where, table if table is not None else {}, CONTROLLER_KEYS)
     ctype = t["type"] or label
-    if ctype not in registry.names():
+    if ctype not in registry.tracking_names():
         fail(
             f"league.controllers[{label}]" if table is None else f"{where}.type",
-            f"a registered controller ({', '.join(registry.names())}) or a label with a "
+            f"a registered controller that tracks the alpha, beta, phi reference "
+            f"({', '.join(registry.tracking_names())}) or a label with a "
             "[controller.LABEL] table giving its type",
             show(ctype),
         )

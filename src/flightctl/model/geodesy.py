@@ -74,7 +74,10 @@ class Earth:
         big_f = 54.0 * b * b * z * z
         g = p * p + (1.0 - e2) * z * z - e2 * (a * a - b * b)
         c = e2 * e2 * big_f * p * p / (g * g * g)
-        s = (1.0 + c + ca.sqrt(c * c + 2.0 * c)) ** (1.0 / 3.0)
+        # sqrt(c^2 + 2c) = sqrt(c) sqrt(c + 2), sqrt(c) written with |z|: its derivative stays
+        # finite on the equator (z = 0), where d sqrt(c)/dc is infinite
+        sqrt_c = e2 * math.sqrt(54.0) * b * ca.fabs(z) * p / (g * ca.sqrt(g))
+        s = (1.0 + c + sqrt_c * ca.sqrt(c + 2.0)) ** (1.0 / 3.0)
         k = s + 1.0 + 1.0 / s
         big_p = big_f / (3.0 * k * k * g * g)
         q = ca.sqrt(1.0 + 2.0 * e2 * e2 * big_p)

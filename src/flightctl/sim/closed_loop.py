@@ -1,7 +1,8 @@
 """One closed-loop step (plant + command filter + controller + autothrottle), as CasADi SX.
 
 Closed-loop state, in order (see ``Layout``):
-    plant x (13) | actuator positions (3, with actuators) | filter state (9: per channel
+    plant x (13 on the flat Earth; the round-Earth state otherwise, ``flightctl.sim.plants``)
+    | actuator positions (3, with actuators) | filter state (9: per channel
     [x1d, x1d_dot, x1d_ddot], channels alpha, beta, phi) | controller state (its
     ``state_size()``) | autothrottle integral (1) | last surface command (3) | held throttle (1)
     | control phase (1)
@@ -18,7 +19,9 @@ the plant) or sampled-data (controller evaluated at the start of each control pe
 zero-order hold; its state advanced by ``Controller.sampled_increment``, forward Euler by default).
 The command filter is propagated exactly (zero-order hold on r) at the RK4 stage times.
 
-The loop knows no controller by name: it calls the ``Controller`` interface.
+The loop knows no controller by name: it calls the ``Controller`` interface. It knows no plant
+either: it calls the plant interface of ``flightctl.sim.plants`` (rates of the raw state, and
+the 13-state equivalent the controller, the sensors and the checks read).
 """
 
 from __future__ import annotations
@@ -39,10 +42,18 @@ from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.aero.base import AeroModel
 from flightctl.model.aero.morelli import MorelliAero
 from flightctl.model.atmosphere import US1976
-from flightctl.model.dynamics import F16, state_derivative
-from flightctl.model.params import f16_params
+from flightctl.model.dynamics import F16
 from flightctl.model.state import NX, X
 from flightctl.sim.modes import ControlMode, SpeedMode
+from flightctl.sim.plants import (
+    PlantKind,
+    Site,
+    nominal_params,
+    plant_aero_of,
+    plant_interface,
+    round_atmosphere,
+    truth_of,
+)
 from flightctl.sim.sensors import (
     N_MEASURED,
     N_SENSOR_PARAMS,
@@ -102,12 +113,29 @@ class ClosedLoopConfig:
     reads the plant's state exactly"""
     sensor_levels: SensorLevels = field(default_factory=SensorLevels)
     """the sensors' noise levels, biases and filter time constant (run inputs, like gains)"""
+    plant: PlantKind = PlantKind.FLAT
+    """the truth's equations of motion and vehicle (``flightctl.sim.plants``)"""
+    site: Site = field(default_factory=Site)
+    """where a round-Earth flight starts (ignored on the flat Earth)"""
 
     def __post_init__(self) -> None:
         if isinstance(self.controller, str):
             object.__setattr__(self, "controller", make_controller(self.controller))
         if not isinstance(self.controller, Controller):
             raise ValueError(f"controller must be a Controller, got {self.controller!r}")
+        object.__setattr__(self, "plant", PlantKind.parse(self.plant, "plant"))
+        if not isinstance(self.site, Site):
+            raise ValueError(f"site must be a Site, got {self.site!r}")
+        if self.plant is not PlantKind.FLAT:
+            object.__setattr__(self, "plant_aero", plant_aero_of(self.plant, self.plant_aero))
+            object.__setattr__(self, "atmosphere", round_atmosphere(self.atmosphere))
+        elif self.site != Site():
+            object.__setattr__(self, "site", Site())  # one compiled function for the flat Earth
+        if self.controller.requires_navigation and self.plant is PlantKind.FLAT:
+            raise ValueError(
+                f"controller {self.controller.name} navigates by latitude and longitude and "
+                "needs a round-Earth plant (plant round-earth or nesc)"
+            )
         if self.controller.requires_actuators and self.actuators is None:
             raise ValueError(
                 f"controller {self.controller.name} reads the surfaces' positions and needs the "
@@ -119,6 +147,8 @@ class ClosedLoopConfig:
                 f"speed mode 'controller' needs a controller that commands the throttle; "
                 f"{self.controller.name} does not: use speed mode autothrottle or fixed_throttle"
             )
+        if self.speed_mode is SpeedMode.FROZEN_V and self.plant is not PlantKind.FLAT:
+            raise ValueError("speed mode frozen_v exists on the flat Earth only (plant flat)")
         object.__setattr__(
             self, "control_mode", ControlMode.parse(self.control_mode, "control mode")
         )
@@ -204,9 +234,25 @@ class ClosedLoopConfig:
         )
 
     @property
+    def n_commands(self) -> int:
+        """the controller's own per-step inputs (its ``command_names``)"""
+        return len(self.controller.command_names)
+
+    @property
     def n_step_inputs(self) -> int:
-        """rows of the per-step input: the 3 commands, then the sensors' standard normals"""
-        return N_CHANNELS + (N_MEASURED if self.sensors is not None else 0)
+        """rows of the per-step input: the 3 reference commands, the controller's own commands,
+        then the sensors' standard normals"""
+        return N_CHANNELS + self.n_commands + (N_MEASURED if self.sensors is not None else 0)
+
+    @property
+    def n_plant_states(self) -> int:
+        """length of the plant's raw state (13 on the flat Earth)"""
+        return NX if self.plant is PlantKind.FLAT else plant_interface(self._truth()).n_states
+
+    def _truth(self):
+        return truth_of(
+            self.plant, self.plant_aero, self.atmosphere, nominal_params(self.plant), self.site
+        )
 
     def output_names(self) -> tuple[str, ...]:
         """Per-step outputs of the compiled step, in order."""
@@ -224,8 +270,9 @@ PLANT_PARAM_NAMES = (
 """the truth's parameters a run can perturb, in the order of the run's plant parameters"""
 
 
-def nominal_plant_params() -> tuple:
-    p = f16_params(inertia_constants="exact")
+def nominal_plant_params(plant: PlantKind = PlantKind.FLAT) -> tuple:
+    """(mass, Ixx, Iyy, Izz, Ixz, xcg) of the nominal truth of a plant kind."""
+    p = nominal_params(plant)
     return tuple(float(getattr(p, n)) for n in PLANT_PARAM_NAMES)
 
 
@@ -242,7 +289,8 @@ class RunParams:
     moment_factors: tuple = (0.0,) * len(MOMENT_COEFFICIENTS)
     """13 relative errors of the controller's moment model (Table 1 order)"""
     plant_params: tuple = ()
-    """(mass, Ixx, Iyy, Izz, Ixz, xcg) of the truth; empty: nominal"""
+    """(mass, Ixx, Iyy, Izz, Ixz, xcg) of the truth; empty: the flat Earth's nominal (a run on
+    another plant gives its own, ``nominal_plant_params(plant)``)"""
     actuator_tau_s: float = field(default_factory=lambda: Actuators().time_constant_s)
     """actuator time constant [s] (used with actuators only)"""
     effectiveness: tuple = (1.0, 1.0, 1.0)
@@ -352,7 +400,7 @@ class Layout:
     def of(cfg: ClosedLoopConfig) -> Layout:
         sl = _slices(
             (
-                ("plant", NX),
+                ("plant", cfg.n_plant_states),
                 ("actuators", N_SURFACES if cfg.actuators is not None else 0),
                 ("filter", N_FILTER),
                 ("controller", cfg.controller.state_size()),
@@ -392,12 +440,15 @@ class _Model:
     def __init__(self, cfg: ClosedLoopConfig, params):
         self.cfg = cfg
         sl = param_slices(cfg)
-        base = f16_params(inertia_constants="exact")
+        base = nominal_params(PlantKind.FLAT)
         plant_params = params[sl["plant_params"]]
         truth_params = replace(
-            base, **{n: plant_params[i] for i, n in enumerate(PLANT_PARAM_NAMES)}
+            nominal_params(cfg.plant),
+            **{n: plant_params[i] for i, n in enumerate(PLANT_PARAM_NAMES)},
         )
-        self.truth = F16(aero=cfg.plant_aero, atmosphere=cfg.atmosphere, params=truth_params)
+        self.truth = truth_of(cfg.plant, cfg.plant_aero, cfg.atmosphere, truth_params, cfg.site)
+        self.plant = plant_interface(self.truth)
+        """the truth behind the plant interface (``flightctl.sim.plants``)"""
         self.v_ref = params[sl["v_ref"]]
         self.throttle_trim = params[sl["throttle_trim"]]
         # The controller's model: its moment functions in error by the run's factors. The law
@@ -417,8 +468,10 @@ class _Model:
         self.throttle_gains = Autothrottle.symbolic(gains[n_ctrl + len(FILTER_GAINS) :])
 
 
-def _context(m: _Model, x, ref, u_last, surfaces) -> ControlContext:
-    """What the controller may read at an instant."""
+def _context(m: _Model, x, ref, u_last, surfaces, commands=None, nav=None) -> ControlContext:
+    """What the controller may read at an instant: ``x`` is the 13-state (measured) vector,
+    ``commands`` the controller's own inputs, ``nav`` the round-Earth navigation
+    (``ControlContext.navigation``)."""
     # The controller knows the engine model (in error by the run's thrust factor): thrust from
     # the measured power state.
     return ControlContext(
@@ -430,13 +483,15 @@ def _context(m: _Model, x, ref, u_last, surfaces) -> ControlContext:
         surfaces=surfaces,
         period_s=m.cfg.control_period_s,
         actuated=m.cfg.actuators is not None,
+        commands=commands if m.cfg.n_commands else None,
+        navigation=nav,
     )
 
 
-def _discrete(m: _Model, x, ref, cstate, u_last, surfaces):
+def _discrete(m: _Model, x, ref, cstate, u_last, surfaces, commands=None, nav=None):
     """The controller's state after its discrete update at the start of a step (None: the
     controller has none)."""
-    ctx = _context(m, x, ref, u_last, surfaces)
+    ctx = _context(m, x, ref, u_last, surfaces, commands, nav)
     new = m.cfg.controller.discrete_update(ctx, cstate, m.ctrl_gains, m.cfg.dt_s)
     if new is None:
         return None
@@ -448,10 +503,11 @@ def _discrete(m: _Model, x, ref, cstate, u_last, surfaces):
     return ca.reshape(new, cstate.numel(), 1)
 
 
-def _control(m: _Model, x, ref, cstate, integral, u_last, surfaces):
-    """(surface command, throttle, controller output, integral rate, diagnostics) at an instant."""
+def _control(m: _Model, x, ref, cstate, integral, u_last, surfaces, commands=None, nav=None):
+    """(surface command, throttle, controller output, integral rate, diagnostics) at an instant
+    (``_context`` says what ``x``, ``commands`` and ``nav`` are)."""
     cfg = m.cfg
-    ctx = _context(m, x, ref, u_last, surfaces)
+    ctx = _context(m, x, ref, u_last, surfaces, commands, nav)
     thrust = ctx.thrust
     out = cfg.controller.law(ctx, cstate, m.ctrl_gains)
     out = _checked(cfg.controller, out)
@@ -511,7 +567,7 @@ def _plant_rates(m: _Model, x, act, u_cmd, throttle):
         surf = u_cmd
         act_dot = ca.SX(0, 1)
     u_plant = ca.vertcat(throttle, m.eff[0] * surf[0], m.eff[1] * surf[1], m.eff[2] * surf[2])
-    xdot = state_derivative(x, u_plant, m.truth)
+    xdot = m.plant.derivative(x, u_plant)
     if cfg.speed_mode is SpeedMode.FROZEN_V:
         xdot[X.VT] = 0.0
     return xdot, act_dot
@@ -576,10 +632,12 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
 
     u_last = z[lay.u_last]
 
-    def discrete(x_seen, surfaces):
+    def discrete(x_seen, surfaces, nav):
         # The controller's discrete update (a hybrid automaton's mode) from the state at the
         # start of the step, before anything else of the step reads the controller's state.
-        new = _discrete(m, x_seen, ref_of(filt[0]), z[lay.controller], u_last, surfaces)
+        new = _discrete(
+            m, x_seen, ref_of(filt[0]), z[lay.controller], u_last, surfaces, cmd_in, nav
+        )
         if new is None:
             return z
         return ca.vertcat(z[: lay.controller.start], new, z[lay.controller.stop :])
@@ -588,18 +646,27 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     no_hold_rate = ca.SX.zeros(lay.sensors.start - lay.u_last.start)
     no_sensor_rate = ca.SX.zeros(lay.sensors.stop - lay.sensors.start)
 
+    cmd_in = r_in[N_CHANNELS : N_CHANNELS + cfg.n_commands]
+    noise_in = r_in[N_CHANNELS + cfg.n_commands :]
+
+    def seen(x_raw, zz):
+        """the 13-state vector of the plant's raw state (the state itself on the flat Earth)"""
+        return m.plant.measured(x_raw, zz[lay.throttle_held])
+
     def rates(zz, stage, held=None):
         x = zz[lay.plant]
         act = zz[lay.actuators]
         if held is None:
             u, thr, out, int_dot, diag = _control(
                 m,
-                x,
+                seen(x, zz),
                 ref_of(filt[stage]),
                 zz[lay.controller],
                 zz[lay.integral],
                 u_last,
                 act if cfg.actuators is not None else u_last,
+                cmd_in,
+                m.plant.navigation(x),
             )
         else:
             u, thr, out, int_dot, diag = held
@@ -616,7 +683,11 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         return ca.vertcat(*parts), (u, thr, diag, xdot)
 
     if cfg.control_mode is ControlMode.CONTINUOUS:
-        z = discrete(z[lay.plant], z[lay.actuators] if cfg.actuators is not None else u_last)
+        z = discrete(
+            seen(z[lay.plant], z),
+            z[lay.actuators] if cfg.actuators is not None else u_last,
+            m.plant.navigation(z[lay.plant]),
+        )
         k1, info = rates(z, 0)
         k2, _ = rates(z + dt / 2 * k1, 1)
         k3, _ = rates(z + dt / 2 * k2, 1)
@@ -634,21 +705,29 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
             sample = ca.SX(1.0 if sample else 0.0)
         cstate = z[lay.controller]
         surfaces = z[lay.actuators] if cfg.actuators is not None else u_last
-        x_seen = z[lay.plant]
+        x_seen = seen(z[lay.plant], z)
         if cfg.sensors is not None:
             y, memory_next = measure(
                 cfg.sensors,
                 params[param_slices(cfg)["sensors"]],
                 dt,
                 ca.vertcat(x_seen, surfaces),
-                r_in[N_CHANNELS:],
+                noise_in,
                 z[lay.sensors],
             )
             x_seen, surfaces = y[:NX], y[NX:]
-        z = discrete(x_seen, surfaces)
+        z = discrete(x_seen, surfaces, m.plant.navigation(z[lay.plant]))
         cstate = z[lay.controller]
         u_new, thr_new, out_h, int_dot_h, diag_h = _control(
-            m, x_seen, ref_of(filt[0]), cstate, z[lay.integral], u_last, surfaces
+            m,
+            x_seen,
+            ref_of(filt[0]),
+            cstate,
+            z[lay.integral],
+            u_last,
+            surfaces,
+            cmd_in,
+            m.plant.navigation(z[lay.plant]),
         )
         u_h = ca.if_else(sample, u_new, u_last)
         thr_h = ca.if_else(sample, thr_new, z[lay.throttle_held])
@@ -671,11 +750,14 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         if cfg.sensors is not None:
             z_next[lay.sensors] = memory_next
     u, thr, diag, xdot = info
+    x1_rates = m.plant.measured_rates(z[lay.plant], z[lay.throttle_held], xdot)
     z_next[lay.filter] = ca.vec(filt[2])
     z_next[lay.u_last] = u
     z_next[lay.throttle_held] = thr
     # output_names(): surfaces, throttle, det_g1, g2_ratio, x1 rates, controller diagnostics
-    outputs = ca.vertcat(u, thr, diag[:2], xdot[X.ALPHA], xdot[X.BETA], xdot[X.PHI], diag[2:])
+    outputs = ca.vertcat(
+        u, thr, diag[:2], x1_rates[X.ALPHA], x1_rates[X.BETA], x1_rates[X.PHI], diag[2:]
+    )
     # Common-subexpression elimination across the controller, the plant and the RK4 stages
     # (the affine split and the plant share the aero polynomials).
     both = ca.cse(ca.vertcat(z_next, outputs))
@@ -703,13 +785,22 @@ def run_step(cfg: ClosedLoopConfig) -> ca.Function:
 
 
 def initial_state(
-    cfg: ClosedLoopConfig, x0: np.ndarray, u0_surfaces: np.ndarray, throttle0: float = 0.0
+    cfg: ClosedLoopConfig,
+    x0: np.ndarray,
+    u0_surfaces: np.ndarray,
+    throttle0: float = 0.0,
+    x0_measured: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Closed-loop state at t = 0: trimmed plant, filter at rest on x1(0), the controller's
-    initial state."""
+    """Closed-loop state at t = 0: trimmed plant (its raw state ``x0``; ``x0_measured`` is its
+    13-state equivalent, needed on a round-Earth plant), filter at rest on x1(0), the
+    controller's initial state."""
     lay = Layout.of(cfg)
     z = np.zeros(lay.size)
     z[lay.plant] = x0
+    if cfg.plant is not PlantKind.FLAT:
+        if x0_measured is None:
+            raise ValueError("a round-Earth plant's initial state needs its 13-state equivalent")
+        x0 = np.asarray(x0_measured, dtype=float)
     if cfg.actuators is not None:
         z[lay.actuators] = u0_surfaces
     xf = np.zeros((N_FILTER // N_CHANNELS, N_CHANNELS))
@@ -721,3 +812,12 @@ def initial_state(
     if cfg.sensors is not None:
         z[lay.sensors] = initial_memory(cfg.sensors, np.concatenate([x0, u0_surfaces]))
     return z
+
+
+def measured_function(cfg: ClosedLoopConfig) -> ca.Function:
+    """``m(x_raw, throttle) -> x13``: the 13-state equivalent of the nominal truth's raw state
+    (the identity on the flat Earth)."""
+    truth = plant_interface(cfg._truth())
+    x = ca.SX.sym("x", truth.n_states)
+    thr = ca.SX.sym("throttle")
+    return ca.Function("measured", [x, thr], [truth.measured(x, thr)], ["x", "throttle"], ["x13"])

@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from flightctl.analysis.components import MOMENT_COEFFICIENTS
+from flightctl.analysis.round_trim import RoundTrimCondition, trim_round
 from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.control.registry import make as make_controller
 from flightctl.io import verify_checked, write_checked
@@ -31,7 +32,6 @@ from flightctl.model.actuators import Actuators
 from flightctl.model.aero import aero_model
 from flightctl.model.atmosphere import ATMOSPHERES
 from flightctl.model.dynamics import F16
-from flightctl.model.params import f16_params
 from flightctl.model.state import NU, NX, X
 from flightctl.sim.closed_loop import (
     N_CHANNELS,
@@ -41,7 +41,9 @@ from flightctl.sim.closed_loop import (
     build_step,
     filter_coefficients,
     initial_state,
+    measured_function,
     n_run_params,
+    nominal_plant_params,
 )
 from flightctl.sim.closed_loop import N_FORCE_FACTORS as N_FORCE
 from flightctl.sim.compile import (
@@ -54,6 +56,7 @@ from flightctl.sim.compile import (
     source_digest,
 )
 from flightctl.sim.modes import ControlMode
+from flightctl.sim.plants import PlantKind, nominal_params, truth_of
 from flightctl.sim.rolled import loop_mx, loop_source
 from flightctl.sim.scenario import LoopSpec, Scenario, paper_scenario
 from flightctl.sim.sensors import draw_noise
@@ -86,24 +89,54 @@ class RunSetup:
     """3 x steps"""
     params: RunParams
     trim_state: np.ndarray
+    """the trimmed state's 13-state vector"""
     trim_input: np.ndarray
     steps: int
     meta: dict = field(default_factory=dict)
     noise: np.ndarray | None = None
     """the sensors' standard normals, N_MEASURED x steps (loops with sensors only)"""
+    controller_commands: np.ndarray | None = None
+    """the controller's own commands (its ``command_names``) x steps; None when it has none"""
+    trim_raw: np.ndarray | None = None
+    """the trimmed raw state of a round-Earth plant (None on the flat Earth)"""
 
     def step_inputs(self) -> np.ndarray:
-        """The per-step input of the compiled run: commands, then the sensors' noise."""
-        if self.noise is None:
-            return self.commands
-        return np.vstack([self.commands, self.noise])
+        """The per-step input of the compiled run: the reference commands, the controller's
+        own commands, then the sensors' noise."""
+        parts = [self.commands]
+        if self.controller_commands is not None:
+            parts.append(self.controller_commands)
+        if self.noise is not None:
+            parts.append(self.noise)
+        return parts[0] if len(parts) == 1 else np.vstack(parts)
 
 
-def truth_plant(cfg: ClosedLoopConfig) -> F16:
-    """The nominal truth plant of a config (exact inertia constants, as in the closed loop)."""
-    return F16(
-        aero=cfg.plant_aero, atmosphere=cfg.atmosphere, params=f16_params(inertia_constants="exact")
+def truth_plant(cfg: ClosedLoopConfig):
+    """The nominal truth plant of a config (exact inertia constants, as in the closed loop): an
+    ``F16`` on the flat Earth, a ``RoundEarthF16`` otherwise."""
+    return truth_of(cfg.plant, cfg.plant_aero, cfg.atmosphere, nominal_params(cfg.plant), cfg.site)
+
+
+def controller_model(cfg: ClosedLoopConfig) -> F16:
+    """The controller's model of a config (``ControlContext.model``) with nominal parameters."""
+    return F16(aero=cfg.model_aero, atmosphere=cfg.atmosphere, params=nominal_params("flat"))
+
+
+def _trim(cfg: ClosedLoopConfig, speed: float, alt: float) -> TrimPoint:
+    if cfg.plant is PlantKind.FLAT:
+        res = trim(truth_plant(cfg), TrimCondition(speed, alt))
+        if not res.converged:
+            raise ValueError(f"the scenario's initial condition does not trim: {res.message}")
+        return TrimPoint(np.asarray(res.state, dtype=float), np.asarray(res.input, dtype=float))
+    site = cfg.site
+    res = trim_round(
+        truth_plant(cfg),
+        RoundTrimCondition(site.lat_deg, site.lon_deg, alt, speed, site.course_deg),
     )
+    if not res.converged:
+        raise ValueError(f"the scenario's initial condition does not trim: {res.message}")
+    x13 = np.asarray(measured_function(cfg)(res.state, res.input[0]), dtype=float).ravel()
+    return TrimPoint(x13, np.asarray(res.input, dtype=float), np.asarray(res.state, dtype=float))
 
 
 @lru_cache(maxsize=32)
@@ -120,37 +153,41 @@ def _trim_cached(cfg_key, speed, alt):
     cached = _read_trim(path)
     if cached is not None:
         return cached
-    res = trim(truth_plant(cfg), TrimCondition(speed, alt))
-    if not res.converged:
-        raise ValueError(f"the scenario's initial condition does not trim: {res.message}")
-    record = {"state": res.state.tolist(), "input": res.input.tolist()}
+    point = _trim(cfg, speed, alt)
+    record = {"state": point.state.tolist(), "input": point.input.tolist()}
+    if point.raw is not None:
+        record["raw"] = point.raw.tolist()
     try:
         write_checked(path, json.dumps(record, allow_nan=False).encode())
     except (OSError, ValueError):
         pass  # a read-only cache (or a non-finite trim) only costs the next process the trim
-    return TrimPoint(np.asarray(res.state, dtype=float), np.asarray(res.input, dtype=float))
+    return point
 
 
 def _read_trim(path) -> TrimPoint | None:
-    """The trim cached in ``path`` if it matches its checksum and holds a finite state (13)
-    and input (4); else None (trimmed again and rewritten), with a warning when the file is
-    there but fails its check."""
+    """The trim cached in ``path`` if it matches its checksum and holds a finite state (13),
+    input (4) and, for a round-Earth plant, raw state; else None (trimmed again and
+    rewritten), with a warning when the file is there but fails its check."""
     if not path.exists():
         return None
     why = verify_checked(path)
     if why is None:
         try:
             rec = json.loads(path.read_bytes())
+            raw = rec.get("raw")
             point = TrimPoint(
-                np.array(rec["state"], dtype=float), np.array(rec["input"], dtype=float)
+                np.array(rec["state"], dtype=float),
+                np.array(rec["input"], dtype=float),
+                None if raw is None else np.array(raw, dtype=float),
             )
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
             why = "not a trim record"
         else:
             if (
                 point.state.shape == (NX,)
                 and point.input.shape == (NU,)
-                and all(np.all(np.isfinite(a)) for a in point)
+                and (point.raw is None or point.raw.ndim == 1)
+                and all(np.all(np.isfinite(a)) for a in point if a is not None)
             ):
                 return point
             why = "not a finite trim state and input"
@@ -163,10 +200,12 @@ def _read_trim(path) -> TrimPoint | None:
 
 
 class TrimPoint(NamedTuple):
-    """A converged trim: the state (13) and the input [throttle, de, da, dr]."""
+    """A converged trim: the state (13) and the input [throttle, de, da, dr]; on a round-Earth
+    plant also its raw state (``state`` is then the raw state's 13-state equivalent)."""
 
     state: np.ndarray
     input: np.ndarray
+    raw: np.ndarray | None = None
 
 
 def _factors(modeling_error) -> tuple[float, ...]:
@@ -220,7 +259,8 @@ def setup_run(
     cmds = scenario.command_history(cfg.dt_s, steps, float(res.state[X.ALPHA]))
     check_commands(cfg, cmds)
     x0 = res.state if scenario.initial_state is None else scenario.initial_state.state()
-    z0 = initial_state(cfg, x0, res.input[1:], float(res.input[0]))
+    raw = x0 if res.raw is None else res.raw
+    z0 = initial_state(cfg, raw, res.input[1:], float(res.input[0]), x0_measured=res.state)
     tau = (cfg.actuators or Actuators()).time_constant_s
     params = RunParams(
         v_ref_fps=scenario.speed_fps,
@@ -228,9 +268,16 @@ def setup_run(
         gains=tuple(cfg.gain_vector()),
         moment_factors=_factors(modeling_error),
         force_factors=modeling_error.forces if modeling_error is not None else (0.0,) * N_FORCE,
+        plant_params=() if cfg.plant is PlantKind.FLAT else nominal_plant_params(cfg.plant),
         actuator_tau_s=tau,
         sensor_levels=tuple(cfg.sensor_levels.vector()) if cfg.sensors is not None else (),
     )
+    ctrl_cmds = None
+    if cfg.n_commands:
+        hold = cfg.controller.command_defaults(
+            res.state, res.input[1:], float(res.input[0]), controller_model(cfg)
+        )
+        ctrl_cmds = np.repeat(np.asarray(hold, dtype=float).reshape(-1, 1), steps, axis=1)
     return RunSetup(
         noise=draw_noise(noise_seed, steps) if cfg.sensors is not None else None,
         z0=z0,
@@ -240,6 +287,8 @@ def setup_run(
         trim_input=res.input,
         steps=steps,
         meta={"alpha_trim_deg": float(res.state[X.ALPHA] * DEG)},
+        controller_commands=ctrl_cmds,
+        trim_raw=res.raw,
     )
 
 
@@ -267,7 +316,13 @@ def trim_point(cfg: ClosedLoopConfig, speed_fps: float, altitude_ft: float) -> T
 
 def _trim_key(cfg: ClosedLoopConfig) -> ClosedLoopConfig:
     # The trim depends only on the truth plant; one key for every controller.
-    return ClosedLoopConfig(plant_aero=cfg.plant_aero, atmosphere=cfg.atmosphere, dt_s=cfg.dt_s)
+    return ClosedLoopConfig(
+        plant_aero=cfg.plant_aero,
+        atmosphere=cfg.atmosphere,
+        dt_s=cfg.dt_s,
+        plant=cfg.plant,
+        site=cfg.site,
+    )
 
 
 def check_commands(cfg: ClosedLoopConfig, cmds: np.ndarray) -> None:
@@ -521,7 +576,14 @@ def to_trajectory(
     out = outs.T  # (n, nout): output k belongs to sample k
     out = np.vstack([out, out[-1:]])  # the last sample repeats the last command (held)
     o = {name: out[:, i] for i, name in enumerate(cfg.output_names())}
+    raw = None
     states = z_all[:, lay.plant]
+    if cfg.plant is not PlantKind.FLAT:
+        raw = states
+        # the 13-state vector as the controller saw it (with the throttle held then)
+        thr = z_all[:, lay.throttle_held.start]
+        meas = measured_function(cfg).map(len(raw))
+        states = np.asarray(meas(raw.T, thr.reshape(1, -1)), dtype=float).T
     filt = z_all[:, lay.filter].reshape(n + 1, 3, 3, order="F")  # [k, derivative, channel]
     surfaces = (
         z_all[:, lay.actuators]
@@ -554,6 +616,8 @@ def to_trajectory(
         g2_ratio=keep(o["g2_ratio"]),
         x1_dot=keep(np.column_stack([o["alpha_dot"], o["beta_dot"], o["phi_dot"]])),
         controller=cfg.controller.name,
+        raw_states=None if raw is None else cut(raw),
+        plant=cfg.plant.value,
         diverged=bad_k is not None,
         diverged_at_s=None if bad_k is None else float(time_s[bad_k]),
         reason=reason,

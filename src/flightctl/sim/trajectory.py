@@ -55,6 +55,12 @@ class Trajectory:
     """the controller's internal state (network weights, ...) per sample, shape (n, size);
     None when the run did not keep it (campaigns keep only what their metrics need)"""
     meta: dict = field(default_factory=dict)
+    raw_states: np.ndarray | None = None
+    """the plant's raw states per sample on a round-Earth plant (``flightctl.model.round_earth.RX``
+    order: ECI position and velocity, quaternion, body rates w.r.t. inertial space, the Earth's
+    angle, ...); None on the flat Earth, where ``states`` is the raw state"""
+    plant: str = "flat"
+    """the plant kind flown (``flightctl.sim.plants.PlantKind``)"""
 
     @property
     def lyapunov(self) -> np.ndarray:

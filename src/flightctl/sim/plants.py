@@ -1,0 +1,172 @@
+"""The plant seam of the closed loop: which equations of motion the truth flies.
+
+A plant has a raw state (``n_states`` numbers), its rates ``derivative(x, u)`` for the input
+``[throttle, elevator, aileron, rudder]``, and ``measured(x, throttle)``: the 13-state
+flat-Earth equivalent (``flightctl.model.state.X``) that the controllers, the sensors, the
+metrics and the divergence checks read. Three plants (``PlantKind``):
+
+* ``flat``: the Stevens & Lewis flat-Earth F-16 of the paper (``flightctl.model.dynamics``),
+  whose raw state *is* the 13-vector: ``measured`` is the identity, so the closed loop compiles
+  to the same step as without the seam;
+* ``round-earth``: the same F-16 (``plant_aero``, the Stevens & Lewis engine with its lag and
+  mass properties) over the rotating WGS-84 Earth (``flightctl.model.round_earth``);
+* ``nesc``: NASA's DAVE-ML F-16 of the check cases (aero, propulsion without lag, inertia at
+  25 % c.g.) over the rotating WGS-84 Earth.
+
+Round-Earth plants start at a ``Site`` (latitude, longitude and course), which is also the
+origin of the tangent plane whose north and east the 13-vector reports; they read US-1976 at
+the geodetic (geometric) altitude.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import casadi as ca
+
+from flightctl.model.aero.daveml import DaveMLAero
+from flightctl.model.aero.morelli import MorelliAero
+from flightctl.model.atmosphere import US1976
+from flightctl.model.dynamics import F16, state_derivative
+from flightctl.model.nesc_f16 import DaveMLPropulsion, LaggedEngine, nesc_params
+from flightctl.model.params import F16Params, f16_params
+from flightctl.model.round_earth import RoundEarthF16
+from flightctl.model.state import NX
+from flightctl.options import Option
+
+
+class PlantKind(Option):
+    """Which equations of motion and vehicle the truth flies."""
+
+    FLAT = "flat"
+    """the paper's Stevens & Lewis flat-Earth F-16 (default)"""
+    ROUND_EARTH = "round-earth"
+    """the same F-16 over the rotating WGS-84 Earth"""
+    NESC = "nesc"
+    """NASA's DAVE-ML F-16 of the check cases over the rotating WGS-84 Earth"""
+
+
+@dataclass(frozen=True)
+class Site:
+    """Where a round-Earth flight starts (default: NASA's case 11 above First Flight airport,
+    Kill Devil Hills, NC, heading north-east)."""
+
+    lat_deg: float = 36.019166667
+    """geodetic latitude [deg]"""
+    lon_deg: float = -75.674444444
+    """longitude [deg], east positive"""
+    course_deg: float = 45.0
+    """initial true course = heading [deg], clockwise from north"""
+
+    def __post_init__(self) -> None:
+        for name in ("lat_deg", "lon_deg", "course_deg"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"site.{name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"site.{name} must be finite, got {value!r}")
+        if not -90.0 < self.lat_deg < 90.0:
+            raise ValueError(f"site.lat_deg = {self.lat_deg} must lie strictly inside (-90, 90)")
+        if not -180.0 <= self.lon_deg <= 180.0:
+            raise ValueError(f"site.lon_deg = {self.lon_deg} must lie in [-180, 180]")
+
+
+class FlatPlant:
+    """The flat-Earth F-16 behind the plant interface (raw state = the 13-vector)."""
+
+    def __init__(self, f16: F16):
+        self.f16 = f16
+        """the Stevens & Lewis plant"""
+        self.n_states = NX
+
+    def derivative(self, x, u):
+        """``flightctl.model.dynamics.state_derivative``"""
+        return state_derivative(x, u, self.f16)
+
+    def measured(self, x, throttle):
+        """the state itself"""
+        return x
+
+    def measured_rates(self, x, throttle, xdot):
+        """d/dt of ``measured``: the state's own rates"""
+        return xdot
+
+    def navigation(self, x):
+        """no geodetic position on the flat Earth"""
+        return None
+
+
+class RoundPlant:
+    """A ``RoundEarthF16`` behind the plant interface."""
+
+    def __init__(self, plant: RoundEarthF16):
+        self.plant = plant
+        """the round-Earth equations"""
+        self.n_states = plant.n_states
+
+    def derivative(self, x, u):
+        """``RoundEarthF16.derivative`` (still air)"""
+        return self.plant.derivative(x, u)
+
+    def measured(self, x, throttle):
+        """``RoundEarthF16.measured``"""
+        return self.plant.measured(x, throttle)
+
+    def measured_rates(self, x, throttle, xdot):
+        """d/dt of ``measured`` along ``xdot`` (a forward directional derivative)"""
+        return ca.jtimes(self.plant.measured(x, throttle), x, xdot)
+
+    def navigation(self, x):
+        """(latitude [rad], longitude [rad], velocity relative to the Earth in NED [ft/s])"""
+        kin = self.plant.kinematics(x)
+        return kin.lat, kin.lon, kin.v_ned
+
+
+def nominal_params(kind: PlantKind) -> F16Params:
+    """The truth's nominal mass, inertia and c.g. (exact inertia constants)."""
+    kind = PlantKind.parse(kind, "plant")
+    return nesc_params() if kind is PlantKind.NESC else f16_params(inertia_constants="exact")
+
+
+def round_atmosphere(atmosphere) -> US1976:
+    """The atmosphere a round-Earth plant reads: US-1976 at geometric altitude."""
+    if not isinstance(atmosphere, US1976):
+        raise ValueError(
+            "the round-Earth plants read the US-1976 atmosphere at geometric altitude: use "
+            "atmosphere us76"
+        )
+    return replace(atmosphere, geometric=True)
+
+
+def truth_of(kind: PlantKind, aero, atmosphere, params: F16Params, site: Site):
+    """The truth plant object (``F16`` or ``RoundEarthF16``) of a plant kind."""
+    kind = PlantKind.parse(kind, "plant")
+    if kind is PlantKind.FLAT:
+        return F16(aero=aero, atmosphere=atmosphere, params=params)
+    return RoundEarthF16(
+        aero=aero,
+        params=params,
+        propulsion=DaveMLPropulsion() if kind is PlantKind.NESC else LaggedEngine(),
+        atmosphere=round_atmosphere(atmosphere),
+        origin_deg=(site.lat_deg, site.lon_deg),
+    )
+
+
+def plant_interface(truth):
+    """The plant interface of a truth plant object."""
+    return RoundPlant(truth) if isinstance(truth, RoundEarthF16) else FlatPlant(truth)
+
+
+def plant_aero_of(kind: PlantKind, aero):
+    """The truth's aerodynamics: the nesc plant flies the DAVE-ML file's (``aero`` must be
+    that or the default Morelli model, which it replaces)."""
+    kind = PlantKind.parse(kind, "plant")
+    if kind is not PlantKind.NESC or isinstance(aero, DaveMLAero):
+        return aero
+    if aero != MorelliAero():
+        raise ValueError(
+            f"plant nesc flies the DAVE-ML F-16's aerodynamics; plant_aero {aero.name!r} "
+            "cannot be combined with it (leave plant_aero at its default or give 'daveml')"
+        )
+    return DaveMLAero()
