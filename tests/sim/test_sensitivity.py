@@ -5,7 +5,7 @@ NumPy from the flown trajectory."""
 import numpy as np
 import pytest
 
-from flightctl.control.registry import make, names
+from flightctl.control.registry import make, tracking_names
 from flightctl.metrics.effort import rms_surface_rate_dps
 from flightctl.model.actuators import Actuators
 from flightctl.sim import compile as compile_mod
@@ -80,7 +80,7 @@ def _check_against_central_differences(cfg, setup, gains, compiled):
     return bad
 
 
-@pytest.mark.parametrize("name", names())
+@pytest.mark.parametrize("name", tracking_names())
 def test_gradient_equals_central_differences_for_every_controller(name):
     cfg, setup = _setup(name, SHORT_S)
     gains = HANDFUL.get(name) or (*cfg.controller.gains.names(), "filter_omega_rps")
@@ -89,7 +89,7 @@ def test_gradient_equals_central_differences_for_every_controller(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", names())
+@pytest.mark.parametrize("name", tracking_names())
 def test_gradient_of_the_20s_paper_run_equals_central_differences_compiled(name):
     cfg, setup = _setup(name, None)
     gains = (*cfg.controller.gains.names(), "filter_omega_rps", "filter_zeta")

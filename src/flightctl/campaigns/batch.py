@@ -264,7 +264,9 @@ def run_inputs(plan: Plan, controller: str, cols: dict, noise: list | None = Non
         x0 = np.array(base.trim_state, dtype=float, copy=True)
         for col, idx in zip(IC_COLUMNS, IC_STATES):
             x0[idx] += cols[col][i] * DEG
-        z0 = initial_state(cfg, x0, base.trim_input[1:], float(base.trim_input[0]))
+        z0 = initial_state(
+            cfg, x0, base.trim_input[1:], float(base.trim_input[0]), raw=base.trim_raw
+        )
         cmds = scaled_commands(
             base.commands, trim_alpha, cols["alpha_step_scale"][i], cols["phi_step_scale"][i]
         )

@@ -63,7 +63,7 @@ def prepare(
         scenario=scen,
         configs=configs,
         setups=setups,
-        nominal_plant=nominal_plant_params(),
+        nominal_plant=nominal_plant_params(next(iter(configs.values())).plant),
         fingerprint=fingerprint or spec.fingerprint(),
         chunks=tuple((s, min(s + m, n)) for s in range(0, n, m)),
     )

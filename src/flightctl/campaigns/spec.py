@@ -50,6 +50,7 @@ from flightctl.model.actuators import Actuators
 from flightctl.model.aero import AERO_MODELS, aero_model
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.modes import ControlMode, SpeedMode
+from flightctl.sim.plants import PlantKind
 from flightctl.sim.scenario import library_scenarios, load_scenario, scenario
 from flightctl.sim.simulate import user_code_digest
 from flightctl.validation import (
@@ -105,13 +106,15 @@ SCENARIO_KEYS = {
 scenario file; an optional duration override [s]"""
 
 PLANT_KEYS = {
+    "plant": Key(Options(PlantKind.names()), "flat"),
     "aero": Key(Options(AERO_MODELS), "morelli"),
     "actuators": Key(Boolean(), False),
     "dt_s": Key(Interval(float, 0, MAX_DT_S, closed="right"), 0.005),
     "control_mode": Key(Options(CONTROL_MODES), "sampled"),
     "speed_mode": Key(Options(SPEED_MODES), "autothrottle"),
 }
-"""[plant]: the truth's aerodynamics, actuators, RK4 step and loop modes"""
+"""[plant]: the truth's equations and vehicle (flat, round-earth or nesc:
+``flightctl.sim.plants``), aerodynamics, actuators, RK4 step and loop modes"""
 
 
 class Scalar(NamedTuple):
@@ -196,6 +199,8 @@ class CampaignSpec:
     duration_s: float | None = None
     """override of the scenario's duration [s]"""
     aero: str = "morelli"
+    plant: str = "flat"
+    """the truth's equations of motion and vehicle (``flightctl.sim.plants.PlantKind``)"""
     actuators: bool = False
     dt_s: float = 0.005
     control_mode: str = "sampled"
@@ -238,6 +243,7 @@ class CampaignSpec:
             },
             "scenario": scen,
             "plant": {
+                "plant": self.plant,
                 "aero": self.aero,
                 "actuators": self.actuators,
                 "dt_s": self.dt_s,
@@ -275,10 +281,11 @@ class CampaignSpec:
 
 def loop_config(spec: CampaignSpec, controller) -> ClosedLoopConfig:
     """The closed loop of ``controller`` (a registered name or a ``Controller``) with the
-    spec's plant options (aero, actuators, step, modes, sensors)."""
+    spec's plant options (plant, aero, actuators, step, modes, sensors)."""
     return ClosedLoopConfig(
         controller=controller,
         plant_aero=aero_model(spec.aero),
+        plant=spec.plant,
         actuators=Actuators() if spec.actuators else None,
         dt_s=spec.dt_s,
         control_mode=spec.control_mode,
@@ -365,6 +372,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
         scenario_source=source,
         duration_s=scen["duration_s"],
         aero=plant["aero"],
+        plant=plant["plant"],
         actuators=plant["actuators"],
         dt_s=plant["dt_s"],
         control_mode=plant["control_mode"],

@@ -32,6 +32,12 @@ def build(name: str, p) -> None:
     )
     p.add_argument("--out", metavar="OUT", help="output folder (new or empty, or a previous one)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--no-compile",
+        action="store_true",
+        help="fly on CasADi's virtual machine instead of compiled C (no C compiler needed; "
+        "starts sooner, steps slower)",
+    )
     p.add_argument("--list", action="store_true", help="list the shipped cases and exit")
     p.add_argument("--json", action="store_true", help="print the verdict as JSON")
     p.set_defaults(handler=_checkcase)
@@ -82,7 +88,7 @@ def _checkcase(args) -> int:
     from flightctl.report.checkcase import write_checkcase
     from flightctl.sim.checkcase import fly
 
-    run = fly(case)
+    run = fly(case, compiled=not args.no_compile)
     comparison = compare(run.columns, references) if references else None
     result = write_checkcase(out, run, comparison, references, figures=not args.no_figures)
     if args.json:

@@ -85,6 +85,14 @@ def _build_simulate(p) -> None:
         "controller uses Morelli unless the scenario's loop says otherwise)",
     )
     p.add_argument(
+        "--plant",
+        default="flat",
+        choices=("flat", "round-earth", "nesc"),
+        help="the truth's equations and vehicle: the paper's flat-Earth F-16 (default), the "
+        "same F-16 over the rotating WGS-84 Earth, or NASA's DAVE-ML F-16 of the check cases "
+        "over it (starting above First Flight airport on a 45 deg course)",
+    )
+    p.add_argument(
         "--actuators",
         action="store_const",
         const=True,
@@ -349,6 +357,7 @@ def _config_from_args(args, loop):
     options = {**dict(loop.options), **_controller_options(args)}
     cfg = replace(
         loop_config(replace(loop, options=tuple(options.items()))),
+        plant=args.plant,
         control_period_steps=_control_period(args),
         sensors=sensors,
         **({"sensor_levels": levels} if levels is not None else {}),

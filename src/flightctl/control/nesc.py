@@ -166,10 +166,17 @@ def _trim_positions(file: str, ctx_values: dict, throttle0: float, de0: float) -
     zk = np.array([throttle0, 0.0])
     for _ in range(20):
         r, j = (np.asarray(v, dtype=float) for v in f(zk))
-        if np.max(np.abs(r)) < 1e-14:
+        if np.max(np.abs(r)) < 1e-12:
+            return float(zk[0]), float(zk[1])
+        if abs(np.linalg.det(j)) < 1e-12:
             break
         zk = zk - np.linalg.solve(j, r.ravel())
-    return float(zk[0]), float(zk[1])
+    raise ValueError(
+        f"{file}: no stick and throttle positions give the trim (elevator "
+        f"{np.degrees(de0):.2f} deg, throttle {throttle0:.3f}) with the law engaged: it "
+        "saturates so far from its design point (10,013 ft, 287.8 KEAS); trim with it "
+        "disengaged (option trim_engaged false)"
+    )
 
 
 def _keas(x0, model: F16) -> float:

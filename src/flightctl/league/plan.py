@@ -26,15 +26,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from functools import lru_cache
 
 import numpy as np
 
-from flightctl.analysis.trim import TrimCondition, trim
 from flightctl.campaigns.plan import Plan, check_command_envelope
 from flightctl.league.spec import Condition, LeagueSpec
-from flightctl.model.dynamics import F16
-from flightctl.model.params import f16_params
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import (
     PLANT_PARAM_NAMES,
@@ -47,6 +43,14 @@ from flightctl.sim.simulate import RunSetup, check_commands, setup_run, trim_poi
 from flightctl.units import DEG_PER_RAD as DEG
 
 NOMINAL_XCG = nominal_plant_params()[PLANT_PARAM_NAMES.index("xcg")]
+"""the flat-Earth F-16's nominal c.g. (a plant kind's own: ``nominal_xcg``)"""
+
+
+def nominal_xcg(cfg: ClosedLoopConfig) -> float:
+    """The nominal c.g. of a config's truth [fraction of cbar]."""
+    return nominal_plant_params(cfg.plant)[PLANT_PARAM_NAMES.index("xcg")]
+
+
 """the nominal c.g. (the controllers' model keeps it at every condition)"""
 
 
@@ -93,14 +97,6 @@ class LeaguePlan:
         return range(start, stop)
 
 
-@lru_cache(maxsize=256)
-def _trim_at(aero, atmosphere, speed_fps: float, altitude_ft: float, xcg: float):
-    params = replace(f16_params(inertia_constants="exact"), xcg=xcg)
-    return trim(
-        F16(aero=aero, atmosphere=atmosphere, params=params), TrimCondition(speed_fps, altitude_ft)
-    )
-
-
 def cell_setup(
     cfg: ClosedLoopConfig,
     scen: Scenario,
@@ -114,11 +110,12 @@ def cell_setup(
     file's trim alpha. ``ValueError`` (one line) when the cell cannot be flown."""
     at = replace(scen, speed_fps=condition.speed_fps, altitude_ft=condition.altitude_ft)
     setup = setup_run(cfg, at, duration_s=duration_s)  # validates; trims the nominal truth
-    if condition.xcg != NOMINAL_XCG:
-        res = _trim_at(cfg.plant_aero, cfg.atmosphere, at.speed_fps, at.altitude_ft, condition.xcg)
-        if not res.converged:
-            raise ValueError(f"does not trim at xcg {condition.xcg:g}: {res.message}")
-        z0 = initial_state(cfg, res.state, res.input[1:], float(res.input[0]))
+    if condition.xcg != nominal_xcg(cfg):
+        try:
+            res = trim_point(cfg, at.speed_fps, at.altitude_ft, condition.xcg)
+        except ValueError as exc:
+            raise ValueError(f"does not trim at xcg {condition.xcg:g}: {exc}") from None
+        z0 = initial_state(cfg, res.state, res.input[1:], float(res.input[0]), raw=res.raw)
         alpha = float(res.state[X.ALPHA])
         setup = replace(
             setup,
@@ -127,6 +124,7 @@ def cell_setup(
             params=replace(setup.params, throttle_trim=float(res.input[0])),
             trim_state=res.state,
             trim_input=res.input,
+            trim_raw=res.raw,
             meta={**setup.meta, "alpha_trim_deg": alpha * DEG},
         )
     if alpha_shift_rad is not None:
@@ -160,7 +158,7 @@ def _cell_plan(spec: LeagueSpec, configs, scen: Scenario, source: str, cond: Con
         setups[c] = replace(setup, params=replace(setup.params, force_factors=case.force_factors))
     first = next(iter(configs))
     check_command_envelope(template, configs[first], setups[first])
-    nominal = list(nominal_plant_params())
+    nominal = list(nominal_plant_params(configs[first].plant))
     nominal[PLANT_PARAM_NAMES.index("xcg")] = cond.xcg
     n, m = spec.samples, spec.chunk_runs
     return Plan(
@@ -209,4 +207,12 @@ def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> LeaguePlan:
     )
 
 
-__all__ = ["NOMINAL_XCG", "Cell", "LeaguePlan", "cell_setup", "file_trim_alpha", "prepare"]
+__all__ = [
+    "NOMINAL_XCG",
+    "Cell",
+    "LeaguePlan",
+    "cell_setup",
+    "file_trim_alpha",
+    "nominal_xcg",
+    "prepare",
+]

@@ -4,10 +4,11 @@ NASA's reference files (``Atmos_ID_sim_NN.csv``, one per simulation, a header ro
 names, one row every 0.1 s) are read as they are; each is interpolated onto the run's output
 times (its own span only). For every channel that the run and at least one reference have:
 
-* the deviation from reference i at t is |ours(t) - ref_i(t)| (angles that wrap, longitude and
-  heading and roll, are differenced on the circle);
-* the tolerance at t is the spread of the references there, max_i ref_i(t) - min_i ref_i(t),
-  plus the channel's absolute floor (``FLOORS``);
+* the deviation from reference i at its sample times t is |ours(t) - ref_i(t)| (angles that
+  wrap, longitude and heading and roll, are differenced on the circle);
+* the tolerance at t is the spread of the references there, max_i ref_i - min_i ref_i over
+  [t - ``TIMING_S``, t + ``TIMING_S``] (the references do not agree on when a command step acts
+  to better than this), plus the channel's absolute floor (``FLOORS``);
 * the channel passes when every deviation is within its tolerance at every time.
 
 The floors stand for what the spread cannot show: where the references agree better than any
@@ -21,7 +22,9 @@ not compared: SIM 02 reports them about the moment reference center, the others 
 from __future__ import annotations
 
 import csv
+import gzip
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,6 +68,8 @@ FLOORS: dict[str, tuple[float, str]] = {
 """compared channel -> (absolute floor of its tolerance, its unit)"""
 WRAPPED = ("longitude_deg", "eulerAngle_deg_Yaw", "eulerAngle_deg_Roll")
 """channels differenced on the circle [deg]"""
+SAMPLE_MATCH_S = 1e-5
+"""a run's output time and a reference's sample time closer than this are the same instant [s]"""
 TIMING_S = 0.005
 """how far apart in time the references put the same event [s]: the spread at t is taken over
 the references' values from t - TIMING_S to t + TIMING_S. In case 13.1 SIM 02 and SIM 05 reach
@@ -92,9 +97,15 @@ class Reference:
 
 
 def read_reference(path: Path) -> Reference:
-    """A reference CSV (a header row of names; a repeated name keeps its first column)."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
+    """A reference CSV, or a gzipped one (``.csv.gz``): a header row of names; a repeated name
+    keeps its first column."""
+    path = Path(path)
+    opener = gzip.open if path.suffix == ".gz" else open
+    try:
+        with opener(path, "rt", newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise ValueError(f"reference {path} cannot be read ({exc})") from None
     if len(rows) < 2:
         raise ValueError(f"reference {path}: no data rows")
     header = [h.strip() for h in rows[0]]
@@ -111,16 +122,18 @@ def read_reference(path: Path) -> Reference:
     cols = {}
     for i, name in enumerate(header):
         cols.setdefault(name, data[:, i])
-    match = re.search(r"sim_(\w+)\.csv$", path.name)
+    match = re.search(r"sim_(\w+)\.csv(\.gz)?$", path.name)
     return Reference(f"SIM {match.group(1)}" if match else path.stem, path, cols)
 
 
 def find_references(folder: str | Path, prefix: str) -> list[Reference]:
-    """Every ``{prefix}_sim_*.csv`` under ``folder`` (searched recursively), sorted by name."""
+    """Every ``{prefix}_sim_*.csv`` (or ``.csv.gz``) under ``folder`` (searched recursively),
+    sorted by name."""
     folder = Path(folder)
     if not folder.is_dir():
         raise ValueError(f"reference folder {folder} does not exist")
-    files = sorted(folder.rglob(f"{prefix}_sim_*.csv"), key=lambda p: p.name)
+    files = [*folder.rglob(f"{prefix}_sim_*.csv"), *folder.rglob(f"{prefix}_sim_*.csv.gz")]
+    files = sorted(files, key=lambda p: p.name)
     return [read_reference(p) for p in files]
 
 
@@ -199,19 +212,36 @@ def reference_on(ref: Reference, channel: str, t, shift: float = 0.0) -> np.ndar
     return wrapped_difference(out, 0.0, channel) if channel in WRAPPED else out
 
 
+def sampled(ref: Reference, t) -> np.ndarray:
+    """True at the times ``t`` where ``ref`` has a sample (within 10 us: SIM 05 writes its
+    times in single precision)."""
+    t = np.asarray(t, dtype=float)
+    rt = ref.time
+    k = np.clip(np.searchsorted(rt, t), 1, len(rt) - 1)
+    near = np.minimum(np.abs(rt[k] - t), np.abs(rt[k - 1] - t))
+    return near <= SAMPLE_MATCH_S
+
+
 def band(t, references, channel: str, floor: float, timing_s: float = TIMING_S):
     """(labels, values of each reference at ``t``, tolerance at ``t``) of a channel: the
-    tolerance is the spread of every reference's values over [t - timing_s, t + timing_s] plus
-    ``floor``; None when no reference has the channel."""
+    values are NaN where a reference has no sample; the tolerance is the spread of every
+    reference's values over [t - timing_s, t + timing_s] plus ``floor``; None when no
+    reference has the channel."""
     refs = [r for r in references if channel in r.columns]
     if not refs:
         return None
-    values = np.vstack([reference_on(r, channel, t) for r in refs])
+    at_t = np.vstack([reference_on(r, channel, t) for r in refs])
     shifted = [reference_on(r, channel, t, s) for r in refs for s in (-timing_s, timing_s)]
-    base = values[0]
-    offsets = np.vstack([wrapped_difference(v, base, channel) for v in (*values, *shifted)])
-    with np.errstate(invalid="ignore"):
+    # differences from one reference that has a value there (angles that wrap stay continuous)
+    first = np.argmax(np.isfinite(at_t), axis=0)
+    base = at_t[first, np.arange(at_t.shape[1])]
+    offsets = np.vstack([wrapped_difference(v, base, channel) for v in (*at_t, *shifted)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # times past every reference's span
         spread = np.nanmax(offsets, axis=0) - np.nanmin(offsets, axis=0)
+    values = at_t.copy()
+    for i, r in enumerate(refs):
+        values[i, ~sampled(r, t)] = np.nan
     return tuple(r.label for r in refs), values, spread + floor
 
 

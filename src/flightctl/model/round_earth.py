@@ -383,5 +383,16 @@ class RoundEarthF16:
             ca.DM(self.state_expr(lat, lon, alt_ft, v_ned, euler, w_bn, power)), dtype=float
         ).ravel()
 
+    def state_from_measured(self, x13, lat, lon) -> np.ndarray:
+        """The state at t = 0 at (``lat``, ``lon``) [rad] whose 13-state equivalent is ``x13``
+        (still air: the air velocity of vt, alpha, beta is the velocity over the Earth)."""
+        x13 = np.asarray(x13, dtype=float)
+        vt, a, b = x13[0], x13[1], x13[2]
+        euler = (x13[3], x13[4], x13[5])
+        body = np.array([vt * np.cos(a) * np.cos(b), vt * np.sin(b), vt * np.sin(a) * np.cos(b)])
+        c_bn = np.array(ca.DM(dcm_from_euler(*euler)))
+        power = x13[12] if self.propulsion.n_states else None
+        return self.state_from(lat, lon, x13[11], c_bn.T @ body, euler, x13[6:9], power)
+
 
 assert NX == 13  # the measured vector is the flat-Earth state

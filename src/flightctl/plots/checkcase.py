@@ -72,9 +72,10 @@ def plot_group(columns: dict, references, group: str, title: str = ""):
         ours = np.asarray(columns[ch], dtype=float)
         found = band(t, references, ch, FLOORS.get(ch, (0.0, ""))[0])
         labels, values, tol = found if found is not None else ((), (), None)
-        for k, (name, vals) in enumerate(zip(labels, values)):
-            ax.plot(t, _shown(ch, vals), color=COLOURS[k % len(COLOURS)], lw=1.2,
-                    label=f"NASA {name}")  # fmt: skip
+        refs = [r for r in references if ch in r.columns]
+        for k, ref in enumerate(refs):
+            ax.plot(ref.time, _shown(ch, ref.columns[ch]), color=COLOURS[k % len(COLOURS)],
+                    lw=1.2, label=f"NASA {ref.label}")  # fmt: skip
         ax.plot(t, _shown(ch, ours), "k--", lw=1.2, label="flightctl")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
@@ -84,8 +85,10 @@ def plot_group(columns: dict, references, group: str, title: str = ""):
         if tol is not None:
             dax.fill_between(t, -tol, tol, color="0.85", label="tolerance")
             for k, (name, vals) in enumerate(zip(labels, values)):
-                dax.plot(t, wrapped_difference(ours, vals, ch), color=COLOURS[k % len(COLOURS)],
-                         lw=1.2, label=f"flightctl - {name}")  # fmt: skip
+                ok = np.isfinite(vals)
+                diff = wrapped_difference(ours[ok], vals[ok], ch)
+                colour = COLOURS[k % len(COLOURS)]
+                dax.plot(t[ok], diff, color=colour, lw=1.2, label=f"flightctl - {name}")
         dax.set_ylabel(r"$\Delta$ " + label)
         dax.grid(True, alpha=0.3)
     for ax in axes[-1]:

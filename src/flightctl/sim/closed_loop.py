@@ -27,6 +27,7 @@ the 13-state equivalent the controller, the sensors and the checks read).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -789,18 +790,23 @@ def initial_state(
     x0: np.ndarray,
     u0_surfaces: np.ndarray,
     throttle0: float = 0.0,
-    x0_measured: np.ndarray | None = None,
+    raw: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Closed-loop state at t = 0: trimmed plant (its raw state ``x0``; ``x0_measured`` is its
-    13-state equivalent, needed on a round-Earth plant), filter at rest on x1(0), the
-    controller's initial state."""
+    """Closed-loop state at t = 0: the plant at the 13-state ``x0`` (on a round-Earth plant
+    ``raw`` is the trimmed raw state: its position, and the state itself when ``x0`` is its
+    13-state equivalent), filter at rest on x1(0), the controller's initial state."""
     lay = Layout.of(cfg)
     z = np.zeros(lay.size)
-    z[lay.plant] = x0
-    if cfg.plant is not PlantKind.FLAT:
-        if x0_measured is None:
-            raise ValueError("a round-Earth plant's initial state needs its 13-state equivalent")
-        x0 = np.asarray(x0_measured, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    if cfg.plant is PlantKind.FLAT:
+        z[lay.plant] = x0
+    else:
+        if raw is None:
+            raise ValueError("a round-Earth plant's initial state needs the trimmed raw state")
+        raw = np.asarray(raw, dtype=float)
+        seen = np.asarray(measured_function(cfg)(raw, throttle0), dtype=float).ravel()
+        same = np.allclose(seen, x0, rtol=0.0, atol=1e-12)
+        z[lay.plant] = raw if same else plant_interface(cfg._truth()).raw_from_measured(x0, raw)
     if cfg.actuators is not None:
         z[lay.actuators] = u0_surfaces
     xf = np.zeros((N_FILTER // N_CHANNELS, N_CHANNELS))
@@ -814,6 +820,7 @@ def initial_state(
     return z
 
 
+@lru_cache(maxsize=16)
 def measured_function(cfg: ClosedLoopConfig) -> ca.Function:
     """``m(x_raw, throttle) -> x13``: the 13-state equivalent of the nominal truth's raw state
     (the identity on the flat Earth)."""

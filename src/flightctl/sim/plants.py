@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass, replace
 
 import casadi as ca
+import numpy as np
 
 from flightctl.model.aero.daveml import DaveMLAero
 from flightctl.model.aero.morelli import MorelliAero
@@ -96,6 +97,10 @@ class FlatPlant:
         """no geodetic position on the flat Earth"""
         return None
 
+    def raw_from_measured(self, x13, raw_ref):
+        """the 13-vector itself"""
+        return np.asarray(x13, dtype=float)
+
 
 class RoundPlant:
     """A ``RoundEarthF16`` behind the plant interface."""
@@ -121,6 +126,12 @@ class RoundPlant:
         """(latitude [rad], longitude [rad], velocity relative to the Earth in NED [ft/s])"""
         kin = self.plant.kinematics(x)
         return kin.lat, kin.lon, kin.v_ned
+
+    def raw_from_measured(self, x13, raw_ref):
+        """The raw state at t = 0 at ``raw_ref``'s latitude and longitude whose 13-state
+        equivalent is ``x13`` (a perturbed initial condition of a trimmed ``raw_ref``)."""
+        kin = self.plant.kinematics(ca.DM(np.asarray(raw_ref, dtype=float)))
+        return self.plant.state_from_measured(x13, float(kin.lat), float(kin.lon))
 
 
 def nominal_params(kind: PlantKind) -> F16Params:

@@ -122,16 +122,19 @@ def controller_model(cfg: ClosedLoopConfig) -> F16:
     return F16(aero=cfg.model_aero, atmosphere=cfg.atmosphere, params=nominal_params("flat"))
 
 
-def _trim(cfg: ClosedLoopConfig, speed: float, alt: float) -> TrimPoint:
+def _trim(cfg: ClosedLoopConfig, speed: float, alt: float, xcg: float | None) -> TrimPoint:
+    params = nominal_params(cfg.plant)
+    if xcg is not None:
+        params = replace(params, xcg=xcg)
+    truth = truth_of(cfg.plant, cfg.plant_aero, cfg.atmosphere, params, cfg.site)
     if cfg.plant is PlantKind.FLAT:
-        res = trim(truth_plant(cfg), TrimCondition(speed, alt))
+        res = trim(truth, TrimCondition(speed, alt))
         if not res.converged:
             raise ValueError(f"the scenario's initial condition does not trim: {res.message}")
         return TrimPoint(np.asarray(res.state, dtype=float), np.asarray(res.input, dtype=float))
     site = cfg.site
     res = trim_round(
-        truth_plant(cfg),
-        RoundTrimCondition(site.lat_deg, site.lon_deg, alt, speed, site.course_deg),
+        truth, RoundTrimCondition(site.lat_deg, site.lon_deg, alt, speed, site.course_deg)
     )
     if not res.converged:
         raise ValueError(f"the scenario's initial condition does not trim: {res.message}")
@@ -139,21 +142,22 @@ def _trim(cfg: ClosedLoopConfig, speed: float, alt: float) -> TrimPoint:
     return TrimPoint(x13, np.asarray(res.input, dtype=float), np.asarray(res.state, dtype=float))
 
 
-@lru_cache(maxsize=32)
-def _trim_cached(cfg_key, speed, alt):
-    """The trimmed state and input at (speed, alt), from the disk cache when a process has
-    trimmed the same plant before (the solver and SciPy's optimize cost ~0.4 s of start-up);
-    JSON keeps every float exactly."""
+@lru_cache(maxsize=256)
+def _trim_cached(cfg_key, speed, alt, xcg=None):
+    """The trimmed state and input at (speed, alt) (and the truth's c.g. ``xcg``, None: the
+    nominal), from the disk cache when a process has trimmed the same plant before (the
+    solver and SciPy's optimize cost ~0.4 s of start-up); JSON keeps every float exactly."""
     cfg = cfg_key
     # A truth of the user's classes (aero, atmosphere) is keyed by its equations' graph too.
     code = "" if own_code(cfg) else f"|graph={function_key(truth_plant(cfg).derivative_function)}"
-    key = hashlib.sha256(f"{cfg!r}|{speed!r}|{alt!r}|{source_digest()}{code}".encode())
+    at = f"{speed!r}|{alt!r}" + ("" if xcg is None else f"|xcg={xcg!r}")
+    key = hashlib.sha256(f"{cfg!r}|{at}|{source_digest()}{code}".encode())
     key = key.hexdigest()[:20]
     path = cache_dir() / f"trim_{key}.json"
     cached = _read_trim(path)
     if cached is not None:
         return cached
-    point = _trim(cfg, speed, alt)
+    point = _trim(cfg, speed, alt, xcg)
     record = {"state": point.state.tolist(), "input": point.input.tolist()}
     if point.raw is not None:
         record["raw"] = point.raw.tolist()
@@ -259,8 +263,7 @@ def setup_run(
     cmds = scenario.command_history(cfg.dt_s, steps, float(res.state[X.ALPHA]))
     check_commands(cfg, cmds)
     x0 = res.state if scenario.initial_state is None else scenario.initial_state.state()
-    raw = x0 if res.raw is None else res.raw
-    z0 = initial_state(cfg, raw, res.input[1:], float(res.input[0]), x0_measured=res.state)
+    z0 = initial_state(cfg, x0, res.input[1:], float(res.input[0]), raw=res.raw)
     tau = (cfg.actuators or Actuators()).time_constant_s
     params = RunParams(
         v_ref_fps=scenario.speed_fps,
@@ -308,10 +311,14 @@ def loop_config(loop: LoopSpec) -> ClosedLoopConfig:
     return cfg.with_gains(dict(loop.gains)) if loop.gains else cfg
 
 
-def trim_point(cfg: ClosedLoopConfig, speed_fps: float, altitude_ft: float) -> TrimPoint:
-    """The nominal truth of ``cfg`` trimmed at (speed, altitude), disk-cached (``ValueError``
-    when it does not trim)."""
-    return _trim_cached(_trim_key(cfg), float(speed_fps), float(altitude_ft))
+def trim_point(
+    cfg: ClosedLoopConfig, speed_fps: float, altitude_ft: float, xcg: float | None = None
+) -> TrimPoint:
+    """The truth of ``cfg`` (nominal, or with its c.g. at ``xcg``) trimmed at (speed,
+    altitude), disk-cached (``ValueError`` when it does not trim)."""
+    return _trim_cached(
+        _trim_key(cfg), float(speed_fps), float(altitude_ft), None if xcg is None else float(xcg)
+    )
 
 
 def _trim_key(cfg: ClosedLoopConfig) -> ClosedLoopConfig:
