@@ -107,6 +107,7 @@ nav:
   - Validation:
       - Reference checks: validation/index.md
       - What the tests compare against: validation/tests.md
+      - DAVE-ML and NASA's check cases: validation/checkcases.md
   - Results:
       - The fair comparison: results/fair-comparison.md
       - Tuned at equal effort: results/tuning.md

@@ -10,6 +10,7 @@ A page asks for a generated block with a marker on a line of its own:
     <!-- flightctl:gains -->               every registered controller's gains, and the loop's
     <!-- flightctl:report-metrics -->      the metrics a league can rank by
     <!-- flightctl:cost -->                the [cost] keys of a tuning file
+    <!-- flightctl:checkcase-floors -->    the check cases' tolerance floor per channel
 
 An unknown marker fails the build (a typo must not leave a page silently empty).
 """
@@ -273,6 +274,10 @@ def generate(kind: str, arg: str | None) -> str:
         return cost_markdown()
     if kind == "report-metrics":
         return report_metrics_markdown()
+    if kind == "checkcase-floors":
+        from flightctl.metrics.checkcase import tolerance_text
+
+        return tolerance_text()
     raise ValueError(f"unknown flightctl docs marker {kind!r} {arg or ''}")
 
 

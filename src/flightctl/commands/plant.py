@@ -65,7 +65,8 @@ def _add_plant_flags(p: argparse.ArgumentParser) -> None:
         "--aero",
         choices=AERO_MODELS,
         default="morelli",
-        help="aerodynamic model: Morelli (1998) polynomials or S&L tables (default: morelli)",
+        help="aerodynamic model: Morelli (1998) polynomials, S&L tables or the DAVE-ML F-16 of "
+        "NASA's check cases (default: morelli)",
     )
     p.add_argument(
         "--xcg",
