@@ -51,8 +51,8 @@ def test_linearisation_of_the_daveml_f16_equals_the_tables():
     res = trim(eam, TrimCondition(speed_fps=600.0, altitude_ft=10000.0))
     a = linearize(dml, res.state, res.input)
     b = linearize(eam, res.state, res.input)
-    assert np.allclose(a.A, b.A, rtol=1e-9, atol=1e-12)
-    assert np.allclose(a.B, b.B, rtol=1e-9, atol=1e-12)
+    assert np.allclose(a.a, b.a, rtol=1e-9, atol=1e-12)
+    assert np.allclose(a.b, b.b, rtol=1e-9, atol=1e-12)
 
 
 def test_the_affine_split_recomposes_the_daveml_plant():

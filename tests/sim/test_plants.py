@@ -25,6 +25,14 @@ def _fly(cfg, duration=SHORT_S):
     return simulate(cfg, paper_scenario(), duration_s=duration, compiled=False)
 
 
+@pytest.mark.parametrize("plant", ["flat", "round-earth", "nesc"])
+def test_the_declared_state_size_is_the_plants(plant):
+    from flightctl.sim.plants import plant_interface
+
+    cfg = ClosedLoopConfig(plant=plant)
+    assert cfg.n_plant_states == plant_interface(cfg._truth()).n_states
+
+
 def test_the_flat_plant_keeps_the_13_state_loop():
     cfg = ClosedLoopConfig()
     assert cfg.plant is PlantKind.FLAT and cfg.n_plant_states == NX

@@ -187,8 +187,8 @@ def _keas(x0, model: F16) -> float:
 
 def _numeric_context(x0, model: F16) -> ControlContext:
     return ControlContext(
-        model=model, x=ca.DM(np.asarray(x0, dtype=float)), thrust=0.0, ref=None,
-        moment_factors=None, u_prev=None, surfaces=None, period_s=0.0,
+        model=model, x=ca.DM(np.asarray(x0, dtype=float)), thrust=0.0, ref=None, u_prev=None,
+        surfaces=None, period_s=0.0,
     )  # fmt: skip
 
 

@@ -51,6 +51,7 @@ from flightctl.sim.plants import (
     Site,
     nominal_params,
     plant_aero_of,
+    plant_state_size,
     plant_interface,
     round_atmosphere,
     truth_of,
@@ -248,7 +249,7 @@ class ClosedLoopConfig:
     @property
     def n_plant_states(self) -> int:
         """length of the plant's raw state (13 on the flat Earth)"""
-        return NX if self.plant is PlantKind.FLAT else plant_interface(self._truth()).n_states
+        return plant_state_size(self.plant)
 
     def _truth(self):
         return truth_of(

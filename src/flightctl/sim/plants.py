@@ -32,7 +32,7 @@ from flightctl.model.atmosphere import US1976
 from flightctl.model.dynamics import F16, state_derivative
 from flightctl.model.nesc_f16 import DaveMLPropulsion, LaggedEngine, nesc_params
 from flightctl.model.params import F16Params, f16_params
-from flightctl.model.round_earth import RoundEarthF16
+from flightctl.model.round_earth import RX, RoundEarthF16
 from flightctl.model.state import NX
 from flightctl.options import Option
 
@@ -132,6 +132,15 @@ class RoundPlant:
         equivalent is ``x13`` (a perturbed initial condition of a trimmed ``raw_ref``)."""
         kin = self.plant.kinematics(ca.DM(np.asarray(raw_ref, dtype=float)))
         return self.plant.state_from_measured(x13, float(kin.lat), float(kin.lon))
+
+
+def plant_state_size(kind: PlantKind) -> int:
+    """Length of a plant kind's raw state: 13 on the flat Earth; the round Earth's rigid-body
+    states and the Earth's angle, plus the power state of the Stevens & Lewis engine."""
+    kind = PlantKind.parse(kind, "plant")
+    if kind is PlantKind.FLAT:
+        return NX
+    return RX.EARTH_ANGLE + 1 + (1 if kind is PlantKind.ROUND_EARTH else 0)
 
 
 def nominal_params(kind: PlantKind) -> F16Params:

@@ -139,7 +139,7 @@ def draw_samples(
         scenario=scen,
         configs={name: cfg},
         setups={name: setup},
-        nominal_plant=nominal_plant_params(),
+        nominal_plant=nominal_plant_params(cfg.plant),
         fingerprint="tuning",
     )
     indices = tuple(range(int(start), int(start) + int(n)))
