@@ -51,8 +51,8 @@ from flightctl.sim.plants import (
     Site,
     nominal_params,
     plant_aero_of,
-    plant_state_size,
     plant_interface,
+    plant_state_size,
     round_atmosphere,
     truth_of,
 )
