@@ -54,10 +54,21 @@ def test_case_13p2_writes_the_folder_and_passes(tmp_path):
     assert verdict["passed"] is True and verdict["references"] == ["SIM 02", "SIM 04", "SIM 05"]
     table = (out / "deviations.md").read_text()
     assert "| `altitudeMsl_ft` |" in table and "**PASS**" in table
-    figures = sorted(p.name for p in (out / "figures").iterdir())
-    assert "euler.png" in figures and "ground_track.png" in figures
-    assert all((out / "figures" / f).read_bytes()[:4] == b"\x89PNG" for f in figures)
+    figures = sorted(p.name for p in out.glob("fig_*.png"))
+    assert "fig_euler.png" in figures and "fig_ground_track.png" in figures
+    assert all((out / f).read_bytes()[:4] == b"\x89PNG" for f in figures)
     assert not (out / ".flightctl.lock").exists()
+    manifest = json.loads((out / "run.json").read_text())
+    assert manifest["command"] == "checkcase" and manifest["status"] == "complete"
+    assert set(manifest["files"]) == {"run.csv", "deviations.md", "checkcase.json", *figures}
+
+
+def test_another_commands_folder_is_refused(tmp_path):
+    out = tmp_path / "theirs"
+    out.mkdir()
+    (out / "run.json").write_text(json.dumps({"command": "simulate", "status": "complete"}))
+    proc = run_cli("13.2", "--out", str(out), "--no-compile")
+    assert proc.returncode == 2 and "holds the results of 'flightctl simulate'" in proc.stderr
 
 
 def test_out_of_tolerance_exits_1(tmp_path):

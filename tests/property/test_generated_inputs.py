@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import hashlib
 import io
 import json
@@ -710,7 +711,7 @@ speed_fps = [500.0]
 altitude_ft = [10000.0]
 xcg = [0.35]
 """
-WRITERS = ("simulate", "reproduce", "tune", "campaign", "league")
+WRITERS = ("simulate", "reproduce", "checkcase", "tune", "campaign", "league")
 """the commands that write a folder (the owner a manifest can name)"""
 UNRECORDED = ("notes.txt", "summary.json", "gains.toml", "response.png")
 
@@ -738,6 +739,7 @@ def folder_inputs(tmp_path_factory):
 RUN_LIST = (
     ("simulate", False),
     ("reproduce", False),
+    ("checkcase", False),
     ("tune", False),
     ("campaign", False),
     ("campaign", True),
@@ -788,7 +790,7 @@ def _allowed(command: str, resume: bool, state: dict) -> bool:
         return not resume
     if kind in ("unrecorded", "damaged") or state["owner"] != command:
         return False
-    if command in ("simulate", "reproduce"):  # an earlier run of its own is replaced
+    if command in ("simulate", "reproduce", "checkcase"):  # an earlier run of its own: replaced
         return True
     if command == "tune":  # an unfinished tuning is restarted, a finished one kept
         return state["status"] != "complete"
@@ -875,6 +877,20 @@ def _seams(monkeypatch, out: Path, command: str, reached: list) -> None:
     monkeypatch.setattr("flightctl.league.runner._fly", reach)
     monkeypatch.setattr("flightctl.plots.response.plot_response", lambda *a, **k: None)
     monkeypatch.setattr("flightctl.plots.response.figure_png", lambda fig: b"\x89PNG stand-in")
+    from flightctl.sim import checkcase
+
+    real_fly = checkcase.fly
+    monkeypatch.setattr(checkcase, "fly", lambda case, compiled=True: _short_case(real_fly))
+
+
+@functools.cache
+def _short_case(fly):
+    """A 0.1-s flight of case 13.2 (checkcase's work, flown once for every example)."""
+    from dataclasses import replace
+
+    from flightctl.sim.checkcase import load_case
+
+    return fly(replace(load_case("13p2"), duration_s=0.1), compiled=False)
 
 
 def _argv(command: str, resume: bool, out: Path, inputs: dict) -> list:
@@ -883,6 +899,8 @@ def _argv(command: str, resume: bool, out: Path, inputs: dict) -> list:
         return ["simulate", "--duration-s", "0.05", "--out", out]
     if command == "reproduce":
         return ["reproduce", "--out", out]
+    if command == "checkcase":
+        return ["checkcase", "13.2", "--out", out, "--no-figures"]
     if command == "tune":
         return ["tune", "--controller", "backstepping", "--spec", root / "spec.toml", "--samples",
                 "1", "--validation-samples", "1", "--max-iter", "1", "--out", out]  # fmt: skip
@@ -933,4 +951,10 @@ def test_every_command_writes_a_folder_exactly_when_the_folder_rules_allow(
         assert rec.command == "simulate" and rec.finished
         assert sorted(rec.doc["files"]) == ["response.png", "summary.json", "trajectory.csv"]
         assert not (out / "earlier.txt").exists()  # the replaced run's files are gone
+    if command == "checkcase":
+        assert code == 0, err
+        rec = read_record(out)
+        assert rec.command == "checkcase" and rec.finished
+        assert sorted(rec.doc["files"]) == ["checkcase.json", "deviations.md", "run.csv"]
+        assert not (out / "earlier.txt").exists()
     assert not (out / ".flightctl.lock").exists()

@@ -22,7 +22,7 @@ def build(name: str, p) -> None:
         "with the DAVE-ML F-16 and control laws over the rotating WGS-84 Earth, and compare "
         "it channel by channel with NASA's reference simulations: the tolerance is their own "
         "spread plus a floor per channel. Writes run.csv (NASA's column names), "
-        "deviations.md, checkcase.json and figures/ in --out."
+        "deviations.md, checkcase.json and the figures fig_*.png in --out."
     )
     p.add_argument("case", nargs="?", help="case id (11, 12, 13.1 ... 16) or a .toml case file")
     p.add_argument(
@@ -30,7 +30,9 @@ def build(name: str, p) -> None:
         metavar="DIR",
         help="folder of NASA's reference CSVs (Atmos_ID_sim_NN.csv, searched below it)",
     )
-    p.add_argument("--out", metavar="OUT", help="output folder (new or empty, or a previous one)")
+    p.add_argument(
+        "--out", metavar="OUT", help="output folder (new or empty, or an earlier checkcase run's)"
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument(
         "--no-compile",
@@ -70,7 +72,7 @@ def _checkcase(args) -> int:
         raise UsageError("name a case (11, 12, 13.1 ... 16, see --list) or a .toml case file")
     if args.out is None:
         raise UsageError("--out must name the output folder (e.g. --out case11)")
-    out = check_out_folder(args.out, "--out")
+    out = check_out_folder(args.out, "--out", command="checkcase", replace=True)
     from flightctl.sim.checkcase import load_case
 
     case = load_case(args.case)

@@ -1,14 +1,18 @@
 """The output folder of ``flightctl checkcase``: our run, the deviations, the figures.
 
-``write_checkcase`` writes, under the folder's lock (``flightctl.io.FolderLock``) and each
-file atomically:
+``write_checkcase`` takes the folder as every command does (``flightctl.io.OutputFolder``:
+its lock, the owner check, the ``run.json`` manifest listing each file before it is written,
+atomic writes) and writes:
 
 * ``run.csv``: our run every 0.1 s under NASA's column names (``time`` first);
 * ``deviations.md``: per channel the largest deviation from each reference, when it happens,
   the tolerance then, and whether the channel is within tolerance throughout;
 * ``checkcase.json``: the same, with the case, the trim and the verdict, machine-readable;
-* ``figures/*.png``: our run over the references with the differences and the tolerance band
-  per group of channels, and the ground track.
+* ``fig_*.png``: our run over the references with the differences and the tolerance band per
+  group of channels, and the ground track.
+
+A run out of tolerance is a finished run (its verdict is the result); the folder is
+"complete". An earlier checkcase run in the folder is replaced.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightctl.io import FolderLock, json_safe, write_atomic
+from flightctl.io import OutputFolder, json_safe
 from flightctl.metrics.checkcase import FLOORS, TIMING_S, Comparison
 from flightctl.plots.checkcase import GROUPS, figure_bytes, plot_ground_track, plot_group
 from flightctl.sim.checkcase import NESC_COLUMNS, CaseRun
@@ -27,7 +31,7 @@ from flightctl.sim.checkcase import NESC_COLUMNS, CaseRun
 RUN_FILE = "run.csv"
 TABLE_FILE = "deviations.md"
 JSON_FILE = "checkcase.json"
-FIGURE_DIR = "figures"
+FIGURE_PREFIX = "fig_"
 
 
 def run_csv(run: CaseRun) -> str:
@@ -148,16 +152,20 @@ def write_checkcase(
 ) -> dict:
     """Write the folder ``out`` (see the module docstring); returns ``summary``."""
     out = Path(out)
-    with FolderLock(out, command=f"checkcase {run.case.id}"):
-        write_atomic(out / RUN_FILE, run_csv(run))
-        write_atomic(out / TABLE_FILE, deviations_table(run, comparison))
-        result = summary(run, comparison)
-        write_atomic(out / JSON_FILE, json.dumps(json_safe(result), indent=2) + "\n")
-        if figures:
-            title = f"NASA case {run.case.id.replace('p', '.')}"
-            for group in GROUPS:
-                fig = plot_group(run.columns, list(references), group, f"{title}: {group}")
-                write_atomic(out / FIGURE_DIR / f"{group}.png", figure_bytes(fig))
-            fig = plot_ground_track(run.columns, list(references), f"{title}: ground track")
-            write_atomic(out / FIGURE_DIR / "ground_track.png", figure_bytes(fig))
+    result = summary(run, comparison)
+    pngs = {}
+    if figures:  # drawn before the folder is taken: a failed drawing leaves it as it was
+        title = f"NASA case {run.case.id.replace('p', '.')}"
+        for group in GROUPS:
+            fig = plot_group(run.columns, list(references), group, f"{title}: {group}")
+            pngs[f"{FIGURE_PREFIX}{group}.png"] = figure_bytes(fig)
+        fig = plot_ground_track(run.columns, list(references), f"{title}: ground track")
+        pngs[f"{FIGURE_PREFIX}ground_track.png"] = figure_bytes(fig)
+    with OutputFolder(out, "checkcase", replace=True, lock_command=f"checkcase {run.case.id}") as f:
+        f.write(RUN_FILE, run_csv(run))
+        f.write(TABLE_FILE, deviations_table(run, comparison))
+        f.write(JSON_FILE, json.dumps(json_safe(result), indent=2) + "\n")
+        for name, data in pngs.items():
+            f.write(name, data)
+        f.finish(case=run.case.id, passed=result["passed"])
     return result
