@@ -323,6 +323,12 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
     camp = check_table("campaign", top["campaign"], CAMPAIGN_KEYS)
     scen = check_table("scenario", top["scenario"], SCENARIO_KEYS)
     plant = check_table("plant", top["plant"], PLANT_KEYS)
+    if plant["plant"] == "nesc" and plant["aero"] not in ("morelli", "daveml"):
+        fail(
+            "plant.aero",
+            'left out (or "daveml"): plant "nesc" flies the DAVE-ML F-16\'s aerodynamics',
+            show(plant["aero"]),
+        )
     unc = check_table("uncertainty", top["uncertainty"], UNCERTAINTY_KEYS)
 
     source = scen["source"]

@@ -587,8 +587,15 @@ def to_trajectory(
     states = z_all[:, lay.plant]
     if cfg.plant is not PlantKind.FLAT:
         raw = states
-        # the 13-state vector as the controller saw it (with the throttle held then)
-        thr = z_all[:, lay.throttle_held.start]
+        # the 13-state vector as the controller saw it (with the throttle held then: the one
+        # applied over the step before; a run that keeps only the plant rows has the outputs')
+        k = lay.throttle_held.start
+        if z_all.shape[1] > k:
+            thr = z_all[:, k]
+        else:
+            # (the throttle held at t = 0 is the trim's: ``initial_state``)
+            thr0 = setup.z0[k] if setup.z0.size > k else setup.params.throttle_trim
+            thr = np.concatenate([[thr0], o["throttle"][:-1]])
         meas = measured_function(cfg).map(len(raw))
         states = np.asarray(meas(raw.T, thr.reshape(1, -1)), dtype=float).T
     filt = z_all[:, lay.filter].reshape(n + 1, 3, 3, order="F")  # [k, derivative, channel]
