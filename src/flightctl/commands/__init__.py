@@ -162,6 +162,12 @@ COMMAND_EXITS: dict[str, dict[str, str]] = {
     "scenarios": {"0": "listed"},
     "league": {"0": "finished (failed cells are results, listed in league.md)"},
     "league example": {"0": "printed"},
+    "checkcase": {
+        "0": "every compared channel within tolerance against every reference (or nothing "
+        "compared: no --reference)",
+        "1": "a channel out of tolerance (deviations.md and checkcase.json say which, when)",
+        "3": "the flight diverged (the files are written)",
+    },
 }
 """command -> what its exit codes mean where that is more than ``EXIT_CODES`` says: every
 command can exit 1 (a failure), 2 (bad input) and 128+N (a signal); only those listed with 3

@@ -4,15 +4,21 @@
 "13.1" ... "16", ``--list`` shows them) or a case file; DIR holds NASA's reference CSVs (found
 by name, ``Atmos_ID_sim_NN.csv``, in DIR or below it); OUT receives the run under NASA's
 column names, the table of deviations, the JSON verdict and the figures. Exit code 0 when every
-compared channel is within tolerance (or nothing is compared), 1 when one is not or the run
-fails, 2 for bad input.
+compared channel is within tolerance (or nothing is compared), 1 when one is not, 3 when the
+flight diverges, 2 for bad input.
 """
 
 from __future__ import annotations
 
 import sys
 
-from flightctl.commands import UsageError, check_out_folder, emit_json
+from flightctl.commands import (
+    EXIT_DIVERGED,
+    EXIT_FAILED,
+    UsageError,
+    check_out_folder,
+    emit_json,
+)
 
 
 def build(name: str, p) -> None:
@@ -97,7 +103,9 @@ def _checkcase(args) -> int:
         emit_json(result)
     else:
         _print(run, comparison, out)
-    return 0 if result["passed"] else 1
+    if run.trajectory.diverged:
+        return EXIT_DIVERGED
+    return 0 if result["passed"] else EXIT_FAILED
 
 
 def _print(run, comparison, out) -> None:

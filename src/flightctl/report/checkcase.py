@@ -18,12 +18,11 @@ A run out of tolerance is a finished run (its verdict is the result); the folder
 from __future__ import annotations
 
 import io
-import json
 from pathlib import Path
 
 import numpy as np
 
-from flightctl.io import OutputFolder, json_safe
+from flightctl.io import OutputFolder, json_text
 from flightctl.metrics.checkcase import FLOORS, TIMING_S, Comparison
 from flightctl.plots.checkcase import GROUPS, figure_bytes, plot_ground_track, plot_group
 from flightctl.sim.checkcase import NESC_COLUMNS, CaseRun
@@ -164,7 +163,7 @@ def write_checkcase(
     with OutputFolder(out, "checkcase", replace=True, lock_command=f"checkcase {run.case.id}") as f:
         f.write(RUN_FILE, run_csv(run))
         f.write(TABLE_FILE, deviations_table(run, comparison))
-        f.write(JSON_FILE, json.dumps(json_safe(result), indent=2) + "\n")
+        f.write(JSON_FILE, json_text(result))
         for name, data in pngs.items():
             f.write(name, data)
         f.finish(case=run.case.id, passed=result["passed"])

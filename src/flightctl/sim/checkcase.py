@@ -46,7 +46,7 @@ from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.modes import SpeedMode
 from flightctl.sim.plants import PlantKind, Site
 from flightctl.sim.scenario import CommandStep, Scenario
-from flightctl.sim.simulate import execute, setup_run, to_trajectory, truth_plant
+from flightctl.sim.simulate import check_memory, execute, setup_run, to_trajectory, truth_plant
 from flightctl.sim.trajectory import Trajectory
 from flightctl.validation import names_text, show
 
@@ -287,6 +287,8 @@ def fly(case: CheckCase, compiled: bool = True) -> CaseRun:
         commands=(CommandStep(0.0, "trim", 0.0, 0.0),),
     )
     setup = setup_run(cfg, scen)
+    # Before anything is built: a run too long for the memory (a case file can ask for hours).
+    check_memory(cfg, setup.steps, files=True, fix="use a shorter case.duration_s or larger dt_s")
     cmds = setup.controller_commands.copy()
     names = cfg.controller.command_names
     t = np.arange(setup.steps) * cfg.dt_s
