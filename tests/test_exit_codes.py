@@ -128,12 +128,12 @@ def test_every_command_and_every_exit_code_is_in_the_documented_table():
     assert "<!-- flightctl:exit-codes -->" in page
 
 
-def test_only_simulate_can_exit_3_and_the_cli_says_so():
+def test_only_the_commands_that_fly_one_run_can_exit_3_and_the_cli_says_so():
     from flightctl.cli import EPILOG
     from flightctl.commands import COMMAND_EXITS, EXIT_DIVERGED
 
     assert EXIT_DIVERGED == 3 and "3 the flight diverged" in EPILOG
-    assert [c for c, codes in COMMAND_EXITS.items() if "3" in codes] == ["simulate"]
+    assert [c for c, codes in COMMAND_EXITS.items() if "3" in codes] == ["simulate", "checkcase"]
 
 
 def _docs_hook():

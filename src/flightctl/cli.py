@@ -39,8 +39,8 @@ DESCRIPTION = (
 EPILOG = (
     "Run 'flightctl COMMAND --help' for the options of a command. Every command takes --json "
     "for machine-readable output. Exit codes: 0 done, 1 the computation or the machine failed, "
-    "2 bad input (one line on stderr; nothing is written), 3 the flight diverged (simulate: a "
-    "result, written in full), 128+N stopped by signal N."
+    "2 bad input (one line on stderr; nothing is written), 3 the flight diverged (simulate, "
+    "checkcase: a result, written in full), 128+N stopped by signal N."
 )
 
 

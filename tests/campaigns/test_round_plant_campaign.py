@@ -59,6 +59,5 @@ def test_a_campaign_refuses_the_nesc_autopilot():
 
 
 def test_a_campaign_refuses_other_aero_on_the_nesc_plant():
-    with pytest.raises(ValueError, match='plant.aero must be left out'):
+    with pytest.raises(ValueError, match="plant.aero must be left out"):
         from_text(SPEC.replace('plant = "nesc"', 'plant = "nesc"\naero = "tables"'), "bad.toml")
-

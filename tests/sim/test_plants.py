@@ -114,7 +114,9 @@ def test_a_perturbed_initial_state_of_a_round_plant_is_built_from_the_13_vector(
 
 def test_the_nesc_autopilot_flies_the_flat_earth_f16_too():
     """F16_control.dml holds the flat-Earth F-16's trim (its own airspeed, altitude, heading)."""
-    cfg = ClosedLoopConfig(controller=NescAutopilot(), control_mode="continuous")
+    cfg = ClosedLoopConfig(
+        controller=NescAutopilot(), control_mode="continuous", speed_mode="controller"
+    )
     traj = _fly(cfg, 10.0)
     assert not traj.diverged, traj.reason
     assert np.ptp(traj.states[:, X.ALT]) < 20.0
@@ -122,7 +124,9 @@ def test_the_nesc_autopilot_flies_the_flat_earth_f16_too():
 
 
 def test_autopilot_commands_are_per_step_inputs():
-    cfg = ClosedLoopConfig(controller=NescAutopilot(), plant="nesc", control_mode="continuous")
+    cfg = ClosedLoopConfig(
+        controller=NescAutopilot(), plant="nesc", control_mode="continuous", speed_mode="controller"
+    )
     assert cfg.n_step_inputs == 3 + 6
     design = replace(paper_scenario(), speed_fps=math.hypot(400, 400), altitude_ft=10013.0)
     setup = setup_run(cfg, design, duration_s=8.0)
@@ -145,7 +149,7 @@ def test_autopilot_commands_are_per_step_inputs():
         ({"plant": "nesc", "plant_aero": "tables"}, "plant nesc flies the DAVE-ML"),
         ({"plant": "round-earth", "atmosphere": StevensLewisADC()}, "US-1976 atmosphere"),
         ({"plant": "mars"}, "unknown plant 'mars'"),
-        ({"speed_mode": "controller"}, "needs a controller that sets the throttle"),
+        ({"speed_mode": "controller"}, "needs a controller that commands the throttle"),
     ],
 )
 def test_bad_plant_choices_are_refused_in_one_line(kwargs, message):

@@ -630,7 +630,7 @@ def to_trajectory(
         g2_ratio=keep(o["g2_ratio"]),
         x1_dot=keep(np.column_stack([o["alpha_dot"], o["beta_dot"], o["phi_dot"]])),
         controller=cfg.controller.name,
-        raw_states=None if raw is None else cut(raw),
+        raw_states=None if raw is None else keep(raw),
         plant=cfg.plant.value,
         diverged=bad_k is not None,
         diverged_at_s=None if bad_k is None else float(time_s[bad_k]),
