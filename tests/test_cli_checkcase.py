@@ -1,4 +1,4 @@
-"""``flightctl checkcase`` as a subprocess: the output folder, exit codes 0, 1 and 2."""
+"""``flightctl checkcase`` as a subprocess: the output folder, exit codes 0, 1, 2 and 3."""
 
 from __future__ import annotations
 
@@ -82,6 +82,28 @@ def test_out_of_tolerance_exits_1(tmp_path):
     verdict = json.loads(proc.stdout)
     assert verdict["passed"] is False
     assert any(not r["passed"] for r in verdict["results"])
+
+
+def test_a_flight_into_the_ground_exits_3_with_its_files(tmp_path):
+    """An altitude command 2,000 ft below a start at 300 ft: the autopilot dives into the
+    ground; the run is a result (written in full, the failure's time and reason in it)."""
+    text = (_SRC / "flightctl" / "data" / "checkcases" / "case_13p1.toml").read_text()
+    case = tmp_path / "dive.toml"
+    case.write_text(
+        text.replace("altitude_ft = 10013.0", "altitude_ft = 300.0")
+        .replace("delta_altitude_ft = 100.0", "delta_altitude_ft = -2000.0")
+        .replace("autopilot = true }", "autopilot = true, trim_engaged = false }")
+    )
+    out = tmp_path / "dive"
+    proc = run_cli(str(case), "--out", str(out), "--no-compile", "--no-figures")
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    assert (
+        "the run failed: diverged at t = " in proc.stdout and "altitude below zero" in proc.stdout
+    )
+    verdict = json.loads((out / "checkcase.json").read_text())
+    assert verdict["diverged"] is True and verdict["passed"] is False
+    assert "altitude below zero" in (out / "deviations.md").read_text()
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
 
 
 @pytest.fixture(scope="module")

@@ -112,10 +112,7 @@ def _print(run, comparison, out) -> None:
     case = run.case
     name = case.id.replace("p", ".")
     if run.trajectory.diverged:
-        sys.stdout.write(
-            f"case {name}: the run failed at {run.trajectory.diverged_at_s:g} s: "
-            f"{run.trajectory.reason}\n"
-        )
+        sys.stdout.write(f"case {name}: the run failed: {run.trajectory.reason}\n")
     if comparison is None:
         sys.stdout.write(f"case {name}: flown ({case.duration_s:g} s), nothing compared; {out}\n")
         return

@@ -63,7 +63,7 @@ def deviations_table(run: CaseRun, comparison: Comparison | None) -> str:
     ]
     traj = run.trajectory
     if traj.diverged:
-        lines += [f"**The run failed** at {traj.diverged_at_s:g} s: {traj.reason}", ""]
+        lines += [f"**The run failed:** {traj.reason}", ""]
     if comparison is None:
         lines += ["No reference simulations were given: nothing compared.", ""]
         return "\n".join(lines)
