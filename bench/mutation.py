@@ -56,8 +56,8 @@ TESTS = [
 ]
 """the fast test set (about 10 s together, no C compilation); the unit tests first, so that
 with ``-x`` most mutants die within a second"""
-SUPPORT = ["tests/control/_symbolic.py", "tests/control/test_command_filtered.py"]
-"""modules the tests import (copied beside them, not run: test_command_filtered compiles)"""
+SUPPORT = ["tests/control/_symbolic.py"]
+"""modules the tests import (copied beside them, not run)"""
 
 CLOSED_LOOP_CONTROL = [
     "x__context",
@@ -102,7 +102,7 @@ MUTMUT_CONFIG = f"""
 source_paths = ["src"]
 only_mutate = {json.dumps(MUTATE)}
 pytest_add_cli_args_test_selection = {json.dumps(TESTS)}
-pytest_add_cli_args = ["-p", "no:cacheprovider", "-x", "-q"]
+pytest_add_cli_args = ["-p", "no:cacheprovider", "-x", "-q", "-n", "0"]
 process_isolation = "fork"
 use_git_change_detection = false
 timeout_multiplier = 10.0
