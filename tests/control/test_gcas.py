@@ -256,3 +256,47 @@ def test_gcas_options_and_refusals():
         ClosedLoopConfig(controller=make("backstepping"), speed_mode="controller")
     assert make("gcas", inner="indi").requires_actuators
     assert "lyapunov_v1" in make("gcas", inner="backstepping").diagnostic_names
+
+
+def test_alpha_for_nz_solves_the_erred_models_nz_with_the_run_inputs_in_it():
+    """Over an attitude loop the GCAS asks the controller's model for the alpha of an Nz: its
+    Newton step must keep the model's run inputs (a force-model error of the run: the closed
+    loop's symbols) in its expression. Checked against the residual Nz of the erred model
+    evaluated here at the returned alpha, for errors of Cz of either sign."""
+    from flightctl.analysis.components import MOMENT_COEFFICIENTS, with_moment_error
+    from flightctl.control.base import ControlContext, Reference
+
+    plant = F16(params=f16_params(inertia_constants="exact"))
+    f = ca.SX.sym("f", 3)
+    model = with_moment_error(plant, ca.DM.zeros(len(MOMENT_COEFFICIENTS)), f)
+    x, u, nz = ca.SX.sym("x", NX), ca.SX.sym("u", 3), ca.SX.sym("nz")
+    ctx = ControlContext(
+        model=model, x=x, thrust=plant.thrust(x), ref=Reference(ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3)),
+        u_prev=u, surfaces=u, period_s=0.01,
+    )  # fmt: skip
+    alpha = ca.Function("alpha", [x, u, nz, f], [G.alpha_for_nz(ctx, nz)])
+    x0 = _state(vt=540.0, alt=3600.0, alpha=0.04, theta=-0.5)
+    u0 = np.array([-0.02, 0.0, 0.0])
+    for cz_err in (-0.1, 0.0, 0.15):
+        errs = np.array([0.0, 0.0, cz_err])
+        a = float(alpha(x0, u0, 3.0, errs))
+        xa = np.array(x0, copy=True)
+        xa[X.ALPHA] = a
+        erred = with_moment_error(plant, np.zeros(len(MOMENT_COEFFICIENTS)), errs)
+        co = erred.coefficients(ca.DM(xa), ca.DM(np.r_[0.0, u0]))
+        p = plant.params
+        qs = float(plant.air_data(xa[X.VT], xa[X.ALT]).qbar) * p.s_ft2
+        n = -qs * float(co.cz) / (p.mass_slug * p.g_ft_s2) - 1.0
+        assert abs(n - 3.0) < 1e-3, (cz_err, n)
+    assert float(alpha(x0, u0, 3.0, [0.0, 0.0, 0.15])) < float(alpha(x0, u0, 3.0, [0, 0, -0.1]))
+
+
+def test_the_loop_over_an_attitude_controller_builds_with_the_run_inputs():
+    """The closed-loop step of the GCAS over backstepping and over INDI builds (no free
+    symbols: the controller's force model holds the run's force factors)."""
+    from flightctl.sim.closed_loop import build_step
+
+    loop = scenario("aerobench-gcas").loop
+    for inner in ("backstepping", "indi"):
+        spec = replace(loop, options=(("inner", inner),), actuators=inner == "indi")
+        assert build_step(loop_config(spec)).n_in() == 3

@@ -197,10 +197,13 @@ def alpha_for_nz(ctx: ControlContext, nz_g):
     co = ctx.model.coefficients(x, u4)
     qs = ctx.model.air_data(x[X.VT], x[X.ALT]).qbar * p.s_ft2
     n = -qs * co.cz / (p.mass_slug * p.g_ft_s2) - 1.0
-    step = ca.Function("nz_newton", [a, xs, us, target], [a - (n - target) / ca.jacobian(n, a)])
+    # Substituted, not wrapped in a Function: the model may hold run inputs (a force-model error
+    # of the run), which a Function of (alpha, x, u, nz) alone would leave free.
+    step = a - (n - target) / ca.jacobian(n, a)
+    inputs = ca.vertcat(a, xs, us, target)
     alpha = ctx.x[X.ALPHA]
     for _ in range(NEWTON_STEPS):
-        alpha = step(alpha, ctx.x, ctx.u_prev, nz_g)
+        alpha = ca.substitute(step, inputs, ca.vertcat(alpha, ctx.x, ctx.u_prev, nz_g))
     lo, hi = ctx.model.aero.alpha_range_rad
     return ca.fmin(ca.fmax(alpha, lo), hi)
 
