@@ -119,6 +119,11 @@ class ClosedLoopConfig:
     """the truth's equations of motion and vehicle (``flightctl.sim.plants``)"""
     site: Site = field(default_factory=Site)
     """where a round-Earth flight starts (ignored on the flat Earth)"""
+    surface_residual: bool = False
+    """a per-step input of three rows (``step_input_rows()["residual"]``, [de, da, dr] [rad])
+    added to the controller's surface command before the position clip: the action of a
+    residual reinforcement-learning policy (``flightctl.envs``); zeros fly the controller
+    alone, number for number"""
 
     def __post_init__(self) -> None:
         if isinstance(self.controller, str):
@@ -235,6 +240,20 @@ class ClosedLoopConfig:
             sensor_levels=SensorLevels(),
         )
 
+    def step_input_rows(self) -> dict[str, slice]:
+        """The rows of the per-step input: ``commands`` (alpha, beta, phi [rad]),
+        ``controller_commands`` (the controller's own, its ``command_names``), ``noise`` (the
+        sensors' standard normals) and ``residual`` (surface-command residual [rad],
+        ``surface_residual``); empty slices for what the loop does not have."""
+        return _slices(
+            (
+                ("commands", N_CHANNELS),
+                ("controller_commands", self.n_commands),
+                ("noise", N_MEASURED if self.sensors is not None else 0),
+                ("residual", N_SURFACES if self.surface_residual else 0),
+            )
+        )
+
     @property
     def n_commands(self) -> int:
         """the controller's own per-step inputs (its ``command_names``)"""
@@ -242,9 +261,8 @@ class ClosedLoopConfig:
 
     @property
     def n_step_inputs(self) -> int:
-        """rows of the per-step input: the 3 reference commands, the controller's own commands,
-        then the sensors' standard normals"""
-        return N_CHANNELS + self.n_commands + (N_MEASURED if self.sensors is not None else 0)
+        """rows of the per-step input (``step_input_rows``)"""
+        return self.step_input_rows()["residual"].stop
 
     @property
     def n_plant_states(self) -> int:
@@ -505,15 +523,18 @@ def _discrete(m: _Model, x, ref, cstate, u_last, surfaces, commands=None, nav=No
     return ca.reshape(new, cstate.numel(), 1)
 
 
-def _control(m: _Model, x, ref, cstate, integral, u_last, surfaces, commands=None, nav=None):
+def _control(
+    m: _Model, x, ref, cstate, integral, u_last, surfaces, commands=None, nav=None, residual=None
+):
     """(surface command, throttle, controller output, integral rate, diagnostics) at an instant
-    (``_context`` says what ``x``, ``commands`` and ``nav`` are)."""
+    (``_context`` says what ``x``, ``commands`` and ``nav`` are; ``residual``: added to the law's
+    surface command before the clip)."""
     cfg = m.cfg
     ctx = _context(m, x, ref, u_last, surfaces, commands, nav)
     thrust = ctx.thrust
     out = cfg.controller.law(ctx, cstate, m.ctrl_gains)
     out = _checked(cfg.controller, out)
-    u = out.u
+    u = out.u if residual is None else out.u + residual
     if cfg.clip_surfaces:
         lim = surface_limits_rad()
         u = ca.vertcat(*[ca.fmin(ca.fmax(u[i], -lim[i]), lim[i]) for i in range(N_SURFACES)])
@@ -610,7 +631,9 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     z_in = ca.SX.sym("z", lay.size)
     z = z_in
     r_in = ca.SX.sym("r", cfg.n_step_inputs)
-    r = r_in[:N_CHANNELS]
+    rows = cfg.step_input_rows()
+    r = r_in[rows["commands"]]
+    residual = r_in[rows["residual"]] if cfg.surface_residual else None
     n_p = n_run_params(cfg)
     params_ext = ca.SX.sym("params", n_p + N_FILTER_COEFFS)
     params = params_ext[:n_p]
@@ -648,8 +671,8 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     no_hold_rate = ca.SX.zeros(lay.sensors.start - lay.u_last.start)
     no_sensor_rate = ca.SX.zeros(lay.sensors.stop - lay.sensors.start)
 
-    cmd_in = r_in[N_CHANNELS : N_CHANNELS + cfg.n_commands]
-    noise_in = r_in[N_CHANNELS + cfg.n_commands :]
+    cmd_in = r_in[rows["controller_commands"]]
+    noise_in = r_in[rows["noise"]]
 
     def seen(x_raw, zz):
         """the 13-state vector of the plant's raw state (the state itself on the flat Earth)"""
@@ -669,6 +692,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
                 act if cfg.actuators is not None else u_last,
                 cmd_in,
                 m.plant.navigation(x),
+                residual=residual,
             )
         else:
             u, thr, out, int_dot, diag = held
@@ -730,6 +754,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
             surfaces,
             cmd_in,
             m.plant.navigation(z[lay.plant]),
+            residual=residual,
         )
         u_h = ca.if_else(sample, u_new, u_last)
         thr_h = ca.if_else(sample, thr_new, z[lay.throttle_held])
