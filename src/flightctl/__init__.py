@@ -34,13 +34,15 @@ LAYERS = (
     ("plots",),
     ("report",),
     ("falsify",),
+    ("envs",),
     ("commands", "cli"),
 )
 """The package's layers, lowest first: a module imports only from its own layer or a lower one
 (``tests/test_layers.py`` enforces it). Base modules (units, file I/O, data, option and
 validation helpers) -> the plant model -> its analysis (trim, linearisation, the affine split,
 the assumption checks) -> modeling errors -> controllers -> the closed-loop simulation ->
-metrics -> campaigns -> plots -> reports -> falsification -> the command line."""
+metrics -> campaigns -> plots -> reports -> falsification -> the reinforcement-learning
+environments -> the command line."""
 
 
 if TYPE_CHECKING:

@@ -1,6 +1,7 @@
 """The agent's step as one compiled C function: K closed-loop steps, the reward, the checks.
 
-``kernel(z, action, cmds, noise, params_ext, clock, task) -> (z_next, obs, info)`` for one
+``kernel(z, action, cmds, noise, params_ext, clock, task) -> (z_next, obs, info, clock_next)``
+for one
 aircraft (all inputs and outputs dense columns):
 
 * ``z`` the closed-loop state (``flightctl.sim.closed_loop.Layout``), ``action`` the agent's
@@ -15,6 +16,7 @@ aircraft (all inputs and outputs dense columns):
   of ``flightctl.sim.simulate`` (``DIVERGENCE``), and at the agent's sample instant the flight
   envelope (``envelope``: Nz and the roll acceleration, with the state-only limits);
 * ``z_next`` may be the same buffer as ``z`` (the state is copied into the work vector first),
+  and ``clock_next`` (the clock advanced by the steps flown) the same as ``clock``;
   ``obs`` is ``observe(z_next, next command, next noise, params_ext, clock)``, ``info`` =
   ``INFO_NAMES``.
 
@@ -55,14 +57,16 @@ a terminated episode and the episode's length [plant steps] (``flightctl.envs.ta
 INFO_NAMES = (
     "reward",
     "code",
+    "truncated",
     "steps",
     "track_cost",
     "effort_cost",
     "nz_g",
     "roll_accel_rps2",
 )
-"""the ``info`` output: the step's reward, its termination code (``CODES``; 0 running), the
-plant steps flown (fewer than K when it terminated), the two parts of the cost (reward =
+"""the ``info`` output: the step's reward, its termination code (``CODES``; 0 running), 1 when
+the episode reached its end without terminating (else 0), the plant steps flown (fewer than K
+when it terminated), the two parts of the cost (reward =
 -(track_cost + effort_cost) - failure penalty), and the envelope's Nz [g] and roll acceleration
 [rad/s^2] at the sample instant"""
 
@@ -137,9 +141,10 @@ def kernel_source(
     sp = {
         "z": nz, "action": 3, "cmds": 3 * max_steps, "noise": n_noise, "params": npe,
         "clock": 2, "task": len(TASK_NAMES), "z_next": nz, "obs": nobs, "info": len(INFO_NAMES),
+        "clock_next": 2,
     }  # fmt: skip
     names_in = ("z", "action", "cmds", "noise", "params", "clock", "task")
-    names_out = ("z_next", "obs", "info")
+    names_out = ("z_next", "obs", "info", "clock_next")
     sp_c = "\n".join(f"static const casadi_int ek_sp_{k}[3] = {{{n}, 1, 1}};" for k, n in sp.items())
 
     def switch(items, fmt):
@@ -169,7 +174,7 @@ static int ek_diverged(const casadi_real* z, const casadi_real* out) {{
 CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res,
                                 casadi_int* iw, casadi_real* w, int mem) {{
   const casadi_real** sarg = arg + 7;
-  casadi_real** sres = res + 3;
+  casadi_real** sres = res + 4;
   casadi_real* zc = w;                 /* the state at the current sample */
   casadi_real* zn = w + {nz};          /* the state after the step */
   casadi_real* zp = w + {2 * nz};      /* the state at the sample before */
@@ -245,9 +250,11 @@ CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res,
   effort *= task[4];
   reward = -(track + effort) - (code ? task[5] : 0.0);
   if (res[2]) {{
-    res[2][0] = reward; res[2][1] = (casadi_real)code; res[2][2] = (casadi_real)flown;
-    res[2][3] = track; res[2][4] = effort; res[2][5] = ev[0]; res[2][6] = ev[1];
+    res[2][0] = reward; res[2][1] = (casadi_real)code;
+    res[2][2] = (!code && kk >= total) ? 1.0 : 0.0; res[2][3] = (casadi_real)flown;
+    res[2][4] = track; res[2][5] = effort; res[2][6] = ev[0]; res[2][7] = ev[1];
   }}
+  if (res[3]) {{ res[3][0] = (casadi_real)kk; res[3][1] = (casadi_real)todo; }}
   return 0;
 }}
 
