@@ -525,6 +525,8 @@ def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tu
             "were the setup and the config made for different controllers?"
         )
     inputs = setup.step_inputs()
+    if cfg.surface_residual:  # no residual: the controller alone
+        inputs = np.vstack([inputs, np.zeros((cfg.n_step_inputs - inputs.shape[0], n))])
     if inputs.shape != (cfg.n_step_inputs, n):
         raise ValueError(
             f"the run takes {cfg.n_step_inputs} inputs per step for {n} steps, the setup has "
