@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -430,8 +431,10 @@ def load_scenario(path: str | Path) -> Scenario:
     return scenario_from_dict(read_toml(path, "scenario file"), str(path))
 
 
+@lru_cache(maxsize=1)
 def paper_scenario() -> Scenario:
-    """The paper's Sec. V commands at 500 ft/s, 10,000 ft."""
+    """The paper's Sec. V commands at 500 ft/s, 10,000 ft (parsed once: a ``Scenario`` is
+    immutable)."""
     text = resources.files("flightctl.data").joinpath("paper_scenario.toml").read_text("utf-8")
     return scenario_from_dict(parse_toml(text, "paper_scenario.toml"), "paper_scenario.toml")
 

@@ -514,6 +514,15 @@ def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tu
     A run longer than ``BLOCK_STEPS`` is flown block by block with the one compiled function of
     ``BLOCK_STEPS`` steps, each block starting from the last state of the one before (the last
     block padded with its last command; the padding's samples are dropped)."""
+    samples, outs, wall = _execute(cfg, setup, compiled)
+    n = setup.steps
+    return samples[1 : n + 1].T, outs[:n].T, wall
+
+
+def _execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tuple:
+    """``execute``'s run as (samples, outputs, wall time): the states of samples 0..n as rows
+    (row 0 is ``setup.z0``) and the outputs of steps 0..n-1 as rows, each array with at least
+    one row more than it holds (``to_trajectory``'s held last sample is written there)."""
     n = setup.steps
     block = n if n <= BLOCK_STEPS else BLOCK_STEPS
     run, _ = run_function(cfg, block, compiled)
@@ -545,8 +554,12 @@ def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tu
     cmds = np.empty((padded, inputs.shape[0]))
     cmds[:n] = inputs.T
     cmds[n:] = inputs[:, -1]
-    zs = np.empty((padded, run.size1_out(0)))
-    outs = np.empty((padded, run.size1_out(1)))
+    # one buffer of rows for the states of every sample, the initial one first: the trajectory
+    # is views of it (copying the adaptive law's state, ten times the plant's, cost 3 ms a run)
+    samples = np.empty((padded + 1, run.size1_out(0)))
+    samples[0] = z0[: samples.shape[1]]
+    zs = samples[1:]
+    outs = np.empty((padded + 1, run.size1_out(1)))
     buf, evaluate = run.buffer()
     buf.set_arg(2, memoryview(params))
     t0 = time.perf_counter()
@@ -565,7 +578,7 @@ def execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> tu
     if k + 1 < n_blocks:
         zs[(k + 1) * block :] = np.nan
         outs[(k + 1) * block :] = np.nan
-    return zs[:n].T, outs[:n].T, wall
+    return samples, outs, wall
 
 
 def to_trajectory(
@@ -574,16 +587,30 @@ def to_trajectory(
     """Wrap raw arrays, find the first sample where the run stops meaning anything (``cut``
     False: keep every sample after it too, for a requirement judged over the whole run, such as
     a minimum altitude below the ground; ``diverged`` and ``reason`` still say what happened)."""
-    lay = Layout.of(cfg)
     n = setup.steps
     if setup.commands.shape != (N_CHANNELS, n):
         raise ValueError(
             f"the setup's commands are {setup.commands.shape[0]} x {setup.commands.shape[1]}, "
             f"expected {N_CHANNELS} x {n} (the sensors' noise rows belong in setup.noise)"
         )
-    z_all = np.column_stack([setup.z0, zs]).T  # (n+1, nz)
-    out = outs.T  # (n, nout): output k belongs to sample k
-    out = np.vstack([out, out[-1:]])  # the last sample repeats the last command (held)
+    samples = np.empty((n + 1, zs.shape[0]))
+    samples[0] = np.asarray(setup.z0)[: zs.shape[0]]
+    samples[1:] = zs.T
+    out = np.empty((n + 1, outs.shape[0]))
+    out[:n] = outs.T
+    return _trajectory(cfg, setup, samples, out, cut)
+
+
+def _trajectory(
+    cfg: ClosedLoopConfig, setup: RunSetup, z_all: np.ndarray, out: np.ndarray, cut: bool = True
+) -> Trajectory:
+    """``to_trajectory`` of ``_execute``'s rows (the trajectory's arrays are views of them;
+    ``out``'s row n is overwritten with the held last command)."""
+    lay = Layout.of(cfg)
+    n = setup.steps
+    z_all = z_all[: n + 1]  # (n+1, nz)
+    out = out[: n + 1]  # (n+1, nout): output k belongs to sample k
+    out[n] = out[n - 1]  # the last sample repeats the last command (held)
     o = {name: out[:, i] for i, name in enumerate(cfg.output_names())}
     raw = None
     states = z_all[:, lay.plant]
@@ -714,5 +741,5 @@ def simulate(
         cfg = loop_config(scenario.loop) if scenario.loop is not None else ClosedLoopConfig()
     setup = setup_run(cfg, scenario, modeling_error, duration_s, noise_seed)
     check_memory(cfg, setup.steps, 1, max_memory_gb)
-    zs, outs, wall = execute(cfg, setup, compiled)
-    return replace(to_trajectory(cfg, setup, zs, outs), wall_time_s=wall)
+    samples, outs, wall = _execute(cfg, setup, compiled)
+    return replace(_trajectory(cfg, setup, samples, outs), wall_time_s=wall)
