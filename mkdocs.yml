@@ -68,6 +68,7 @@ nav:
       - Run a campaign and read its summary: tutorials/campaign.md
       - Tune gains: tutorials/tuning.md
       - Run the league: tutorials/league.md
+      - Train a residual policy (PPO): tutorials/rl.md
   - How-to guides:
       - Fly one run (simulate): howto/simulate.md
       - Scenario and modeling-error files: howto/scenario-files.md
@@ -81,6 +82,7 @@ nav:
       - The controller league: howto/league.md
       - Gain tuning: howto/tuning.md
       - Falsification (falsify): howto/falsify.md
+      - Reinforcement-learning environments: howto/rl.md
   - Reference:
       - API:
           - reference/api/index.md

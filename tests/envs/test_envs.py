@@ -20,9 +20,9 @@ gym = pytest.importorskip("gymnasium")
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
+from pyacmi import Acmi  # noqa: E402
 
 import flightctl.envs as envs  # noqa: E402
-from pyacmi import Acmi  # noqa: E402
 from flightctl.campaigns.spec import from_text  # noqa: E402
 from flightctl.control.registry import make  # noqa: E402
 from flightctl.envs import CampaignSource, F16TrackEnv, F16TrackVectorEnv, FixedSource  # noqa: E402
@@ -33,9 +33,9 @@ from flightctl.metrics.tracking import rms_surface_rate_dps  # noqa: E402
 from flightctl.model.actuators import Actuators  # noqa: E402
 from flightctl.model.state import X  # noqa: E402
 from flightctl.sim.closed_loop import ClosedLoopConfig, Layout  # noqa: E402
-from flightctl.sim.sensors import SensorLevels, Sensors, draw_noise  # noqa: E402
 from flightctl.sim.compile import call_numpy  # noqa: E402
 from flightctl.sim.scenario import paper_scenario  # noqa: E402
+from flightctl.sim.sensors import SensorLevels, Sensors, draw_noise  # noqa: E402
 from flightctl.sim.simulate import run_function, setup_run, simulate  # noqa: E402
 from flightctl.uncertainty.modeling_error import paper  # noqa: E402
 from flightctl.units import DEG_PER_RAD as DEG  # noqa: E402
@@ -159,7 +159,12 @@ def test_a_residual_is_the_per_step_input_of_simulates_loop(paper_env):
     z_res, out_res = call_numpy(run, (setup.z0, np.vstack([cmds, residual]), setup.params.vector()))
     z_0, out_0 = call_numpy(run, (setup.z0, np.vstack([cmds, 0 * residual]), setup.params.vector()))
     np.testing.assert_allclose(np.array(zs)[1:], z_res[:, 3::4].T, rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(out_res[:3, 0] - out_0[:3, 0], [0.5 * scale[0], -scale[1], 0.25 * scale[2]], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        out_res[:3, 0] - out_0[:3, 0],
+        [0.5 * scale[0], -scale[1], 0.25 * scale[2]],
+        rtol=0,
+        atol=1e-15,
+    )
     assert not np.allclose(z_res[lay.plant, -1], z_0[lay.plant, -1])
 
 

@@ -125,3 +125,18 @@ def test_tune_gains():
     eff = re.search(r"RMS surface rate [\d.]+ -> ([\d.]+) deg/s \(bound ([\d.]+)\)", out)
     assert float(eff.group(1)) <= float(eff.group(2)) + 2e-3  # the effort constraint holds
     assert re.search(r"k1: 3\.000 -> ", out) and re.search(r"k2: 8\.000 -> ", out)
+
+
+def test_train_residual_ppo():
+    pytest.importorskip("stable_baselines3")  # the `rl` extra (not in `all`)
+    out = run_example("train_residual_ppo.py")
+    assert re.match(r"trained [\d,]+ steps in \d+ s", out)
+    rows = {
+        m.group(1).strip(): m
+        for m in re.finditer(
+            r"^  (ppo residual \+ backstepping|backstepping|adaptive)\s+(-?[\d.]+)", out, re.M
+        )
+    }
+    assert set(rows) == {"ppo residual + backstepping", "backstepping", "adaptive"}
+    # backstepping's own effort is on the sweep (k2 = 8 is its default gain): ratio 1
+    assert re.search(r"^  backstepping\s.*\s1\.00\s+\(0 terminated\)", out, re.M)

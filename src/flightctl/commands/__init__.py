@@ -121,6 +121,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "checkcase",
         "fly one of NASA's F-16 check cases and compare it with NASA's runs",
     ),
+    "envs": ("envs", "the reinforcement-learning environments and the controllers' returns"),
 }
 """command -> (module of ``flightctl.commands`` that builds it, one-line help)"""
 
@@ -168,6 +169,7 @@ COMMAND_EXITS: dict[str, dict[str, str]] = {
         "1": "a channel out of tolerance (deviations.md and checkcase.json say which, when)",
         "3": "the flight diverged (the files are written)",
     },
+    "envs": {"0": "listed, and the controllers' returns flown"},
 }
 """command -> what its exit codes mean where that is more than ``EXIT_CODES`` says: every
 command can exit 1 (a failure), 2 (bad input) and 128+N (a signal); only those listed with 3

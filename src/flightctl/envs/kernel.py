@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from flightctl.model.state import NX, X
+from flightctl.model.state import X
 from flightctl.sim.closed_loop import N_SURFACES, ClosedLoopConfig, Layout, param_slices
 from flightctl.sim.rolled import _work
 from flightctl.sim.sensors import N_MEASURED
@@ -145,7 +145,9 @@ def kernel_source(
     }  # fmt: skip
     names_in = ("z", "action", "cmds", "noise", "params", "clock", "task")
     names_out = ("z_next", "obs", "info", "clock_next")
-    sp_c = "\n".join(f"static const casadi_int ek_sp_{k}[3] = {{{n}, 1, 1}};" for k, n in sp.items())
+    sp_c = "\n".join(
+        f"static const casadi_int ek_sp_{k}[3] = {{{n}, 1, 1}};" for k, n in sp.items()
+    )
 
     def switch(items, fmt):
         cases = "".join(f"    case {i}: return {fmt(v)};\n" for i, v in enumerate(items))
@@ -217,8 +219,9 @@ CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res,
   ev[0] = 0; ev[1] = 0;
   if (flown > 0 && !code) {{
     /* the envelope at the last sample flown over (its state and the surfaces' positions) */
-    sarg[0] = zp; sarg[1] = {"zp + " + str(lay.actuators.start) if cfg.actuators is not None
-                              else "out"};
+    sarg[0] = zp; sarg[1] = {
+        "zp + " + str(lay.actuators.start) if cfg.actuators is not None else "out"
+    };
     sarg[2] = arg[4] + {sl["plant_params"].start}; sarg[3] = arg[4] + {sl["effectiveness"].start};
     sres[0] = ev;
     if ({envelope.name()}(sarg, sres, iw, sw, 0)) return 1;

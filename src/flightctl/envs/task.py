@@ -19,7 +19,8 @@ reference the controller tracks) and x1 - r (the raw command).
 The reward of an agent's step is minus its share of the league's metrics, weighted:
 
     reward = -(track_weight * sum_k |x1_k - x1d_k|^2 / (n + 1)
-               + effort_weight * sum_k |u_k - u_(k-1)|^2 / (3 n dt^2)) - failure_penalty [terminated]
+               + effort_weight * sum_k |u_k - u_(k-1)|^2 / (3 n dt^2))
+             - failure_penalty [if the step terminates]
 
 in degrees and seconds, over the plant samples k of the step (the surface-command rate from the
 second sample of the episode on), n the episode's plant steps. Over an episode that is not
