@@ -35,7 +35,7 @@ from flightctl.model.state import X  # noqa: E402
 from flightctl.sim.closed_loop import ClosedLoopConfig, Layout  # noqa: E402
 from flightctl.sim.compile import call_numpy  # noqa: E402
 from flightctl.sim.scenario import paper_scenario  # noqa: E402
-from flightctl.sim.sensors import SensorLevels, Sensors, draw_noise  # noqa: E402
+from flightctl.sim.sensors import SensorLevels, Sensors, draw_noise, sigma_of_density  # noqa: E402
 from flightctl.sim.simulate import run_function, setup_run, simulate  # noqa: E402
 from flightctl.uncertainty.modeling_error import paper  # noqa: E402
 from flightctl.units import DEG_PER_RAD as DEG  # noqa: E402
@@ -132,7 +132,8 @@ def test_residual_zero_with_actuators_and_sensors_through_the_adaptive_law():
     levels = SensorLevels()
     noise = draw_noise(5, 200)
     k = 50  # after 10 agent steps
-    want = traj.states[k - 2, X.Q] + levels.bias_rates + levels.std_rates * noise[X.Q, k - 2]
+    sigma = sigma_of_density(levels.noise_rates, loop.dt_s)  # the density's 5-ms sample sigma
+    want = traj.states[k - 2, X.Q] + levels.bias_rates + sigma * noise[X.Q, k - 2]
     got = obs[9][OBS_NAMES.index("q")] * OBS_SCALES[OBS_NAMES.index("q")]
     assert got == pytest.approx(want, rel=1e-12)
     assert abs(got - traj.states[k, X.Q]) > 1e-6
