@@ -34,28 +34,10 @@ from flightctl.sim.closed_loop import ClosedLoopConfig  # noqa: E402
 from flightctl.sim.simulate import simulate  # noqa: E402
 from flightctl.uncertainty.modeling_error import paper  # noqa: E402
 from flightctl.units import DEG_PER_RAD as DEG  # noqa: E402
+from tests.envs._campaigns import short_campaign  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-SHORT_SPEC = """
-[campaign]
-name = "short"
-runs = 10
-seed = 7
-controllers = ["backstepping"]
-[scenario]
-source = "paper"
-duration_s = 0.4
-[uncertainty]
-alpha0_deg = { distribution = "normal", std = 0.5 }
-phi0_deg = { distribution = "normal", std = 2.0 }
-q0_dps = { distribution = "normal", std = 2.0 }
-elevator_loss_rel = { distribution = "uniform", low = 0.0, high = 0.2 }
-[uncertainty.moment_factors]
-distribution = "table1"
-scale = 1.0
-signs = "random"
-magnitude = "uniform"
-"""
+SHORT_SPEC = short_campaign()
 
 
 def test_a_controllers_return_holds_the_leagues_metrics_of_its_simulate_run():

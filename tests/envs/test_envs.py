@@ -39,31 +39,9 @@ from flightctl.sim.sensors import SensorLevels, Sensors, draw_noise, sigma_of_de
 from flightctl.sim.simulate import run_function, setup_run, simulate  # noqa: E402
 from flightctl.uncertainty.modeling_error import paper  # noqa: E402
 from flightctl.units import DEG_PER_RAD as DEG  # noqa: E402
+from tests.envs._campaigns import short_campaign  # noqa: E402
 
 SHORT = 0.4  # s: 80 plant steps, 20 agent steps
-
-
-def short_campaign(duration_s: float = SHORT) -> str:
-    return f"""
-[campaign]
-name = "short"
-runs = 10
-seed = 7
-controllers = ["backstepping"]
-[scenario]
-source = "paper"
-duration_s = {duration_s}
-[uncertainty]
-alpha0_deg = {{ distribution = "normal", std = 0.5 }}
-phi0_deg = {{ distribution = "normal", std = 2.0 }}
-q0_dps = {{ distribution = "normal", std = 2.0 }}
-elevator_loss_rel = {{ distribution = "uniform", low = 0.0, high = 0.2 }}
-[uncertainty.moment_factors]
-distribution = "table1"
-scale = 1.0
-signs = "random"
-magnitude = "uniform"
-"""
 
 
 def campaign_source(duration_s: float = SHORT, samples=(100, 200)):

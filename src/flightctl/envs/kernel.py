@@ -31,7 +31,7 @@ import casadi as ca
 
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import N_SURFACES, ClosedLoopConfig, Layout, param_slices
-from flightctl.sim.rolled import _work
+from flightctl.sim.rolled import _work, external_interface
 from flightctl.sim.sensors import N_MEASURED
 from flightctl.sim.simulate import (
     ENVELOPE_MARGIN_RAD,
@@ -149,10 +149,6 @@ def kernel_source(
         f"static const casadi_int ek_sp_{k}[3] = {{{n}, 1, 1}};" for k, n in sp.items()
     )
 
-    def switch(items, fmt):
-        cases = "".join(f"    case {i}: return {fmt(v)};\n" for i, v in enumerate(items))
-        return f"  switch (i) {{\n{cases}    default: return 0;\n  }}"
-
     n_div = len(DIVERGENCE)
     driver = f"""
 /* flightctl.envs.kernel: {name} = {agent_steps} steps of {step.name()}, reward and checks. */
@@ -261,40 +257,10 @@ CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res,
   return 0;
 }}
 
-CASADI_SYMBOL_EXPORT int {name}_checkout(void) {{ return 0; }}
-CASADI_SYMBOL_EXPORT void {name}_release(int mem) {{ }}
-CASADI_SYMBOL_EXPORT void {name}_incref(void) {{ }}
-CASADI_SYMBOL_EXPORT void {name}_decref(void) {{ }}
-CASADI_SYMBOL_EXPORT casadi_int {name}_n_in(void) {{ return {len(names_in)}; }}
-CASADI_SYMBOL_EXPORT casadi_int {name}_n_out(void) {{ return {len(names_out)}; }}
-CASADI_SYMBOL_EXPORT casadi_real {name}_default_in(casadi_int i) {{ return 0; }}
-
-CASADI_SYMBOL_EXPORT const char* {name}_name_in(casadi_int i) {{
-{switch(names_in, lambda v: f'"{v}"')}
-}}
-
-CASADI_SYMBOL_EXPORT const char* {name}_name_out(casadi_int i) {{
-{switch(names_out, lambda v: f'"{v}"')}
-}}
-
-CASADI_SYMBOL_EXPORT const casadi_int* {name}_sparsity_in(casadi_int i) {{
-{switch(names_in, lambda v: f"ek_sp_{v}")}
-}}
-
-CASADI_SYMBOL_EXPORT const casadi_int* {name}_sparsity_out(casadi_int i) {{
-{switch(names_out, lambda v: f"ek_sp_{v}")}
-}}
-
-CASADI_SYMBOL_EXPORT int {name}_work(casadi_int* sz_arg, casadi_int* sz_res,
-                                     casadi_int* sz_iw, casadi_int* sz_w) {{
-  if (sz_arg) *sz_arg = {len(names_in) + max(sa, 5)};
-  if (sz_res) *sz_res = {len(names_out) + max(sr, 3)};
-  if (sz_iw) *sz_iw = {siw};
-  if (sz_w) *sz_w = {work};
-  return 0;
-}}
 """
-    return gen.dump() + driver
+    work_sizes = (len(names_in) + max(sa, 5), len(names_out) + max(sr, 3), siw, work)
+    interface = external_interface(name, names_in, names_out, "ek_sp_", work_sizes)
+    return gen.dump() + driver + interface
 
 
 __all__ = ["CODES", "DIVERGENCE", "ENVELOPE_LIMITS", "INFO_NAMES", "TASK_NAMES", "kernel_source"]

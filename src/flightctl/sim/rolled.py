@@ -27,6 +27,59 @@ def _work(fun: ca.Function) -> tuple[int, int, int, int]:
     return fun.sz_arg(), fun.sz_res(), fun.sz_iw(), fun.sz_w()
 
 
+def external_interface(
+    name: str,
+    names_in: tuple[str, ...],
+    names_out: tuple[str, ...],
+    sparsity: str,
+    work: tuple[int, int, int, int],
+) -> str:
+    """C of CasADi's external-function interface of ``name`` (everything but the function
+    itself): its inputs and outputs by name, their sparsity patterns (the arrays
+    ``{sparsity}{io_name}`` the caller defines) and its work sizes (sz_arg, sz_res, sz_iw,
+    sz_w)."""
+
+    def switch(items, fmt):
+        cases = "".join(f"    case {i}: return {fmt(v)};\n" for i, v in enumerate(items))
+        return f"  switch (i) {{\n{cases}    default: return 0;\n  }}"
+
+    sa, sr, siw, sw = work
+    return f"""
+CASADI_SYMBOL_EXPORT int {name}_checkout(void) {{ return 0; }}
+CASADI_SYMBOL_EXPORT void {name}_release(int mem) {{ }}
+CASADI_SYMBOL_EXPORT void {name}_incref(void) {{ }}
+CASADI_SYMBOL_EXPORT void {name}_decref(void) {{ }}
+CASADI_SYMBOL_EXPORT casadi_int {name}_n_in(void) {{ return {len(names_in)}; }}
+CASADI_SYMBOL_EXPORT casadi_int {name}_n_out(void) {{ return {len(names_out)}; }}
+CASADI_SYMBOL_EXPORT casadi_real {name}_default_in(casadi_int i) {{ return 0; }}
+
+CASADI_SYMBOL_EXPORT const char* {name}_name_in(casadi_int i) {{
+{switch(names_in, lambda v: f'"{v}"')}
+}}
+
+CASADI_SYMBOL_EXPORT const char* {name}_name_out(casadi_int i) {{
+{switch(names_out, lambda v: f'"{v}"')}
+}}
+
+CASADI_SYMBOL_EXPORT const casadi_int* {name}_sparsity_in(casadi_int i) {{
+{switch(names_in, lambda v: f"{sparsity}{v}")}
+}}
+
+CASADI_SYMBOL_EXPORT const casadi_int* {name}_sparsity_out(casadi_int i) {{
+{switch(names_out, lambda v: f"{sparsity}{v}")}
+}}
+
+CASADI_SYMBOL_EXPORT int {name}_work(casadi_int* sz_arg, casadi_int* sz_res,
+                                     casadi_int* sz_iw, casadi_int* sz_w) {{
+  if (sz_arg) *sz_arg = {sa};
+  if (sz_res) *sz_res = {sr};
+  if (sz_iw) *sz_iw = {siw};
+  if (sz_w) *sz_w = {sw};
+  return 0;
+}}
+"""
+
+
 def _check(step: ca.Function, prologue: ca.Function, steps: int, keep: int) -> None:
     if step.n_in() != 3 or step.n_out() != 2:
         raise ValueError("the step must be step(z, r, params_ext) -> (z_next, outputs)")
@@ -108,10 +161,6 @@ def loop_source(
         f"static const casadi_int fc_sp_{k}[3] = {{{r}, {c}, 1}};" for k, (r, c) in sp.items()
     )
 
-    def switch(items, fmt):
-        cases = "".join(f"    case {i}: return {fmt(v)};\n" for i, v in enumerate(items))
-        return f"  switch (i) {{\n{cases}    default: return 0;\n  }}"
-
     driver = f"""
 /* flightctl.sim.rolled: {name} = {step.name()} rolled over {steps} steps in place. */
 {sp_c}
@@ -143,41 +192,11 @@ CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res,
   }}
   return 0;
 }}
-
-CASADI_SYMBOL_EXPORT int {name}_checkout(void) {{ return 0; }}
-CASADI_SYMBOL_EXPORT void {name}_release(int mem) {{ }}
-CASADI_SYMBOL_EXPORT void {name}_incref(void) {{ }}
-CASADI_SYMBOL_EXPORT void {name}_decref(void) {{ }}
-CASADI_SYMBOL_EXPORT casadi_int {name}_n_in(void) {{ return 3; }}
-CASADI_SYMBOL_EXPORT casadi_int {name}_n_out(void) {{ return 2; }}
-CASADI_SYMBOL_EXPORT casadi_real {name}_default_in(casadi_int i) {{ return 0; }}
-
-CASADI_SYMBOL_EXPORT const char* {name}_name_in(casadi_int i) {{
-{switch(names_in, lambda v: f'"{v}"')}
-}}
-
-CASADI_SYMBOL_EXPORT const char* {name}_name_out(casadi_int i) {{
-{switch(names_out, lambda v: f'"{v}"')}
-}}
-
-CASADI_SYMBOL_EXPORT const casadi_int* {name}_sparsity_in(casadi_int i) {{
-{switch(names_in, lambda v: f"fc_sp_{v}")}
-}}
-
-CASADI_SYMBOL_EXPORT const casadi_int* {name}_sparsity_out(casadi_int i) {{
-{switch(names_out, lambda v: f"fc_sp_{v}")}
-}}
-
-CASADI_SYMBOL_EXPORT int {name}_work(casadi_int* sz_arg, casadi_int* sz_res,
-                                     casadi_int* sz_iw, casadi_int* sz_w) {{
-  if (sz_arg) *sz_arg = {3 + sa};
-  if (sz_res) *sz_res = {2 + sr};
-  if (sz_iw) *sz_iw = {siw};
-  if (sz_w) *sz_w = {w_total};
-  return 0;
-}}
 """
-    return gen.dump() + driver
+    interface = external_interface(
+        name, names_in, names_out, "fc_sp_", (3 + sa, 2 + sr, siw, w_total)
+    )
+    return gen.dump() + driver + interface
 
 
 def loop_mx(
