@@ -62,11 +62,12 @@ def train(minutes: float, n_envs: int, seed: int):
         n_steps=64 if QUICK else 512,
         batch_size=256 if QUICK else 2048,
         n_epochs=2 if QUICK else 5,
-        learning_rate=3e-4,
+        learning_rate=1e-4,
         gamma=0.99,
         gae_lambda=0.95,
-        # start close to backstepping alone: a small exploration noise on the residual
-        policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.5},
+        # start close to backstepping alone: a small exploration noise on the residual (a
+        # wider one, log std -1.5, and state-dependent noise were worse: docs/tutorials/rl.md)
+        policy_kwargs={"net_arch": [64, 64], "log_std_init": -3.5},
         seed=seed,
         device="cpu",
         verbose=0,
@@ -107,7 +108,7 @@ def f(v, spec: str = ".3f") -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=0.2 if QUICK else 10.0)
-    ap.add_argument("--envs", type=int, default=4 if QUICK else 16)
+    ap.add_argument("--envs", type=int, default=4 if QUICK else 32)
     ap.add_argument("--eval", type=int, default=2 if QUICK else 32, help="held-out samples")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1, help="PyTorch threads")
