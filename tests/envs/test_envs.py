@@ -355,3 +355,5 @@ def test_bad_task_options_are_one_line_errors():
         EnvTask(loop=ClosedLoopConfig(control_period_steps=3), agent_steps=4)
     with pytest.raises(ValueError, match="effort_weight"):
         EnvTask(effort_weight=-1.0)
+    with pytest.raises(ValueError, match="flat-Earth"):
+        EnvTask(loop=ClosedLoopConfig(plant="round-earth"))

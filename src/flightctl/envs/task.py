@@ -44,6 +44,7 @@ from flightctl.model.actuators import surface_limits_rad
 from flightctl.options import Option
 from flightctl.sim.closed_loop import ClosedLoopConfig
 from flightctl.sim.modes import ControlMode
+from flightctl.sim.plants import PlantKind
 
 OBS_NAMES = (
     "alpha_error", "beta_error", "phi_error",
@@ -110,6 +111,17 @@ class EnvTask:
             loop = replace(loop, controller=SurfaceHold())
         if not loop.surface_residual:
             loop = replace(loop, surface_residual=True)
+        if loop.plant is not PlantKind.FLAT:
+            raise ValueError(
+                f"plant {loop.plant.value!r}: the environments fly the flat-Earth plant only "
+                "(plant = 'flat')"
+            )
+        if loop.n_commands:
+            raise ValueError(
+                f"controller {loop.controller.name!r} reads its own per-step commands "
+                f"({', '.join(loop.controller.command_names)}), which the environments do not "
+                "feed: choose a controller that tracks alpha, beta and phi"
+            )
         object.__setattr__(self, "loop", loop)
         k = self.agent_steps
         if isinstance(k, bool) or int(k) != k or k < 1:
