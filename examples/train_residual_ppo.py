@@ -116,7 +116,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     model, source, training = train(args.minutes, args.envs, args.seed)
-    k2_values = (8.0, 32.0) if QUICK else tuple(np.geomspace(4.0, 64.0, 9))
+    k2_values = (4.0, 8.0, 32.0) if QUICK else tuple(np.geomspace(4.0, 64.0, 9))
     result = {"training": training, **compare(model, source, args.eval, k2_values)}
     t = training
     print(f"trained {t['timesteps']:,} steps in {t['wall_s']:.0f} s ({t['steps_per_s']:.0f}/s)")
