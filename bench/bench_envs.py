@@ -153,19 +153,22 @@ def vector_rate(env_id: str, n: int, workers: int, seconds: float, rounds: int) 
     envs.reset(seed=0)
     reset_s = time.perf_counter() - t0
     acts = _actions(n, 64)
-    best = 0.0
+    best = best_cpu = 0.0
     for _ in range(rounds):
-        k, t0 = 0, time.perf_counter()
+        k, t0, c0 = 0, time.perf_counter(), time.process_time()
         while time.perf_counter() - t0 < seconds:
             envs.step(acts[k % 64])
             k += 1
         best = max(best, k * n / (time.perf_counter() - t0))
-    return {"rate": best, "reset_s": reset_s, "agent_steps": envs.task.agent_steps}
+        best_cpu = max(best_cpu, k * n / (time.process_time() - c0))
+    return {"rate": best, "cpu_rate": best_cpu, "reset_s": reset_s,
+            "agent_steps": envs.task.agent_steps}  # fmt: skip
 
 
-def raw_rate(env_id: str, n: int, workers: int, steps: int, rounds: int) -> float:
-    """Plant steps per second of the environment's loop as the compiled run flies it (the
-    residual input zero): ``run_function`` for one aircraft, ``build_batched`` for n."""
+def raw_rate(env_id: str, n: int, workers: int, steps: int, rounds: int) -> tuple[float, float]:
+    """Plant steps per second (wall, and per second of the process's CPU time over all its
+    threads) of the environment's loop as the compiled run flies it (the residual input zero):
+    ``run_function`` for one aircraft, ``build_batched`` for n."""
     import gymnasium as gym
 
     from flightctl.campaigns.batch import build_batched
@@ -184,12 +187,13 @@ def raw_rate(env_id: str, n: int, workers: int, steps: int, rounds: int) -> floa
         fun = build_batched(cfg, steps, n, workers)
     args = (np.tile(ep.z0[:, None], (1, n)), np.tile(r, (1, n)), np.tile(p[:, None], (1, n)))
     call_numpy(fun, args)  # warm-up (and build)
-    best = float("inf")
+    best = best_cpu = float("inf")
     for _ in range(rounds):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         call_numpy(fun, args)
         best = min(best, time.perf_counter() - t0)
-    return n * steps / best
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return n * steps / best, n * steps / best_cpu
 
 
 def main(argv=None) -> int:
@@ -208,11 +212,13 @@ def main(argv=None) -> int:
     for n in sizes:
         if n == 1:
             rate, reset_s, k = single_rate(args.env, args.seconds, args.rounds), None, 4
+            cpu = None
         else:
             v = vector_rate(args.env, n, args.workers, args.seconds, args.rounds)
-            rate, reset_s, k = v["rate"], v["reset_s"], v["agent_steps"]
-        raw = raw_rate(args.env, n, args.workers, 4000 if n < 256 else 400, args.rounds)
-        rows.append((n, rate, rate * k, raw, reset_s))
+            rate, reset_s, k, cpu = v["rate"], v["reset_s"], v["agent_steps"], v["cpu_rate"]
+        raw, raw_cpu = raw_rate(args.env, n, args.workers, 4000 if n < 256 else 400, args.rounds)
+        share_cpu = None if cpu is None else cpu * k / raw_cpu
+        rows.append((n, rate, rate * k, raw, reset_s, share_cpu))
     load = os.getloadavg()
     print(
         f"{args.env}: agent step 20 ms (4 plant steps of 5 ms), {args.workers} threads, "
@@ -221,11 +227,13 @@ def main(argv=None) -> int:
     )
     print(
         f"{'N':>6}{'env steps/s':>14}{'plant steps/s':>15}{'raw loop':>13}{'of raw':>8}"
-        f"{'reset all':>11}"
+        f"{'(cpu)':>7}{'reset all':>11}"
     )
-    for n, rate, plant, raw, reset_s in rows:
+    for n, rate, plant, raw, reset_s, share_cpu in rows:
         rs = "" if reset_s is None else f"{reset_s * 1e3:>9.1f}ms"
-        print(f"{n:>6}{rate:>14,.0f}{plant:>15,.0f}{raw:>13,.0f}{plant / raw:>8.0%}{rs}")
+        sc = "" if share_cpu is None else f"{share_cpu:.0%}"
+        print(f"{n:>6}{rate:>14,.0f}{plant:>15,.0f}{raw:>13,.0f}{plant / raw:>8.0%}{sc:>7}{rs}")
+    print("  (of raw: wall-clock rates; (cpu): per second of the process's CPU time, all threads)")
     if gjsb is None:
         print("gymnasium-jsbsim: skipped (set GYMNASIUM_JSBSIM_PYTHON to the Python of a venv "
               "with gymnasium-jsbsim installed)")  # fmt: skip
@@ -235,7 +243,7 @@ def main(argv=None) -> int:
         "env steps/s:"
     )
     s5, s60, v64 = gjsb["single_5hz"], gjsb["single_60hz"], gjsb["vector64_60hz"]
-    by_n = {n: rate for n, rate, *_ in rows}
+    by_n = {r[0]: r[1] for r in rows}
     for label, fig, n in (
         (f"N = 1, 5 Hz ({s5['sim_steps']} JSBSim steps), stepping", s5["stepping"], 1),
         ("N = 1, 5 Hz, with its resets", s5["with_resets"], 1),
