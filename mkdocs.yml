@@ -77,6 +77,7 @@ nav:
       - Campaigns on a Dask cluster: howto/dask.md
       - The compile cache: howto/compile-cache.md
       - Actuators and sensors: howto/actuators-sensors.md
+      - Wind, turbulence, gusts and failures: howto/wind-turbulence-failures.md
       - 3-D replay (Tacview ACMI): howto/replay-3d.md
       - Interactive reports: howto/interactive-reports.md
       - The controller league: howto/league.md
@@ -115,5 +116,6 @@ nav:
       - Tuned at equal effort: results/tuning.md
       - The Table-1 campaign: results/campaigns.md
       - The default league: results/league.md
+      - The fault grid: results/fault-grid.md
       - Performance: results/performance.md
       - AeroBench's GCAS and its falsification: results/aerobench-gcas.md

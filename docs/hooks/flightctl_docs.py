@@ -11,6 +11,8 @@ A page asks for a generated block with a marker on a line of its own:
     <!-- flightctl:report-metrics -->      the metrics a league can rank by
     <!-- flightctl:cost -->                the [cost] keys of a tuning file
     <!-- flightctl:checkcase-floors -->    the check cases' tolerance floor per channel
+    <!-- flightctl:environment TABLE -->   the keys of [wind], [turbulence], [gusts.NAME] or
+                                           [failures.NAME] (flightctl.sim.environment)
 
 An unknown marker fails the build (a typo must not leave a page silently empty).
 """
@@ -25,6 +27,8 @@ MARKER = re.compile(r"^<!-- flightctl:([a-z-]+)(?: ([A-Za-z0-9_.-]+))? -->$", re
 
 UNIT_SUFFIXES = (
     ("_dps", "deg/s"),
+    ("_fps_per_kft", "ft/s per 1000 ft"),
+    ("_pct", "percent"),
     ("_deg", "deg"),
     ("_rps", "rad/s"),
     ("_fps", "ft/s"),
@@ -197,6 +201,45 @@ def cost_markdown() -> str:
     return "\n".join(rows)
 
 
+def environment_tables() -> dict:
+    """table -> (structure keys, numbers) of ``flightctl.sim.environment``."""
+    from flightctl.sim import environment as env
+
+    return {
+        "wind": (env.WIND_KEYS, env.WIND_QUANTITIES),
+        "turbulence": (env.TURBULENCE_KEYS, env.TURBULENCE_QUANTITIES),
+        "gusts": (env.GUST_KEYS, env.GUST_QUANTITIES),
+        "failures": (env.FAILURE_KEYS, env.FAILURE_QUANTITIES),
+    }
+
+
+def environment_markdown(table: str) -> str:
+    """The keys of an environment table: its structure, then its numbers (each fixed, or in a
+    campaign or league spec a distribution inside the domain)."""
+    from flightctl.validation import MISSING
+
+    tables = environment_tables()
+    if table not in tables:
+        raise KeyError(f"no environment table {table!r}; known: {', '.join(tables)}")
+    keys, numbers = tables[table]
+    rows = [
+        "| key | unit | accepted values (domain) | default | meaning |",
+        "|---|---|---|---|---|",
+    ]
+    for name, key in keys.items():
+        rows.append(
+            f"| `{name}` | - | {_cell(key.constraint.describe())} | {_default(key)} | structure |"
+        )
+    for name, q in numbers.items():
+        default = "required" if q.default is MISSING else (
+            "not set" if q.default is None else f"`{q.default:g}`")  # fmt: skip
+        rows.append(
+            f"| `{name}` | {unit_of(name)} | a number in {q.domain.range_text()} (or a "
+            f"distribution) | {default} | {_cell(q.meaning)} |"
+        )
+    return "\n".join(rows)
+
+
 def report_metrics_markdown() -> str:
     from flightctl.league.spec import REPORT_METRICS
 
@@ -278,6 +321,8 @@ def generate(kind: str, arg: str | None) -> str:
         from flightctl.metrics.checkcase import tolerance_text
 
         return tolerance_text()
+    if kind == "environment" and arg:
+        return environment_markdown(arg)
     raise ValueError(f"unknown flightctl docs marker {kind!r} {arg or ''}")
 
 
@@ -289,4 +334,11 @@ def on_page_markdown(markdown, page, config, files):  # mkdocs hook
     return expand(markdown)
 
 
-__all__ = ["cli_markdown", "expand", "gains_markdown", "keys_markdown", "unit_of"]
+__all__ = [
+    "cli_markdown",
+    "environment_markdown",
+    "expand",
+    "gains_markdown",
+    "keys_markdown",
+    "unit_of",
+]

@@ -78,10 +78,16 @@ if TYPE_CHECKING:
     from flightctl.model.atmosphere import US1976 as US1976
     from flightctl.model.atmosphere import StevensLewisADC as StevensLewisADC
     from flightctl.model.dynamics import F16 as F16
+    from flightctl.model.gust import Gust as Gust
     from flightctl.model.params import f16_params as f16_params
+    from flightctl.model.turbulence import Turbulence as Turbulence
+    from flightctl.model.wind import Wind as Wind
     from flightctl.report.assumptions import check_assumptions as check_assumptions
     from flightctl.report.reproduce import reproduce as reproduce
     from flightctl.sim.closed_loop import ClosedLoopConfig as ClosedLoopConfig
+    from flightctl.sim.faults import Failures as Failures
+    from flightctl.sim.faults import SensorFault as SensorFault
+    from flightctl.sim.faults import SurfaceFailure as SurfaceFailure
     from flightctl.sim.modes import ControlMode as ControlMode
     from flightctl.sim.modes import SpeedMode as SpeedMode
     from flightctl.sim.scenario import Scenario as Scenario
@@ -107,21 +113,27 @@ _API = {
     "ControlOutput": "flightctl.control.base",
     "Controller": "flightctl.control.base",
     "F16": "flightctl.model.dynamics",
+    "Failures": "flightctl.sim.faults",
     "GainSet": "flightctl.control.gains",
+    "Gust": "flightctl.model.gust",
     "LinearModel": "flightctl.analysis.linearize",
     "ModelingError": "flightctl.uncertainty.modeling_error",
     "MorelliAero": "flightctl.model.aero.morelli",
     "NetworkInputs": "flightctl.control.neural",
     "Reference": "flightctl.control.base",
     "Scenario": "flightctl.sim.scenario",
+    "SensorFault": "flightctl.sim.faults",
     "SpeedMode": "flightctl.sim.modes",
     "StevensLewisADC": "flightctl.model.atmosphere",
+    "SurfaceFailure": "flightctl.sim.faults",
     "TableAero": "flightctl.model.aero.tables",
     "Trajectory": "flightctl.sim.trajectory",
     "TrimCondition": "flightctl.analysis.trim",
     "TrimResult": "flightctl.analysis.trim",
+    "Turbulence": "flightctl.model.turbulence",
     "TwoTimescale": "flightctl.control.two_timescale",
     "US1976": "flightctl.model.atmosphere",
+    "Wind": "flightctl.model.wind",
     "check_assumptions": "flightctl.report.assumptions",
     "f16_params": "flightctl.model.params",
     "gain": "flightctl.control.gains",
@@ -157,7 +169,9 @@ __all__ = [
     "ControlOutput",
     "Controller",
     "F16",
+    "Failures",
     "GainSet",
+    "Gust",
     "LAYERS",
     "LinearModel",
     "ModelingError",
@@ -165,14 +179,18 @@ __all__ = [
     "NetworkInputs",
     "Reference",
     "Scenario",
+    "SensorFault",
     "SpeedMode",
     "StevensLewisADC",
+    "SurfaceFailure",
     "TableAero",
     "Trajectory",
     "TrimCondition",
     "TrimResult",
+    "Turbulence",
     "TwoTimescale",
     "US1976",
+    "Wind",
     "__version__",
     "check_assumptions",
     "controller",

@@ -165,6 +165,18 @@ def test_every_declared_spec_table_is_generated_on_the_formats_page():
     for key, declared in campaign.PLANT_KEYS.items():
         assert f"| `{key}` |" in plant and declared.constraint.describe() in plant
     assert "<!-- flightctl:scalars -->" in text and "<!-- flightctl:gains -->" in text
+    # the environment tables, whose keys and numbers flightctl.sim.environment declares
+    from flightctl.sim import environment
+
+    declared = _declared_key_tables(src / "sim" / "environment.py")
+    generated = {id(keys) for keys, _ in hook.environment_tables().values()}
+    assert {id(getattr(environment, n)) for n in declared} - {
+        id(environment.TABLE_KEYS)
+    } <= generated
+    for table, (keys, numbers) in hook.environment_tables().items():
+        assert f"<!-- flightctl:environment {table} -->" in text, f"[{table}] has no marker"
+        md = hook.environment_markdown(table)
+        assert all(f"| `{k}` |" in md for k in (*keys, *numbers)), table
 
 
 def test_unit_of_reads_the_unit_from_the_key_name():

@@ -192,7 +192,8 @@ actuators = true
 # ----------------------------------------------------------------------------- planning
 def test_every_library_scenario_trims_on_the_default_grid():
     spec = from_text(example_spec(), "default.toml").with_samples(1)
-    assert set(spec.scenarios) == set(library_scenarios())
+    # every library scenario in still air (the turbulent one flies in the fault-grid league)
+    assert set(spec.scenarios) == {n for n in library_scenarios() if not scenario(n).environment}
     plan = league_plan.prepare(spec)
     bad = [f"{c.scenario} at {c.condition.label}: {c.reason}" for c in plan.cells if not c.ok]
     assert not bad, "\n".join(bad)

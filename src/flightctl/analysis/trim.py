@@ -7,6 +7,13 @@ constraints hold. The residual is solved to machine precision by a bounded least
 with the exact CasADi Jacobian; a trim is reported as converged only when every equation holds
 to ``tol``. Otherwise the result names the equations that are not satisfied and the variables
 that sit at a bound.
+
+In a wind (``wind``: ``flightctl.model.wind.Wind``) the states are relative to the air mass
+and the equations carry the wind's rate of change along the flight path
+(``flightctl.model.dynamics``). A horizontal wind changes along the path only through its shear
+and the climb, so level flight and a steady turn trim as in still air; a climb or a descent
+through a shear does not (the shear acts as a steady acceleration). The climb angle is the
+flight path's relative to the air mass (the same as over the ground for a horizontal wind).
 """
 
 from __future__ import annotations
@@ -18,9 +25,10 @@ import casadi as ca
 import numpy as np
 
 from flightctl.data import load
-from flightctl.model.dynamics import F16
+from flightctl.model.dynamics import F16, AirMotion, state_derivative
 from flightctl.model.engine import tgear
 from flightctl.model.state import INPUT_NAMES, STATE_NAMES, U, X
+from flightctl.model.wind import Shear, Wind, wind_ned
 
 RESIDUAL_TOL = 1e-8
 """largest |equation residual| of a converged trim (rates in rad/s^2, ft/s^2)"""
@@ -122,11 +130,22 @@ def _assemble(z, cond: TrimCondition):
     return x, u
 
 
-def _equations(plant: F16, cond: TrimCondition):
+def wind_air(wind: Wind | None, alt) -> AirMotion | None:
+    """The air mass's motion of a steady ``wind`` at altitude ``alt`` (None: still air)."""
+    if wind is None:
+        return None
+    w, dw = wind_ned(wind.shear, wind.vector(), alt)
+    return AirMotion(wind_ned=w, wind_ned_per_ft=None if wind.shear is Shear.NONE else dw)
+
+
+def _equations(plant: F16, cond: TrimCondition, wind: Wind | None = None):
     """(residual function of z, equation names)."""
     z = ca.SX.sym("z", len(_UNKNOWNS))
     x, u = _assemble(z, cond)
-    xdot = plant.derivative(x, u)
+    if wind is None:
+        xdot = plant.derivative(x, u)
+    else:
+        xdot = state_derivative(x, u, plant, wind_air(wind, cond.altitude_ft))
     eqs = [xdot[X.VT], xdot[X.ALPHA], xdot[X.BETA], xdot[X.P], xdot[X.Q], xdot[X.R]]
     names = ["vt_dot", "alpha_dot", "beta_dot", "p_dot", "q_dot", "r_dot"]
     # Flight path: sin(gamma) = h_dot / V.
@@ -170,8 +189,11 @@ def _bounds(plant: F16):
     return np.array(lo), np.array(hi)
 
 
-def trim(plant: F16, condition: TrimCondition, tol: float = RESIDUAL_TOL) -> TrimResult:
-    """Trim ``plant`` at ``condition``; see the module docstring."""
+def trim(
+    plant: F16, condition: TrimCondition, tol: float = RESIDUAL_TOL, wind: Wind | None = None
+) -> TrimResult:
+    """Trim ``plant`` at ``condition`` (in ``wind``, relative to the air mass); see the module
+    docstring."""
     from scipy.optimize import least_squares  # SciPy costs ~0.3 s of start-up: only here
 
     lo_alt, hi_alt = plant.atmosphere.altitude_range_ft
@@ -180,7 +202,7 @@ def trim(plant: F16, condition: TrimCondition, tol: float = RESIDUAL_TOL) -> Tri
             f"altitude {condition.altitude_ft} ft is outside the {plant.atmosphere.name} "
             f"atmosphere ({lo_alt:g} to {hi_alt:.0f} ft)"
         )
-    fun, names = _equations(plant, condition)
+    fun, names = _equations(plant, condition, wind)
     lo, hi = _bounds(plant)
 
     def residual(z):

@@ -27,6 +27,7 @@ from flightctl.campaigns.columns import (
     METRIC_COLUMNS,
     metric_row,
 )
+from flightctl.campaigns.environment_spec import TURBULENCE_SEED_COLUMN, sample_environment
 from flightctl.campaigns.plan import Plan
 from flightctl.campaigns.sampling import (
     EFFECTIVENESS_COLUMNS,
@@ -45,9 +46,22 @@ from flightctl.memory import MemoryEstimate
 from flightctl.metrics.lyapunov import lyapunov_report
 from flightctl.metrics.tracking import summary
 from flightctl.model.state import X
-from flightctl.sim.closed_loop import ClosedLoopConfig, Layout, RunParams, initial_state
+from flightctl.sim.closed_loop import (
+    N_GUST_ROWS,
+    ClosedLoopConfig,
+    Layout,
+    RunParams,
+    initial_state,
+)
 from flightctl.sim.compile import call_numpy
-from flightctl.sim.simulate import estimate_memory_bytes, run_function, to_trajectory
+from flightctl.sim.environment import laid_out
+from flightctl.sim.simulate import (
+    estimate_memory_bytes,
+    failure_clock,
+    gust_inputs,
+    run_function,
+    to_trajectory,
+)
 from flightctl.uncertainty.modeling_error import (
     MOMENT_COEFFICIENTS,
     ModelingError,
@@ -57,6 +71,8 @@ from flightctl.units import RAD_PER_DEG as DEG
 
 IC_STATES = (X.ALPHA, X.BETA, X.PHI, X.P, X.Q, X.R)
 """the states the ``IC_COLUMNS`` offset, in their order"""
+SEED_COLUMNS = (NOISE_SEED_COLUMN, TURBULENCE_SEED_COLUMN)
+"""the columns that hold a sample's seeds (ints)"""
 
 CHUNK_BYTES_PER_NUMBER = 10.0
 """memory per number of a chunk's batched run [bytes]: its outputs (the kept state and the
@@ -247,12 +263,38 @@ def warm(plan: Plan, workers: int, cache: BatchCache) -> float:
     return time.perf_counter() - t0
 
 
-def run_inputs(plan: Plan, controller: str, cols: dict, noise: list | None = None) -> tuple:
+def sample_rows(plan: Plan, controller: str, cols: dict, i: int) -> tuple:
+    """(gust rows, clock row, wind vector, failures vector) of row ``i`` of ``cols``: the
+    sample's own wind, turbulence (from its seed, at the plan's condition), gusts and failures
+    on the structure's loop (``environment.laid_out``: a league's loop may hold more than a
+    cell flies); None / () for a loop without them."""
+    cfg, base = plan.configs[controller], plan.setups[controller]
+    env = plan.spec.environment
+    if not (env or cfg.air_moving or cfg.failures is not None):
+        return None, None, (), ()
+    own = laid_out(cfg, sample_environment(env, cols, i))
+    seed = int(cols[TURBULENCE_SEED_COLUMN][i]) if TURBULENCE_SEED_COLUMN in cols else 0
+    scen = plan.scenario
+    gusts = gust_inputs(own, scen.speed_fps, scen.altitude_ft, base.steps, seed)
+    if cfg.gusting and gusts is None:
+        gusts = np.zeros((N_GUST_ROWS, base.steps))
+    return (
+        gusts,
+        failure_clock(cfg, base.steps),
+        tuple(own.wind.vector()) if own.wind is not None else (),
+        tuple(own.failures.vector()) if own.failures is not None else (),
+    )
+
+
+def run_inputs(
+    plan: Plan, controller: str, cols: dict, noise: list | None = None, airs: list | None = None
+) -> tuple:
     """(Z0, R, P, per-sample (z0, commands, RunParams)) of a structure for sampled ``cols``.
 
-    With sensors, a sample's rows of R are its commands stacked on its noise (``noise``: every
-    sample's, as ``sampling.sample_noise`` draws them; drawn here when None) and its P holds
-    its sensor levels."""
+    A sample's rows of R are its commands stacked on, when the loop has them, its sensors'
+    noise (``noise``: every sample's, as ``sampling.sample_noise`` draws them; drawn here when
+    None), its gusts and its failures' clock (``sample_rows``; ``airs``: every sample's, drawn
+    here when None); its P holds its sensor levels, wind and failures."""
     cfg, base = plan.configs[controller], plan.setups[controller]
     n = len(cols["sample"])
     sensing = cfg.sensors is not None
@@ -283,8 +325,13 @@ def run_inputs(plan: Plan, controller: str, cols: dict, noise: list | None = Non
         if sensing:
             levels = {k: cols[f"{SENSOR_PREFIX}{k}"][i] for k in SENSOR_LEVELS}
             params = replace(params, sensor_levels=tuple(sensor_levels(levels).vector()))
+        gusts, clock, wind, failures = (
+            airs[i] if airs is not None else sample_rows(plan, controller, cols, i)
+        )
+        params = replace(params, wind=wind, failures=failures)
         z0s.append(z0)
-        rs.append(np.vstack([cmds, noise[i]]) if sensing else cmds)
+        rows = [cmds, noise[i] if sensing else None, gusts, clock]
+        rs.append(np.vstack([np.atleast_2d(r) for r in rows if r is not None]))
         ps.append(params.vector())
         per.append((z0, cmds, params))
     return np.column_stack(z0s), np.hstack(rs), np.column_stack(ps), per
@@ -312,8 +359,10 @@ def compute_chunk(
     cols = draw(plan.spec, samples, plan.nominal_plant)
     n = len(samples)
     per_ctrl, per_gains = {}, {}
-    # Every controller flies a sample on the same noise: drawn once per run length.
+    # Every controller flies a sample on the same noise and in the same air: drawn once per run
+    # length (the controllers of a plan share one environment structure).
     noises: dict[int, list] = {}
+    airs: dict[int, list] = {}
     for c, cfg in plan.configs.items():
         base = plan.setups[c]
         steps = base.steps
@@ -322,7 +371,9 @@ def compute_chunk(
             if steps not in noises:
                 noises[steps] = sample_noise(cols, steps)
             noise = noises[steps]
-        z0s, rs, ps, per = run_inputs(plan, c, cols, noise)
+        if steps not in airs:
+            airs[steps] = [sample_rows(plan, c, cols, i) for i in range(n)]
+        z0s, rs, ps, per = run_inputs(plan, c, cols, noise, airs[steps])
         per_gains[c] = [(i, p.gains) for i, (_, _, p) in enumerate(per)]
         zs, outs = call_numpy(cache.get(cfg, steps, n, workers), (z0s, rs, ps))
         keep = Layout.of(cfg).filter.stop
@@ -370,7 +421,7 @@ def compute_chunk(
             out["controller"].append(c)
             for name in names:
                 v = cols[name][i]
-                out[name].append(int(v) if name == NOISE_SEED_COLUMN else float(v))
+                out[name].append(int(v) if name in SEED_COLUMNS else float(v))
             for name in metric_names:
                 out[name].append(per_ctrl[c][i][name])
             out[CONTRACTION_COLUMN].append(rho[i])
@@ -391,5 +442,6 @@ __all__ = [
     "call_numpy",
     "compute_chunk",
     "run_inputs",
+    "sample_rows",
     "warm",
 ]

@@ -184,6 +184,26 @@ def parse_distribution(
     return d
 
 
+def distribution_in(where: str, table: dict, domain: Interval) -> Distribution:
+    """A distribution table of a scalar quantity whose every value lies in ``domain``."""
+    d = parse_distribution(where, table, KINDS, MISSING)
+    lo, hi = d.support()
+    if not (domain.contains(lo) and domain.contains(hi)):
+        fail(
+            where,
+            f"a distribution with values in {domain.range_text()}",
+            f"one that can give {lo:g}..{hi:g}",
+        )
+    return d
+
+
+def quantity(where: str, value, domain: Interval) -> Distribution:
+    """A number (fixed) or a distribution table of a quantity with values in ``domain``."""
+    if isinstance(value, dict):
+        return distribution_in(where, value, domain)
+    return Distribution("fixed", value=check(where, value, domain))
+
+
 def parse_factor_spec(table: dict) -> FactorSpec:
     where = "uncertainty.moment_factors"
     default = parse_distribution(where, table, FACTOR_KINDS, "none", MOMENT_FACTOR_KEYS)
@@ -222,6 +242,8 @@ __all__ = [
     "MOMENT_FACTOR_KEYS",
     "Distribution",
     "FactorSpec",
+    "distribution_in",
     "parse_distribution",
+    "quantity",
     "parse_factor_spec",
 ]

@@ -1,6 +1,8 @@
 """Planning a campaign: one structure per controller, the nominal runs and the chunks.
 
-``prepare(spec)`` trims the truth, lays out each controller's nominal run (``RunSetup``: trim,
+``prepare(spec)`` takes the scenario's wind, turbulence, gusts and failures where the spec has
+none of its own (``environment_spec.effective``: the plan's spec holds the tables flown), trims
+the truth, lays out each controller's nominal run (``RunSetup``: trim,
 commands, steps), checks that the sampled command scales keep the commands inside the model's
 envelope, and splits the samples into chunks: samples ``[k * chunk_runs, (k + 1) * chunk_runs)``
 form chunk ``k``. A ``Plan`` holds everything a process needs to compute any chunk.
@@ -9,10 +11,11 @@ form chunk ``k``. A ``Plan`` holds everything a process needs to compute any chu
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from flightctl.campaigns.environment_spec import effective
 from flightctl.campaigns.sampling import scaled_commands
 from flightctl.campaigns.spec import CampaignSpec, configs_of, loop_config
 from flightctl.model.state import X
@@ -54,6 +57,8 @@ def prepare(
 ) -> Plan:
     """Trim, lay out the nominal runs and check the sampled commands stay in the envelope."""
     scen = scenario if scenario is not None else load_scenario(spec.scenario_source)
+    fingerprint = fingerprint or spec.fingerprint()
+    spec = replace(spec, environment=effective(spec.environment, scen.environment))
     configs = configs_of(spec)
     setups = {c: setup_run(cfg, scen, duration_s=spec.duration_s) for c, cfg in configs.items()}
     check_command_envelope(spec, next(iter(configs.values())), next(iter(setups.values())))
@@ -64,7 +69,7 @@ def prepare(
         configs=configs,
         setups=setups,
         nominal_plant=nominal_plant_params(next(iter(configs.values())).plant),
-        fingerprint=fingerprint or spec.fingerprint(),
+        fingerprint=fingerprint,
         chunks=tuple((s, min(s + m, n)) for s in range(0, n, m)),
     )
 

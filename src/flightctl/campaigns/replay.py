@@ -18,7 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from flightctl.campaigns.batch import run_inputs
+from flightctl.campaigns.batch import run_inputs, sample_rows
 from flightctl.campaigns.columns import ERROR_METRICS
 from flightctl.campaigns.plan import Plan
 from flightctl.campaigns.sampling import draw, sample_noise
@@ -67,16 +67,19 @@ def refly(plan: Plan, sample: int, controller: str) -> Trajectory:
         raise ValueError(f"sample {sample} is not in this campaign (0..{plan.spec.runs - 1})")
     cols = draw(plan.spec, [int(sample)], plan.nominal_plant)
     cfg = plan.configs[controller]
-    # the sample's own noise (from its noise seed), exactly as the campaign flew it
+    # the sample's own noise (from its noise seed) and air, exactly as the campaign flew it
     noise = sample_noise(cols, plan.setups[controller].steps) if cfg.sensors else None
     _, _, _, per = run_inputs(plan, controller, cols, noise)
     z0, cmds, params = per[0]
+    gusts, clock, _, _ = sample_rows(plan, controller, cols, 0)
     setup = replace(
         plan.setups[controller],
         z0=z0,
         commands=cmds,
         params=params,
         noise=noise[0] if noise is not None else None,
+        gusts=gusts,
+        clock=clock,
     )
     zs, outs, wall = execute(cfg, setup)
     traj = to_trajectory(cfg, setup, zs, outs)

@@ -6,11 +6,12 @@ few) and turns its uniform into a value by its inverse CDF. So a sample's number
 seed, the index and the spec only: not on the chunking, the number of workers, the backend,
 nor on which other quantities are sampled.
 
-The [gains] and the [sensors] levels each have a stream of their own instead
-(``gain_uniforms``), and a spec with sensors gives every sample one noise seed
-(``noise_seed``) from which the sensors' noise of its whole run is drawn
-(``flightctl.sim.sensors.draw_noise``): the same on any worker or backend, and the same noise
-for every controller that flies the sample.
+The [gains], the [sensors] levels and the numbers of the [wind], [turbulence], [gusts] and
+[failures] tables each have a stream of their own instead (``gain_uniforms``), and a spec with
+sensors gives every sample one noise seed (``noise_seed``) from which the sensors' noise of its
+whole run is drawn (``flightctl.sim.sensors.draw_noise``), one with turbulence one turbulence
+seed (``turbulence_seed``, for ``flightctl.model.turbulence.draw_gusts``): the same on any
+worker or backend, and the same noise and air for every controller that flies the sample.
 
 ``draw(spec, indices)`` returns the sampled columns (absolute truth values, named with units);
 ``flightctl.campaigns.batch.run_inputs`` turns them into the inputs (z0, R, P) of a structure's
@@ -25,7 +26,10 @@ import numpy as np
 from scipy.special import ndtr, ndtri
 
 from flightctl.campaigns.distributions import Distribution
+from flightctl.campaigns.environment_spec import TURBULENCE_SEED_COLUMN
+from flightctl.campaigns.environment_spec import varying as varying_environment
 from flightctl.campaigns.spec import CampaignSpec
+from flightctl.model.turbulence import TURBULENCE_STREAM
 from flightctl.sim.sensors import NOISE_STREAM, draw_noise
 from flightctl.uncertainty.modeling_error import MOMENT_COEFFICIENTS
 
@@ -114,11 +118,37 @@ def gain_uniforms(seed: int, indices, name: str) -> np.ndarray:
     return np.array([np.random.default_rng([int(seed), int(i), key]).random() for i in indices])
 
 
-def noise_seed(seed: int, sample: int) -> int:
-    """The sensors' noise seed of sample ``sample`` of a campaign of seed ``seed``: an int in
-    [0, 2**63) from (seed, sample) alone."""
-    ss = np.random.SeedSequence([int(seed), int(sample), NOISE_STREAM])
+def stream_seed(seed: int, sample: int, stream: int) -> int:
+    """A seed of sample ``sample`` of a campaign of seed ``seed`` for the random stream
+    ``stream``: an int in [0, 2**63) from (seed, sample, stream) alone."""
+    ss = np.random.SeedSequence([int(seed), int(sample), int(stream)])
     return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def noise_seed(seed: int, sample: int) -> int:
+    """The sensors' noise seed of sample ``sample`` of a campaign of seed ``seed``."""
+    return stream_seed(seed, sample, NOISE_STREAM)
+
+
+def turbulence_seed(seed: int, sample: int) -> int:
+    """The turbulence seed of sample ``sample`` of a campaign of seed ``seed``."""
+    return stream_seed(seed, sample, TURBULENCE_STREAM)
+
+
+def draw_environment(spec: CampaignSpec, indices) -> dict[str, np.ndarray]:
+    """The numbers of the spec's environment tables (one column each, the key's units:
+    ``wind_<key>``, ``turbulence_<key>``, ``gust_<name>_<key>``, ``failure_<name>_<key>``)
+    and, with turbulence, the turbulence seeds (``TURBULENCE_SEED_COLUMN``) of samples
+    ``indices``; empty without tables."""
+    env = spec.environment
+    cols = {
+        name: transform(d, gain_uniforms(spec.seed, indices, name)) for name, d in env.quantities()
+    }
+    if env.turbulence is not None:
+        cols[TURBULENCE_SEED_COLUMN] = np.array(
+            [turbulence_seed(spec.seed, i) for i in indices], dtype=np.int64
+        )
+    return cols
 
 
 def sample_noise(cols: dict, steps: int) -> list[np.ndarray]:
@@ -185,6 +215,7 @@ def draw(spec: CampaignSpec, indices, nominal_plant: tuple) -> dict[str, np.ndar
         cols[c] = transform(spec.scalar(c), u[:, _SLOT[c]])
     cols.update(draw_gains(spec, idx))
     cols.update(draw_sensors(spec, idx))
+    cols.update(draw_environment(spec, idx))
     return cols
 
 
@@ -216,6 +247,7 @@ def varying_columns(spec: CampaignSpec) -> list[str]:
         out.extend(f"{SENSOR_PREFIX}{n}" for n, d in spec.sensors.levels if d.varies())
         if any(d.support() != (0.0, 0.0) for n, d in spec.sensors.levels if n.startswith("noise_")):
             out.append(NOISE_SEED_COLUMN)
+    out.extend(varying_environment(spec.environment))
     return out
 
 
@@ -235,8 +267,11 @@ __all__ = [
     "GAIN_PREFIX",
     "NOISE_SEED_COLUMN",
     "SENSOR_PREFIX",
+    "draw_environment",
     "draw_sensors",
     "noise_seed",
+    "stream_seed",
+    "turbulence_seed",
     "sample_noise",
     "N_SLOTS",
     "draw_gains",

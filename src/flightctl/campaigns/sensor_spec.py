@@ -27,7 +27,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from flightctl.campaigns.distributions import DISTRIBUTION, KINDS, Distribution, parse_distribution
+from flightctl.campaigns.distributions import (
+    DISTRIBUTION,
+    Distribution,
+    distribution_in,
+)
 from flightctl.sim.sensors import (
     LEVELS_STEP_S,
     MAX_DELAY_STEPS,
@@ -36,7 +40,7 @@ from flightctl.sim.sensors import (
     density_of_sigma,
 )
 from flightctl.units import RAD_PER_DEG as DEG
-from flightctl.validation import MISSING, AnyOf, Boolean, Interval, Key, check_table, fail, show
+from flightctl.validation import AnyOf, Boolean, Interval, Key, check_table, fail, show
 
 
 class Level(NamedTuple):
@@ -188,14 +192,7 @@ def parse_sensors(table: dict, control_mode: str, dt_s: float = LEVELS_STEP_S) -
         if value is None:  # tau_s left out
             d = Distribution("fixed", value=level.default)
         elif isinstance(value, dict):
-            d = parse_distribution(where, value, KINDS, MISSING)
-            lo, hi = d.support()
-            if not (level.domain.contains(lo) and level.domain.contains(hi)):
-                fail(
-                    where,
-                    f"a distribution with values in {level.domain.range_text()}",
-                    f"one that can give {lo:g}..{hi:g}",
-                )
+            d = distribution_in(where, value, level.domain)
         else:
             d = Distribution("fixed", value=float(value))
         levels.append((name, d))

@@ -2,7 +2,9 @@
 
 A spec names the scenario, the controllers to compare (every sample is flown by every
 controller), the plant options, the number of runs, the seed, the uncertainty to sample and,
-optionally, the sensors between plant and controllers (``[sensors]``).
+optionally, the sensors between plant and controllers (``[sensors]``) and the air and failures
+of the flights (``[wind]``, ``[turbulence]``, ``[gusts.NAME]``, ``[failures.NAME]``:
+``flightctl.campaigns.environment_spec``).
 Plain numbers carry their unit in their name (``dt_s``, ``alpha0_deg``, ``mass_rel``). Every
 uncertain quantity is a distribution (``flightctl.campaigns.distributions``), such as
 ``{ distribution = "normal", std = 0.05 }``. ``example_spec()`` is a commented spec that runs as
@@ -40,8 +42,15 @@ from flightctl.campaigns.distributions import (
     KINDS,
     Distribution,
     FactorSpec,
+    distribution_in,
     parse_distribution,
     parse_factor_spec,
+)
+from flightctl.campaigns.environment_spec import (
+    effective,
+    parse_tables,
+    structure_environment,
+    table_value,
 )
 from flightctl.campaigns.sensor_spec import SensorSpec, parse_sensors
 from flightctl.control import registry
@@ -49,6 +58,7 @@ from flightctl.io import parse_toml, read_text
 from flightctl.model.actuators import Actuators
 from flightctl.model.aero import AERO_MODELS, aero_model
 from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.environment import TABLE_KEYS, EnvironmentSpec, with_environment
 from flightctl.sim.modes import ControlMode, SpeedMode
 from flightctl.sim.plants import PlantKind
 from flightctl.sim.scenario import library_scenarios, load_scenario, scenario
@@ -180,8 +190,11 @@ TOP_KEYS = {
     "uncertainty": Key(Table(), {}),
     "gains": Key(Table(), {}),
     "sensors": Key(Table(), None),
+    **TABLE_KEYS,
 }
-"""the tables of a spec ([sensors]: ``flightctl.campaigns.sensor_spec``; absent: no sensors)"""
+"""the tables of a spec ([sensors]: ``flightctl.campaigns.sensor_spec``, absent: no sensors;
+[wind], [turbulence], [gusts], [failures]: ``flightctl.campaigns.environment_spec``, absent:
+the scenario's, if any)"""
 
 
 @dataclass(frozen=True)
@@ -213,6 +226,9 @@ class CampaignSpec:
     controller that has that gain (``ClosedLoopConfig.gain_names``); the others keep theirs"""
     sensors: SensorSpec | None = None
     """the [sensors] table: every controller flies on measured states; None: exact states"""
+    environment: EnvironmentSpec = EnvironmentSpec()
+    """the [wind], [turbulence], [gusts.NAME] and [failures.NAME] tables (numbers fixed or
+    distributions); a table absent here is the scenario's"""
 
     def scalar(self, name: str) -> Distribution:
         given = dict(self.scalars)
@@ -252,6 +268,7 @@ class CampaignSpec:
             },
             "uncertainty": unc,
             **({"sensors": self.sensors.to_dict()} if self.sensors is not None else {}),
+            **self.environment.to_dict(table_value),
         }
 
     def to_toml(self) -> str:
@@ -281,8 +298,10 @@ class CampaignSpec:
 
 def loop_config(spec: CampaignSpec, controller) -> ClosedLoopConfig:
     """The closed loop of ``controller`` (a registered name or a ``Controller``) with the
-    spec's plant options (plant, aero, actuators, step, modes, sensors)."""
-    return ClosedLoopConfig(
+    spec's plant options (plant, aero, actuators, step, modes, sensors) and the structure of the
+    wind, turbulence, gusts and failures it flies (the spec's, and its scenario's where the
+    spec has none; their numbers are each sample's)."""
+    cfg = ClosedLoopConfig(
         controller=controller,
         plant_aero=aero_model(spec.aero),
         plant=spec.plant,
@@ -292,6 +311,10 @@ def loop_config(spec: CampaignSpec, controller) -> ClosedLoopConfig:
         speed_mode=spec.speed_mode,
         sensors=spec.sensors.structure() if spec.sensors is not None else None,
     )
+    env = effective(spec.environment, scenario(spec.scenario_source).environment)
+    if not env:
+        return cfg
+    return with_environment(cfg, structure_environment(env))
 
 
 def configs_of(spec: CampaignSpec) -> dict[str, ClosedLoopConfig]:
@@ -347,15 +370,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
     scalars = []
     for name, scalar in SCALARS.items():
         if unc[name] is not None:
-            where = f"uncertainty.{name}"
-            d = parse_distribution(where, unc[name], KINDS, MISSING)
-            lo, hi = d.support()
-            if not (scalar.domain.contains(lo) and scalar.domain.contains(hi)):
-                fail(
-                    where,
-                    f"a distribution with values in {scalar.domain.range_text()}",
-                    f"one that can give {lo:g}..{hi:g}",
-                )
+            d = distribution_in(f"uncertainty.{name}", unc[name], scalar.domain)
             scalars.append((name, d))
     if not plant["actuators"] and unc["actuator_tau_s"] is not None:
         fail(
@@ -367,9 +382,21 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
     sensors = None
     if top["sensors"] is not None:
         sensors = parse_sensors(top["sensors"], plant["control_mode"], plant["dt_s"])
+    environment = parse_tables(top)
+    if environment.failures and plant["control_mode"] != "sampled":
+        fail(
+            "plant.control_mode",
+            '"sampled" with a [failures] table (a failure\'s latched values exist at the sample '
+            "instants only)",
+            f'"{plant["control_mode"]}"',
+        )
+    slow = [t.name for t in environment.failures if t.get("kind") == "slow"]
+    if slow and not plant["actuators"]:
+        fail("plant.actuators", f"true: failures.{slow[0]} slows an actuator", "false")
     return CampaignSpec(
         gains=gains,
         sensors=sensors,
+        environment=environment,
         name=camp["name"],
         runs=camp["runs"],
         seed=camp["seed"],

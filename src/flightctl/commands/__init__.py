@@ -49,6 +49,7 @@ __all__ = [
     "print_example",
     "reset_signals",
     "same_option",
+    "seed_int",
     "short",
     "stop_requested",
     "stopped",
@@ -115,6 +116,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "campaign": ("campaign", "Monte Carlo robustness campaigns (example, check, run, summarize)"),
     "tune": ("tune", "tune a controller's gains by exact gradients over sampled modeling errors"),
     "scenarios": ("scenarios", "list the shipped scenario library"),
+    "turbulence": ("environment", "one draw of MIL-F-8785C Dryden turbulence, as CSV"),
     "league": ("league", "the controller league: controllers x scenarios x flight conditions"),
     "falsify": ("falsify", "search a box of initial states for a violation (AeroBench's GCAS)"),
     "checkcase": (
@@ -197,6 +199,17 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def seed_int(text: str) -> int:
+    """argparse type of a seed flag: a whole number in 0 .. 2**64 - 1 (NumPy's seed range)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number; got {text!r}") from None
+    if not 0 <= seed < 2**64:
+        raise argparse.ArgumentTypeError(f"must be in 0 .. 2**64 - 1; got {seed}")
+    return seed
 
 
 def flag_error(exc, flags: dict) -> Exception:

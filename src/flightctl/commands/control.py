@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -14,6 +13,7 @@ from flightctl.commands import (
     emit_json,
     parse_options,
     same_option,
+    seed_int,
     short,
 )
 
@@ -109,10 +109,30 @@ def _build_simulate(p) -> None:
     )
     p.add_argument(
         "--noise-seed",
-        type=_noise_seed,
+        type=seed_int,
         default=None,
         help="seed of the sensors' noise (default 0; a campaign row's sensor_noise_seed "
         "flies that row's noise)",
+    )
+    for flag, what in (
+        ("--wind", "[wind] table: a steady wind, optionally sheared"),
+        ("--turbulence", "[turbulence] table: Dryden turbulence (MIL-F-8785C level and scale)"),
+        ("--gusts", "[gusts.NAME] tables: discrete 1-cosine gusts"),
+        ("--failures", "[failures.NAME] tables: surface and sensor failures at a time"),
+    ):
+        p.add_argument(
+            flag,
+            default=None,
+            metavar="FILE.toml",
+            help=f"a file holding one {what}, numbers only, as in a campaign spec; over the "
+            "scenario's own (see docs/howto/wind-turbulence-failures.md)",
+        )
+    p.add_argument(
+        "--turbulence-seed",
+        type=seed_int,
+        default=None,
+        help="seed of the turbulence (default 0; a campaign row's turbulence_seed flies that "
+        "row's air; 'flightctl turbulence --seed' writes the same draw)",
     )
     p.add_argument(
         "--speed-mode",
@@ -267,17 +287,6 @@ def _controller_options(args) -> dict:
     return options
 
 
-def _noise_seed(text: str) -> int:
-    """``--noise-seed``: a whole number in 0 .. 2**64 - 1 (NumPy's seed range)."""
-    try:
-        seed = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number; got {text!r}") from None
-    if not 0 <= seed < 2**64:
-        raise argparse.ArgumentTypeError(f"must be in 0 .. 2**64 - 1; got {seed}")
-    return seed
-
-
 def _sensors(args):
     """(Sensors, SensorLevels) of ``--sensors FILE.toml``, or (None, None)."""
     if args.sensors is None:
@@ -309,6 +318,43 @@ def _sensors(args):
             "(distributions belong in a campaign spec)"
         )
     return spec.structure(), sensor_levels({name: d.value for name, d in spec.levels})
+
+
+ENVIRONMENT_FLAGS = {
+    "wind": "--wind",
+    "turbulence": "--turbulence",
+    "gusts": "--gusts",
+    "failures": "--failures",
+}
+"""table of a simulate flag's file -> the flag"""
+
+
+def _environment(args):
+    """The ``Environment`` of the --wind, --turbulence, --gusts and --failures files."""
+    from flightctl.io import read_toml
+    from flightctl.sim.environment import environment, parse_environment
+    from flightctl.validation import ParameterError
+
+    doc = {}
+    for table, flag in ENVIRONMENT_FLAGS.items():
+        path = getattr(args, table)
+        if path is None:
+            continue
+        got = read_toml(path, f"the {table} file")
+        if set(got) != {table}:
+            raise UsageError(
+                f"{flag} {path}: the file must hold the [{table}] table only "
+                f"(found: {', '.join(sorted(got)) or 'nothing'})"
+            )
+        try:
+            parse_environment({table: got[table]})
+        except ParameterError as exc:
+            raise UsageError(f"{flag} {path}: {exc}") from None
+        doc[table] = got[table]
+    try:
+        return environment(parse_environment(doc))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 LOOP_DEFAULTS = {
@@ -351,6 +397,7 @@ def _config_from_args(args, loop):
     from dataclasses import replace
 
     from flightctl.control.gain_file import read_gains
+    from flightctl.sim.environment import with_environment
     from flightctl.sim.simulate import loop_config
 
     sensors, levels = _sensors(args)
@@ -362,6 +409,10 @@ def _config_from_args(args, loop):
         sensors=sensors,
         **({"sensor_levels": levels} if levels is not None else {}),
     )
+    try:
+        cfg = with_environment(cfg, _environment(args))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     if args.gains is None:
         return cfg
     file = read_gains(args.gains)
@@ -404,7 +455,13 @@ def _simulate(args) -> int:
     from flightctl.io import json_text, non_finite_paths
     from flightctl.metrics.tracking import summary
     from flightctl.sim.scenario import scenario
-    from flightctl.sim.simulate import check_memory, execute, setup_run, to_trajectory
+    from flightctl.sim.simulate import (
+        check_memory,
+        execute,
+        setup_run,
+        to_trajectory,
+        with_scenario_environment,
+    )
     from flightctl.uncertainty.modeling_error import preset
 
     _positive(args.dt_s, "--dt-s")
@@ -414,8 +471,14 @@ def _simulate(args) -> int:
     error = preset(args.modeling_error)
     scen = scenario(args.scenario)
     loop = _resolve_loop(args, scen.loop)
-    cfg = _config_from_args(args, loop)
-    setup = setup_run(cfg, scen, error, args.duration_s, args.noise_seed or 0)
+    cfg = with_scenario_environment(_config_from_args(args, loop), scen)
+    if args.turbulence_seed is not None and cfg.turbulence is None:
+        raise UsageError(
+            "--turbulence-seed needs turbulence (--turbulence FILE.toml, or a scenario with a "
+            "[turbulence] table)"
+        )
+    seed = args.turbulence_seed or 0
+    setup = setup_run(cfg, scen, error, args.duration_s, args.noise_seed or 0, seed)
     # Before anything is built: a run too long or a network too large for the memory.
     check_memory(
         cfg,
@@ -443,6 +506,7 @@ def _simulate(args) -> int:
                 "filtered": cfg.sensors.filtered,
                 "noise_seed": args.noise_seed or 0,
             },
+            "environment": _environment_summary(cfg, seed),
             "lyapunov": _lyapunov(cfg, traj, error) if cfg.controller.tracks_commands else {},
             "tracks_commands": cfg.controller.tracks_commands,
             **_monitors(cfg, traj, setup, scen, full),
@@ -489,6 +553,33 @@ def _f(value, spec: str) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
     return format(value, spec)
+
+
+def _environment_summary(cfg, turbulence_seed: int) -> dict:
+    """The wind, turbulence, gusts and failures flown (SI numbers, angles in deg)."""
+    import dataclasses
+    import math
+
+    def plain(record):
+        out = {}
+        for k, v in dataclasses.asdict(record).items():
+            if k.endswith("_rad") and v is not None:
+                k, v = k[: -len("_rad")] + "_deg", math.degrees(v)
+            if isinstance(v, float) and not math.isfinite(v):
+                v = None  # a dropout to the end of the flight
+            out[k] = str(v) if not isinstance(v, (int, float, str, type(None))) else v
+        return out
+
+    out: dict = {}
+    if cfg.wind is not None:
+        out["wind"] = plain(cfg.wind)
+    if cfg.turbulence is not None:
+        out["turbulence"] = {**plain(cfg.turbulence), "seed": turbulence_seed}
+    if cfg.gusts:
+        out["gusts"] = [plain(g) for g in cfg.gusts]
+    if cfg.failures is not None:
+        out["failures"] = {n: plain(f) for n, f in (*cfg.failures.surfaces, *cfg.failures.sensors)}
+    return out
 
 
 def _print_summary(s: dict) -> None:

@@ -122,6 +122,11 @@ class EnvTask:
                 f"({', '.join(loop.controller.command_names)}), which the environments do not "
                 "feed: choose a controller that tracks alpha, beta and phi"
             )
+        if loop.gusting or loop.wind is not None or loop.failures is not None:
+            raise ValueError(
+                "the environments fly still air without failures: remove the spec's (or its "
+                "scenario's) [wind], [turbulence], [gusts] and [failures] tables"
+            )
         object.__setattr__(self, "loop", loop)
         k = self.agent_steps
         if isinstance(k, bool) or int(k) != k or k < 1:

@@ -68,6 +68,12 @@ class Problem:
                 f"falsify.scenario {spec.scenario!r} has no [scenario.loop]: a falsification "
                 "flies the loop its scenario states (e.g. aerobench-gcas)"
             )
+        if base.environment:
+            tables = ", ".join(f"[{name}]" for name in base.environment.to_dict())
+            raise ValueError(
+                f"falsify.scenario {spec.scenario!r} has {tables}: a falsification flies still "
+                "air without failures (remove the tables, or vary them in a campaign)"
+            )
         loop = base.loop
         if spec.controller_options:
             loop = replace(

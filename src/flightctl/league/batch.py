@@ -9,14 +9,25 @@ length and chunk size, so a league of scenarios of one length compiles once per 
 
 from __future__ import annotations
 
+import math
 import time
 
 from flightctl.campaigns import batch as campaign_batch
 from flightctl.campaigns.batch import BatchCache
+from flightctl.campaigns.environment_spec import TURBULENCE_SEED_COLUMN
+from flightctl.campaigns.sampling import turbulence_seed
 from flightctl.league.plan import LeaguePlan
 from flightctl.metrics.performance import run_performance
 
-CELL_COLUMNS = ("cell", "scenario", "condition", "speed_fps", "altitude_ft", "condition_xcg")
+CELL_COLUMNS = (
+    "cell",
+    "scenario",
+    "failure_case",
+    "condition",
+    "speed_fps",
+    "altitude_ft",
+    "condition_xcg",
+)
 """the columns that say which cell a row belongs to"""
 
 
@@ -33,10 +44,16 @@ def compute_chunk(plan: LeaguePlan, k: int, workers: int, cache: BatchCache) -> 
         lyapunov=False,
     )
     n = len(cols["sample"])
+    for name in plan.environment_columns:  # the league's every column, in one order
+        values = cols.pop(name, None)
+        if values is None and name == TURBULENCE_SEED_COLUMN:
+            values = [turbulence_seed(plan.spec.seed, s) for s in cols["sample"]]
+        cols[name] = [math.nan] * n if values is None else values
     c = cell.condition
     cols.update(
         cell=[cell.index] * n,
         scenario=[cell.scenario] * n,
+        failure_case=[cell.failure_case] * n,
         condition=[c.key] * n,
         speed_fps=[float(c.speed_fps)] * n,
         altitude_ft=[float(c.altitude_ft)] * n,

@@ -1,6 +1,7 @@
 """Planning a league: a fresh trim and a campaign plan per cell, and the chunks.
 
-A cell is one scenario at one point of the flight-condition grid. ``prepare(spec)`` builds each
+A cell is one scenario at one point of the flight-condition grid, with one failure case
+(``LeagueSpec.failures``; "nominal" in a league without the axis). ``prepare(spec)`` builds each
 cell's campaign ``Plan`` (``flightctl.campaigns.plan.Plan``): the scenario with the condition's
 airspeed and altitude, every controller's nominal run trimmed there (``setup_run``; at a c.g.
 other than the nominal the truth is trimmed at that c.g.), the nominal truth of the cell (its
@@ -15,7 +16,16 @@ scales would) is kept as a failed cell with the reason; it has no chunks. In a r
 factors and actuator time constant, its loops have the case's sensor delay, and its nominal runs
 the case's force-model errors, which every sample's parameters keep.
 
-The chunks of the league are numbered across the cells (scenario-major, then condition):
+A cell's plan has its own campaign spec (``LeagueSpec.case_template``: the case's failures, and
+the scenario's wind, turbulence and gusts where the spec has none). Its closed loops are the
+league's: compiled once per controller for the union of every cell's structure (``_union``: the
+wind's shear, gusts if any cell has some, every failure of every case), each cell flying its own
+numbers on it with the rest idle (``flightctl.sim.environment.laid_out``: still air, zero gusts,
+failures that never happen, which changes no number of a run, bit for bit). Only cases that
+fail one surface in different ways (or winds of different shears) compile per cell.
+
+The chunks of the league are numbered across the cells (scenario-major, then failure case, then
+condition):
 chunk k holds samples ``chunks[k]`` of cell ``chunk_cells[k]``. ``LeaguePlan`` has the
 attributes ``flightctl.campaigns.chunks`` reads of a plan (``chunks``, ``configs``,
 ``fingerprint``), so the chunk files, their checksums, the resume and ``metrics.parquet`` are
@@ -29,15 +39,24 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from flightctl.campaigns.environment_spec import (
+    TURBULENCE_SEED_COLUMN,
+    effective,
+    structure_environment,
+)
 from flightctl.campaigns.plan import Plan, check_command_envelope
-from flightctl.league.spec import Condition, LeagueSpec
+from flightctl.league.spec import NO_FAILURE, Condition, LeagueSpec
 from flightctl.model.state import X
+from flightctl.model.turbulence import Turbulence
+from flightctl.model.wind import Wind
 from flightctl.sim.closed_loop import (
     PLANT_PARAM_NAMES,
     ClosedLoopConfig,
     initial_state,
     nominal_plant_params,
 )
+from flightctl.sim.environment import Environment, with_environment
+from flightctl.sim.faults import Failures
 from flightctl.sim.scenario import Scenario
 from flightctl.sim.simulate import RunSetup, check_commands, setup_run, trim_point
 from flightctl.units import DEG_PER_RAD as DEG
@@ -65,6 +84,8 @@ class Cell:
     """its entry in ``league.scenarios`` (a library name or a file)"""
     condition: Condition
     plan: Plan | None
+    failure_case: str = NO_FAILURE
+    """the cell's failure case (``LeagueSpec.failures``)"""
     """the cell's campaign plan; None when the cell cannot be flown"""
     reason: str = ""
     """why the cell cannot be flown ("" when it can)"""
@@ -73,6 +94,13 @@ class Cell:
     @property
     def ok(self) -> bool:
         return self.plan is not None
+
+    @property
+    def label(self) -> str:
+        """the scenario, with the failure case when it is not the nominal one"""
+        if self.failure_case == NO_FAILURE:
+            return self.scenario
+        return f"{self.scenario} [{self.failure_case}]"
 
 
 @dataclass(frozen=True)
@@ -91,6 +119,9 @@ class LeaguePlan:
     """the cell of each chunk"""
     chunk_local: tuple[int, ...]
     """the index of each chunk among its cell's chunks"""
+    environment_columns: tuple[str, ...] = ()
+    """every cell's environment columns (``flightctl.campaigns.sampling.draw_environment``),
+    so that every chunk has them all (NaN where a cell has no such number)"""
 
     def chunk_samples(self, k: int) -> range:
         start, stop = self.chunks[k]
@@ -148,10 +179,10 @@ def file_trim_alpha(cfg: ClosedLoopConfig, scen: Scenario) -> float:
     return float(res.state[X.ALPHA])
 
 
-def _cell_plan(spec: LeagueSpec, configs, scen: Scenario, source: str, cond: Condition,
+def _cell_plan(spec: LeagueSpec, template, configs, scen: Scenario, cond: Condition,
                fingerprint: str, shift) -> Plan:  # fmt: skip
     case = spec.case(cond.case)
-    template = case.template(spec.template)
+    template = case.template(template)  # the failure case's, with the robustness case's
     setups = {}
     for c, cfg in configs.items():
         setup = cell_setup(cfg, scen, cond, spec.duration_s, shift)
@@ -172,31 +203,90 @@ def _cell_plan(spec: LeagueSpec, configs, scen: Scenario, source: str, cond: Con
     )
 
 
+def _templates(spec: LeagueSpec) -> dict:
+    """(scenario entry, failure case) -> the cells' campaign spec."""
+    out = {}
+    for source in spec.scenarios:
+        scen = spec.scenario(source)
+        for failure in spec.failures:
+            t = spec.case_template(failure)
+            out[source, failure] = replace(
+                t, environment=effective(t.environment, scen.environment)
+            )
+    return out
+
+
+def _union(templates) -> Environment | None:
+    """One environment structure for every template (None when two cannot share one)."""
+    envs = [structure_environment(t.environment) for t in templates]
+    shears = {e.wind.shear for e in envs if e.wind is not None}
+    if len(shears) > 1:
+        return None
+    try:
+        failures = Failures.union(e.failures for e in envs)
+    except ValueError:
+        return None
+    gusting = any(e.turbulence is not None or e.gusts for e in envs)
+    return Environment(
+        wind=Wind(shear=next(iter(shears))) if shears else None,
+        turbulence=Turbulence() if gusting else None,
+        failures=failures,
+    )
+
+
 def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> LeaguePlan:
     """Trim every cell, lay out its nominal runs and number the chunks (see the module
     docstring); cells that cannot be flown are kept with the reason."""
     fingerprint = fingerprint or spec.fingerprint()
+    templates = _templates(spec)
+    union = _union(templates.values())
     configs = spec.configs()
-    by_case = {case.label: spec.configs(case) for case in spec.cases}
+    if union is not None:
+        configs = {label: with_environment(cfg, union) for label, cfg in configs.items()}
+    # the loops of each robustness case on the union's structure: the league's own, but for a
+    # case that changes the sensors' delay (a structure: loops of its own)
+    by_case = {}
+    for case in spec.cases:
+        if union is None:
+            by_case[case.label] = None
+        elif case.delay_steps is None:
+            by_case[case.label] = configs
+        else:
+            by_case[case.label] = {
+                label: with_environment(cfg, union) for label, cfg in spec.configs(case).items()
+            }
     first_cfg = next(iter(configs.values()))
     cells, chunks, chunk_cells, chunk_local = [], [], [], []
     for source in spec.scenarios:
         scen = spec.scenario(source)
         shift = file_trim_alpha(first_cfg, scen) if source in spec.alpha_relative_to_trim else None
-        for cond in spec.conditions():
-            index = len(cells)
-            try:
-                plan = _cell_plan(spec, by_case[cond.case], scen, source, cond, fingerprint, shift)
-            except ValueError as exc:  # includes ParameterError (sampled command scales)
-                cells.append(Cell(index, scen.name, source, cond, None, str(exc)))
-                continue
-            alpha = next(iter(plan.setups.values())).meta.get("alpha_trim_deg", math.nan)
-            cells.append(Cell(index, scen.name, source, cond, plan, "", float(alpha)))
-            for j, rng in enumerate(plan.chunks):
-                chunks.append(rng)
-                chunk_cells.append(index)
-                chunk_local.append(j)
+        for failure in spec.failures:
+            template = templates[source, failure]
+            for cond in spec.conditions():
+                index = len(cells)
+                cell_configs = by_case[cond.case]
+                if cell_configs is None:
+                    cell_configs = spec.configs(spec.case(cond.case), template)
+                try:
+                    plan = _cell_plan(spec, template, cell_configs, scen, cond, fingerprint, shift)
+                except ValueError as exc:  # includes ParameterError (sampled command scales)
+                    cells.append(Cell(index, scen.name, source, cond, None, failure, str(exc)))
+                    continue
+                alpha = next(iter(plan.setups.values())).meta.get("alpha_trim_deg", math.nan)
+                cells.append(Cell(index, scen.name, source, cond, plan, failure, "", float(alpha)))
+                for j, rng in enumerate(plan.chunks):
+                    chunks.append(rng)
+                    chunk_cells.append(index)
+                    chunk_local.append(j)
+    env_columns: dict[str, None] = {}
+    for cell in cells:
+        if cell.ok:
+            env = cell.plan.spec.environment
+            env_columns.update(dict.fromkeys(name for name, _ in env.quantities()))
+            if env.turbulence is not None:
+                env_columns[TURBULENCE_SEED_COLUMN] = None
     return LeaguePlan(
+        environment_columns=tuple(env_columns),
         spec=spec,
         cells=tuple(cells),
         configs=configs,

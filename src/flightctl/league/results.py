@@ -17,6 +17,9 @@ flown cell; a controller that fails a cell, or has no value in it, ranks last th
 median of its values. ``failed_cells`` lists every (cell, controller) that failed and every
 cell that could not be flown, with the reasons.
 
+With a failures axis, ``by_failure`` sums, per failure case and controller, the runs and the
+failed runs over the case's flown cells: which controllers survive which failures.
+
 ``write_results`` writes league.json and league.md; the heat map is ``league.figures``.
 """
 
@@ -133,7 +136,8 @@ def compute_results(df, plan: LeaguePlan) -> dict:
         c = cell.condition
         entry = {
             "cell": cell.index,
-            "scenario": cell.scenario,
+            "scenario": cell.label,
+            "failure_case": cell.failure_case,
             "condition": c.key,
             "condition_label": c.label,
             "speed_fps": c.speed_fps,
@@ -145,7 +149,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
             entry.update(flown=False, reason=cell.reason)
             cells.append(entry)
             failed_cells.append(
-                {"scenario": cell.scenario, "condition": c.key, "controller": "all",
+                {"scenario": cell.label, "condition": c.key, "controller": "all",
                  "failure_rate": None, "reasons": [f"not flown: {cell.reason}"]}
             )  # fmt: skip
             continue
@@ -170,7 +174,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
                 s = per[ctrl]
                 failed_cells.append(
                     {
-                        "scenario": cell.scenario,
+                        "scenario": cell.label,
                         "condition": c.key,
                         "controller": ctrl,
                         "failure_rate": s["failure_rate"],
@@ -202,6 +206,18 @@ def compute_results(df, plan: LeaguePlan) -> dict:
             "runs": int(sum(e["controllers"][ctrl]["runs"] for e in flown)),
             "runs_failed": int(sum(e["controllers"][ctrl]["failed"] for e in flown)),
         }
+    by_failure = {}
+    for case in spec.failures:
+        mine = [e for e in flown if e["failure_case"] == case]
+        by_failure[case] = {
+            ctrl: {
+                "cells": len(mine),
+                "cells_failed": sum(e["controllers"][ctrl]["fails_cell"] for e in mine),
+                "runs": int(sum(e["controllers"][ctrl]["runs"] for e in mine)),
+                "runs_failed": int(sum(e["controllers"][ctrl]["failed"] for e in mine)),
+            }
+            for ctrl in controllers
+        }
     return {
         "league": {
             "name": spec.name,
@@ -211,6 +227,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
             "scenarios": [plan.spec.scenario_name(s) for s in spec.scenarios],
             "conditions": [c.key for c in spec.conditions()],
             "robustness": {c.label: c.to_dict() for c in spec.cases if c.label},
+            "failures": list(spec.failures),
             "fingerprint": plan.fingerprint,
             "max_failure_rate": spec.max_failure_rate,
         },
@@ -221,6 +238,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
             "percentile_method": "numpy linear interpolation",
         },
         "overall": overall,
+        "by_failure": by_failure,
         "cells": cells,
         "failed_cells": failed_cells,
     }
@@ -256,8 +274,10 @@ def league_markdown(results: dict) -> str:
     lg, rep = results["league"], results["report"]
     ctrls = lg["controllers"]
     lines = [f"# League {lg['name']}".rstrip(), ""]
+    cases = lg.get("failures", ["nominal"])
+    axis = f"{len(cases)} failure cases x " if cases != ["nominal"] else ""
     lines.append(
-        f"{len(ctrls)} controllers x {len(lg['scenarios'])} scenarios x "
+        f"{len(ctrls)} controllers x {len(lg['scenarios'])} scenarios x {axis}"
         f"{len(lg['conditions'])} flight conditions x {lg['samples']} samples (seed "
         f"{lg['seed']}); every sample is the same sampled uncertainty in every cell and for "
         "every controller."
@@ -294,6 +314,24 @@ def league_markdown(results: dict) -> str:
     if lg.get("robustness"):
         lines += ["", "Robustness cases (the end of a condition's label):", ""]
         lines += [f"- {label}: {_case_text(case)}" for label, case in lg["robustness"].items()]
+    if axis:
+        lines += [
+            "",
+            "## Failure cases: failed runs / runs (cells failed)",
+            "",
+            "| failure | " + " | ".join(ctrls) + " |",
+            "|---|" + "---|" * len(ctrls),
+        ]
+        for case in cases:
+            row = results["by_failure"][case]
+            lines.append(
+                f"| {case} | "
+                + " | ".join(
+                    f"{row[c]['runs_failed']} / {row[c]['runs']} ({row[c]['cells_failed']})"
+                    for c in ctrls
+                )
+                + " |"
+            )
     lines += [
         "",
         f"## Cells: {rep['statistic']} `{rep['metric']}`",

@@ -2,14 +2,16 @@
 
 A league flies every controller of the spec through every scenario at every point of a
 flight-condition grid, under sampled uncertainty, and ranks them per cell (scenario x
-condition). The tables of a spec::
+condition, and x failure case when the spec has a ``failures`` axis). The tables of a spec::
 
     [league]        name, samples (per cell; each flown by every controller), seed, chunk_runs,
                     controllers (registry names, or labels defined in [controller.LABEL]),
                     scenarios (library names, see ``flightctl scenarios``, or .toml files),
                     duration_s (optional: every scenario cut or stretched to it),
                     alpha_relative_to_trim (scenarios whose numeric alpha commands are
-                    re-based at each condition's trim), max_failure_rate
+                    re-based at each condition's trim), max_failure_rate, failures (the
+                    failure cases every scenario is flown with: "nominal", no failure, and
+                    names of ``failure_cases.toml`` or of [failure_cases.NAME] tables)
     [conditions]    speed_fps, altitude_ft, xcg: lists; the grid is every combination
     [plant]         as a campaign's (aero, actuators, dt_s, control_mode, speed_mode), except
                     that actuators default to true (INDI needs them)
@@ -18,6 +20,12 @@ condition). The tables of a spec::
     [sensors]       as a campaign's: delay, filter, noise and bias of the measurements every
                     controller reads (absent: exact states); the same in every cell, and a
                     sample's noise and levels the same in every cell and for every controller
+    [wind], [turbulence], [gusts.NAME], [failures.NAME]
+                    as a campaign's: the air and the failures of every cell (a scenario's own
+                    tables fly where the spec has none)
+    [failure_cases.NAME.FAILURE]
+                    a failure case of league.failures: a [failures] table of its own (the
+                    shipped cases: elevator-50, elevator-25, aileron-stuck, rudder-lost)
     [controller.LABEL]  type (a registered controller; default LABEL), options (structural),
                     gains_file (a ``flightctl tune`` gains.toml, relative to the spec), gains
                     (numbers; over the file's): one entry of ``league.controllers``
@@ -26,9 +34,12 @@ condition). The tables of a spec::
                     force-model error, ghat2 error, actuator time constant or sensor delay;
                     every scenario is flown at every condition in every case
 
-The [plant], [uncertainty], [gains] and [sensors] tables are validated by the campaign spec's
-own code (``flightctl.campaigns.spec.from_dict``), with the same keys and messages. Every key is
-declared once (``LEAGUE_KEYS``, ``CONDITION_KEYS``, ``CONTROLLER_KEYS``, ``REPORT_KEYS``) and a
+The failure cases are an axis of the grid added on the campaign spec's own [failures] table:
+a cell's campaign spec is the template with the case's failures (the shipped cases are
+``flightctl/league/failure_cases.toml``). The [plant], [uncertainty], [gains], [sensors] and
+environment tables are validated by the campaign spec's own code
+(``flightctl.campaigns.spec.from_dict``), with the same keys and messages. Every key is declared
+once (``LEAGUE_KEYS``, ``CONDITION_KEYS``, ``CONTROLLER_KEYS``, ``REPORT_KEYS``) and a
 bad value is one line in the form of ``flightctl.validation``, before anything is run or
 written::
 
@@ -47,6 +58,7 @@ import tomli_w
 
 from flightctl.campaigns import spec as campaign_spec
 from flightctl.campaigns.columns import DEFLECTION_METRICS, ERROR_METRICS, RMS_METRICS
+from flightctl.campaigns.environment_spec import parse_tables, table_value
 from flightctl.campaigns.spec import CampaignSpec, loop_config
 from flightctl.control import registry
 from flightctl.control.gain_file import read_gains
@@ -55,6 +67,7 @@ from flightctl.league.cases import NOMINAL, Case, parse_cases
 from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators
 from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.environment import TABLE_KEYS, EnvironmentSpec, TableSpec
 from flightctl.sim.scenario import MAX_SPEED_FPS, Scenario, library_scenarios, load_scenario
 from flightctl.sim.scenario import scenario as load_named_scenario
 from flightctl.validation import (
@@ -71,6 +84,8 @@ from flightctl.validation import (
 )
 
 DEFAULT_CHUNK_RUNS = 25
+NO_FAILURE = "nominal"
+"""the failure case without a failure"""
 MAX_ALTITUDE_FT = 100_000.0
 """highest condition altitude [ft] (the US-1976 model ends at 104,987 ft)"""
 STATISTICS = ("median", "mean", "p95")
@@ -104,6 +119,7 @@ LEAGUE_KEYS = {
     "duration_s": Key(_POSITIVE, None),
     "alpha_relative_to_trim": Key(ListOf(_NAMES, min_len=0), []),
     "max_failure_rate": Key(Interval(float, 0.0, 1.0, closed="left"), 0.0),
+    "failures": Key(ListOf(_NAMES), [NO_FAILURE]),
 }
 """[league]: who flies what, how many samples per cell, and when a controller fails a cell"""
 
@@ -138,6 +154,8 @@ TOP_KEYS = {
     "uncertainty": Key(Table(), {}),
     "gains": Key(Table(), {}),
     "sensors": Key(Table(), None),
+    **TABLE_KEYS,
+    "failure_cases": Key(Table("a table of named failure cases ([failure_cases.NAME])"), {}),
     "controller": Key(Table(), {}),
     "report": Key(Table(), {}),
     "robustness": Key(Table(), {}),
@@ -224,6 +242,10 @@ class LeagueSpec:
     cases: tuple[Case, ...] = (NOMINAL,)
     """the robustness axis ([robustness.LABEL] tables, in file order; one nominal case
     without)"""
+    failures: tuple[str, ...] = (NO_FAILURE,)
+    """the failure cases of the grid (``NO_FAILURE``: none)"""
+    failure_cases: tuple[tuple[str, tuple[TableSpec, ...]], ...] = ()
+    """name -> the [failures] tables of every case of ``failures`` but the nominal one"""
 
     @property
     def controllers(self) -> tuple[str, ...]:
@@ -252,11 +274,22 @@ class LeagueSpec:
         """The name a scenario entry is reported under (its ``name``)."""
         return self.scenario(source).name
 
-    def configs(self, case: Case = NOMINAL) -> dict[str, ClosedLoopConfig]:
-        """label -> closed loop (plant options of [plant], the entry's options and gains; the
-        sensors' delay of ``case``)."""
-        template = case.template(self.template)
+    def case_template(self, failure: str) -> CampaignSpec:
+        """The campaign spec of the cells of failure case ``failure``: the template with the
+        case's failures (the nominal case: the template's own)."""
+        if failure == NO_FAILURE:
+            return self.template
+        env = replace(self.template.environment, failures=dict(self.failure_cases)[failure])
+        return replace(self.template, environment=env)
+
+    def configs(
+        self, case: Case = NOMINAL, template: CampaignSpec | None = None
+    ) -> dict[str, ClosedLoopConfig]:
+        """label -> closed loop (plant options of [plant], the entry's options and gains) of
+        ``template`` (default: the league's; a failure case's: ``case_template``) with the
+        sensors' delay of robustness case ``case``."""
         out = {}
+        template = case.template(self.template if template is None else template)
         for e in self.entries:
             cfg = loop_config(template, registry.make(e.type, **dict(e.options)))
             out[e.label] = cfg.with_gains(e.all_gains()) if e.all_gains() else cfg
@@ -283,7 +316,13 @@ class LeagueSpec:
         }
         if self.duration_s is not None:
             league["duration_s"] = self.duration_s
+        if self.failures != (NO_FAILURE,):
+            league["failures"] = list(self.failures)
         controllers = {e.label: e.to_dict() for e in self.entries if e.to_dict()}
+        failure_cases = {
+            name: EnvironmentSpec(failures=tables).to_dict(table_value)["failures"]
+            for name, tables in self.failure_cases
+        }
         return {
             "league": league,
             "conditions": {
@@ -295,6 +334,8 @@ class LeagueSpec:
             "uncertainty": camp["uncertainty"],
             **({"gains": camp["gains"]} if "gains" in camp else {}),
             **({"sensors": camp["sensors"]} if "sensors" in camp else {}),
+            **{t: camp[t] for t in TABLE_KEYS if t in camp},
+            **({"failure_cases": failure_cases} if failure_cases else {}),
             **({"controller": controllers} if controllers else {}),
             "report": {"metric": self.report_metric, "statistic": self.report_statistic},
             **(
@@ -431,8 +472,20 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
         "uncertainty": top["uncertainty"],
         "gains": top["gains"],
         **({"sensors": top["sensors"]} if top["sensors"] is not None else {}),
+        **{t: top[t] for t in TABLE_KEYS if top[t] is not None},
     }
     template = campaign_spec.from_dict(camp_doc, base_dir)
+    failures, failure_cases = _failure_cases(lg["failures"], top["failure_cases"], top["failures"])
+    for name, tables in failure_cases:
+        # each case is checked as the campaign spec's own [failures] table would be
+        case_doc = {
+            **camp_doc,
+            "failures": EnvironmentSpec(failures=tables).to_dict(table_value)["failures"],
+        }
+        try:
+            campaign_spec.from_dict(case_doc, base_dir)
+        except ValueError as exc:
+            raise ValueError(f"failure case {name}: {exc}") from None
     needs = [e.label for e in entries if registry.controller_class(e.type)().requires_actuators]
     if needs and not template.actuators:
         fail("plant.actuators", f"true: {needs[0]} reads the surfaces' positions", "false")
@@ -456,7 +509,51 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
         report_metric=rep["metric"],
         report_statistic=rep["statistic"],
         cases=cases,
+        failures=failures,
+        failure_cases=failure_cases,
     )
+
+
+def library_failure_cases() -> dict[str, dict]:
+    """The shipped failure cases: name -> its [failures] table (``failure_cases.toml``)."""
+    text = resources.files("flightctl.league").joinpath("failure_cases.toml").read_text("utf-8")
+    return parse_toml(text, "failure_cases.toml")
+
+
+def _failure_cases(names, defined: dict, failures_table) -> tuple:
+    """(the cases of league.failures, (name, tables) of each but the nominal one)."""
+    if failures_table is not None and tuple(names) != (NO_FAILURE,):
+        fail(
+            "league.failures",
+            '["nominal"] when the spec has a [failures] table (give the failures either as '
+            "that table, for every cell, or as failure cases)",
+            show(list(names)),
+        )
+    library = library_failure_cases()
+    cases = []
+    for name in names:
+        if name == NO_FAILURE:
+            continue
+        if name in defined:
+            table, where = defined[name], f"failure_cases.{name}"
+        elif name in library:
+            table, where = library[name], f"failure case {name}"
+        else:
+            fail(
+                "league.failures",
+                f'"{NO_FAILURE}", a shipped failure case ({", ".join(library)}) or a '
+                "[failure_cases.NAME] table",
+                show(name),
+            )
+        try:
+            tables = parse_tables({"failures": table}).failures
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        cases.append((name, tables))
+    unused = [n for n in defined if n not in names]
+    if unused:
+        fail("failure_cases", "cases named in league.failures", f"[failure_cases.{unused[0]}]")
+    return tuple(names), tuple(cases)
 
 
 def from_text(text: str, source: str = "spec", base_dir: Path | None = None) -> LeagueSpec:
@@ -497,6 +594,7 @@ __all__ = [
     "LeagueSpec",
     "example_spec",
     "from_dict",
+    "library_failure_cases",
     "from_text",
     "load_spec",
 ]

@@ -45,10 +45,19 @@ class Actuators:
     def rates(self, delta, delta_cmd, tau=None):
         """d(delta)/dt for the 3 surfaces; ``tau`` may override the time constant (symbolic)."""
         tau = self.time_constant_s if tau is None else tau
-        lim = surface_limits_rad()
-        out = []
-        for i in range(3):
-            cmd = ca.fmin(ca.fmax(delta_cmd[i], -lim[i]), lim[i])
-            rate = (cmd - delta[i]) / tau
-            out.append(ca.fmin(ca.fmax(rate, -self.rate_limits_rps[i]), self.rate_limits_rps[i]))
-        return ca.vertcat(*out)
+        return ca.vertcat(
+            *[
+                self.surface_rate(i, delta[i], delta_cmd[i], tau, self.rate_limits_rps[i])
+                for i in range(3)
+            ]
+        )
+
+    @staticmethod
+    def surface_rate(i: int, delta, delta_cmd, tau, rate_limit):
+        """d(delta)/dt of surface ``i`` (0 elevator, 1 aileron, 2 rudder) with time constant
+        ``tau`` [s] and rate limit ``rate_limit`` [rad/s] (either may be symbolic: a slowed
+        actuator)."""
+        lim = surface_limits_rad()[i]
+        cmd = ca.fmin(ca.fmax(delta_cmd, -lim), lim)
+        rate = (cmd - delta) / tau
+        return ca.fmin(ca.fmax(rate, -rate_limit), rate_limit)

@@ -25,6 +25,15 @@ exactly. Against true geodesic distances the east coordinate is off by a relativ
 goes 5 km north (under 3 m over 5 km east); north distances are exact to second order, and the
 altitude ignores the earth's curvature (d^2 / 2R: 2 m at 5 km), as the simulation does.
 
+Wind. A run in moving air (``Trajectory.air_velocity_ned``: wind, turbulence or gusts) writes,
+for each aircraft, ``AOA``, ``AOS`` and ``TAS`` relative to the whole air mass (what the vanes
+and the pitot read), the air's velocity at the aircraft as ``WindSpeed`` [m/s, horizontal],
+``WindDirection`` [deg, where it blows from] and ``WindVertical`` [m/s, up] (properties Tacview
+keeps and shows in its raw telemetry), and a second object, the aircraft's **still-air track**
+(``Misc+Minor``, grey, CallSign "<label> still air"): where the aircraft would be had the air not
+moved, its position less the air's displacement integrated along the run (trapezoids). The two
+tracks part at the wind's speed: the replay shows the drift.
+
 A diverged run ends at its last good sample; the file then says why (an event) and removes the
 aircraft. Frames are decimated to one every ``frame_s`` (default 0.05 s, 20 Hz) and the last
 sample is always kept. The text is UTF-8 with a byte-order mark, as Tacview suggests.
@@ -130,6 +139,13 @@ def frame_indices(time_s: np.ndarray, frame_s: float) -> np.ndarray:
     return np.unique(np.append(idx, t.size - 1))
 
 
+def _displacement(time_s: np.ndarray, velocity_ned: np.ndarray) -> np.ndarray:
+    """The air's displacement from t = 0 (north, east, up) [ft], trapezoids of its velocity."""
+    v = np.asarray(velocity_ned, dtype=float) * np.array([1.0, 1.0, -1.0])
+    steps = np.diff(np.asarray(time_s, dtype=float))[:, None] * (v[1:] + v[:-1]) / 2
+    return np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+
+
 def _check_time(text: str) -> str:
     for fmt in ("%Y-%m-%dT%H:%M:%SZ", "%Y-%m-%dT%H:%M:%S.%fZ"):
         try:
@@ -183,6 +199,7 @@ def acmi_text(
     _check_time(reference_time)
     limits = surface_limits_rad()
     frames: dict[float, list[str]] = {}
+    ghosts = 0
     for i, (traj, label) in enumerate(pairs):
         oid = f"{i + 1:x}"
         st = traj.states
@@ -199,6 +216,18 @@ def acmi_text(
         alt = st[idx, X.ALT] * M_PER_FT
         roll, pitch = st[idx, X.PHI] * DEG, st[idx, X.THETA] * DEG
         yaw = np.mod(st[idx, X.PSI] * DEG, 360.0)
+        air = traj.air_data if traj.air_data is not None else st[:, [X.VT, X.ALPHA, X.BETA]]
+        moving = traj.air_velocity_ned
+        if moving is not None:
+            ghosts += 1
+            gid = f"{len(pairs) + ghosts:x}"
+            drift = _displacement(traj.time_s, moving)[idx]
+            glat, glon = local_to_geodetic(
+                (st[idx, X.NORTH] - drift[:, 0]) * M_PER_FT,
+                (st[idx, X.EAST] - drift[:, 1]) * M_PER_FT,
+                reference,
+            )
+            galt = (st[idx, X.ALT] + drift[:, 2]) * M_PER_FT
         for j, k in enumerate(idx):
             t = float(traj.time_s[k])
             de, da, dr = (traj.surfaces[k, s] / limits[s] for s in range(3))
@@ -214,9 +243,9 @@ def acmi_text(
                         _num(yaw[j], 4),
                     )
                 ),
-                f"AOA={_num(st[k, X.ALPHA] * DEG, 4)}",
-                f"AOS={_num(st[k, X.BETA] * DEG, 4)}",
-                f"TAS={_num(st[k, X.VT] * M_PER_FT, 3)}",
+                f"AOA={_num(air[k, 1] * DEG, 4)}",
+                f"AOS={_num(air[k, 2] * DEG, 4)}",
+                f"TAS={_num(air[k, 0] * M_PER_FT, 3)}",
                 f"Throttle={_num(traj.throttle[k], 5)}",
                 f"Elevator={_num(de, 5)}",
                 f"AileronLeft={_num(-da, 5)}",
@@ -230,11 +259,37 @@ def acmi_text(
                     f"CallSign={_escape(label)}",
                     f"Color={COLORS[i % len(COLORS)]}",
                 ]
+            if moving is not None:
+                wn, we, wd = moving[k] * M_PER_FT
+                props += [
+                    f"WindSpeed={_num(math.hypot(wn, we), 3)}",
+                    f"WindDirection={_num(math.degrees(math.atan2(-we, -wn)) % 360.0, 2)}",
+                    f"WindVertical={_num(-wd, 3)}",
+                ]
             lines = frames.setdefault(t, [])
             lines.append(f"{oid}," + ",".join(props))
+            if moving is not None:
+                pos = "|".join(
+                    (
+                        _num(glon[j] - reference.longitude_deg, 9),
+                        _num(glat[j] - reference.latitude_deg, 9),
+                        _num(galt[j], 3),
+                    )
+                )
+                ghost = [f"T={pos}"]
+                if j == 0:
+                    ghost += [
+                        "Name=still-air track",
+                        "Type=Misc+Minor",
+                        f"CallSign={_escape(label)} still air",
+                        "Color=Grey",
+                    ]
+                lines.append(f"{gid}," + ",".join(ghost))
             if traj.diverged and k == idx[-1]:
                 lines.append(f"0,Event=Message|{oid}|{_escape(label)}: {_escape(traj.reason)}")
                 lines.append(f"-{oid}")
+                if moving is not None:
+                    lines.append(f"-{gid}")
     out = [
         f"FileType={FILE_TYPE}",
         f"FileVersion={FILE_VERSION}",

@@ -5,14 +5,25 @@ Closed-loop state, in order (see ``Layout``):
     | actuator positions (3, with actuators) | filter state (9: per channel
     [x1d, x1d_dot, x1d_ddot], channels alpha, beta, phi) | controller state (its
     ``state_size()``) | autothrottle integral (1) | last surface command (3) | held throttle (1)
-    | control phase (1)
+    | control phase (1) | sensor memory (with sensors) | failures' latched values (with
+    failures that hold a value)
 
 Per-run numbers are inputs, never baked-in constants, so one compilation serves a whole campaign:
-the commands r_k (3 per step) and the run parameters (``RunParams``: airspeed reference, trim
-throttle, the 13 modeling-error factors and the force model's 4, plant mass/inertia/c.g.,
-actuator lag and effectiveness, and every gain of the loop: the controller's, the command
-filter's omega and zeta, the autothrottle's). Only structure is compile-time: the controller's
-type and options, the actuators on or off, the control mode, the step.
+the per-step inputs (``step_input_rows``: the commands r_k, then, when the loop has them, the
+sensors' standard normals, the gusts and the clock of the failures) and the run parameters
+(``RunParams``: airspeed reference, trim throttle, the 13 modeling-error factors and the force
+model's 4, plant mass/inertia/c.g., actuator lag and effectiveness, the sensors' levels, the
+wind, the failures' numbers, and every gain of the loop: the controller's, the command filter's
+omega and zeta, the autothrottle's). Only structure is compile-time: the controller's type and
+options, the actuators on or off, the control mode, the step, the sensors' delay and filter, the
+wind's shear profile, whether gusts blow (turbulence or discrete gusts: ``gusting``) and which
+failures of which kind can happen.
+
+The air mass: the plant's vt, alpha, beta are relative to the mean wind (``flightctl.model.
+dynamics``); the gusts of a step (held over it) act on the aerodynamics, and the controller's
+air-data channels (vt, alpha, beta) read the local flow, gusts included, as vanes and pitot
+tubes do, while its rate gyros read the body rates. A loop with wind or gusts has six more
+outputs (``AIR_OUTPUTS``: the air mass's velocity at the aircraft and the air data).
 
 Control is either continuous (the controller inside every RK4 stage, its state integrated with
 the plant) or sampled-data (controller evaluated at the start of each control period and held,
@@ -43,8 +54,13 @@ from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.aero.base import AeroModel
 from flightctl.model.aero.morelli import MorelliAero
 from flightctl.model.atmosphere import US1976
-from flightctl.model.dynamics import F16
+from flightctl.model.dynamics import F16, AirMotion, air_relative, body_to_ned, state_derivative
+from flightctl.model.gust import Gust
 from flightctl.model.state import NX, X
+from flightctl.model.turbulence import Turbulence
+from flightctl.model.wind import N_WIND_PARAMS, Wind, wind_ned
+from flightctl.sim import faults
+from flightctl.sim.faults import Failures, FailureState
 from flightctl.sim.modes import ControlMode, SpeedMode
 from flightctl.sim.plants import (
     PlantKind,
@@ -124,6 +140,15 @@ class ClosedLoopConfig:
     added to the controller's surface command before the position clip: the action of a
     residual reinforcement-learning policy (``flightctl.envs``); zeros fly the controller
     alone, number for number"""
+    wind: Wind | None = None
+    """the air mass's mean motion (its shear profile is structure, its numbers run inputs);
+    None: still air"""
+    turbulence: Turbulence | None = None
+    """Dryden turbulence (drawn per run from its seed: per-step inputs); None: none"""
+    gusts: tuple[Gust, ...] = ()
+    """discrete 1-cosine gusts (per-step inputs, added to the turbulence)"""
+    failures: Failures | None = None
+    """failures at a time (which and of what kind is structure, the numbers run inputs)"""
 
     def __post_init__(self) -> None:
         if isinstance(self.controller, str):
@@ -178,6 +203,38 @@ class ClosedLoopConfig:
                 "sensors need sampled-data control (a measurement exists at the sample "
                 "instants only): use control_mode 'sampled'"
             )
+        object.__setattr__(self, "gusts", tuple(self.gusts))
+        if any(not isinstance(g, Gust) for g in self.gusts):
+            raise ValueError("gusts must be flightctl.model.gust.Gust records")
+        if self.failures is not None and not self.failures:
+            object.__setattr__(self, "failures", None)
+        moving = [
+            name
+            for name, on in (
+                ("wind", self.wind is not None),
+                ("turbulence", self.turbulence is not None),
+                ("gusts", bool(self.gusts)),
+                ("failures", self.failures is not None),
+            )
+            if on
+        ]
+        if moving and self.plant is not PlantKind.FLAT:
+            raise ValueError(
+                f"{moving[0]} flies the flat-Earth plant only (plant flat), not plant "
+                f"{self.plant.value}: the round-Earth plants fly in still air without failures"
+            )
+        if self.failures is not None:
+            if self.control_mode is ControlMode.CONTINUOUS:
+                raise ValueError(
+                    "failures need sampled-data control (a failure's latched values exist at "
+                    "the sample instants only): use control_mode 'sampled'"
+                )
+            slow = self.failures.needs_actuators()
+            if slow and self.actuators is None:
+                raise ValueError(
+                    f"failure {slow[0]!r} slows an actuator: turn actuators on "
+                    "(--actuators, plant.actuators = true)"
+                )
 
     @property
     def control_period_s(self) -> float:
@@ -238,18 +295,36 @@ class ClosedLoopConfig:
             command_filter=CommandFilter(),
             autothrottle=Autothrottle(),
             sensor_levels=SensorLevels(),
+            wind=None if self.wind is None else self.wind.structure(),
+            turbulence=Turbulence() if self.gusting else None,
+            gusts=(),
+            failures=None if self.failures is None else self.failures.structure(),
         )
 
+    @property
+    def gusting(self) -> bool:
+        """gust inputs in every step (turbulence or discrete gusts)"""
+        return self.turbulence is not None or bool(self.gusts)
+
+    @property
+    def air_moving(self) -> bool:
+        """wind or gusts: the air mass moves (``AIR_OUTPUTS`` are recorded)"""
+        return self.wind is not None or self.gusting
+
     def step_input_rows(self) -> dict[str, slice]:
-        """The rows of the per-step input: ``commands`` (alpha, beta, phi [rad]),
-        ``controller_commands`` (the controller's own, its ``command_names``), ``noise`` (the
-        sensors' standard normals) and ``residual`` (surface-command residual [rad],
-        ``surface_residual``); empty slices for what the loop does not have."""
+        """The rows of the per-step input: ``commands`` (3), ``controller_commands`` (the
+        controller's own, its ``command_names``), ``noise`` (the sensors' standard normals),
+        ``gusts`` (u, v, w [ft/s] in body axes, p, q, r [rad/s], held over the step),
+        ``clock`` (the step's start time [s], read by the failures only) and ``residual``
+        (surface-command residual [rad], ``surface_residual``, last); a loop without them has
+        an empty slice there."""
         return _slices(
             (
                 ("commands", N_CHANNELS),
                 ("controller_commands", self.n_commands),
                 ("noise", N_MEASURED if self.sensors is not None else 0),
+                ("gusts", N_GUST_ROWS if self.gusting else 0),
+                ("clock", 1 if self.failures is not None else 0),
                 ("residual", N_SURFACES if self.surface_residual else 0),
             )
         )
@@ -276,7 +351,9 @@ class ClosedLoopConfig:
 
     def output_names(self) -> tuple[str, ...]:
         """Per-step outputs of the compiled step, in order."""
-        return (*LOOP_OUTPUTS, *self.controller.diagnostic_names)
+        air = AIR_OUTPUTS if self.air_moving else ()
+        failed = SURFACE_OUTPUTS if self.failures is not None and self.actuators is None else ()
+        return (*LOOP_OUTPUTS, *self.controller.diagnostic_names, *air, *failed)
 
 
 PLANT_PARAM_NAMES = (
@@ -320,6 +397,10 @@ class RunParams:
     force_factors: tuple = (0.0,) * N_FORCE_FACTORS
     """relative errors of the controller's force model: its Cx, Cy, Cz and thrust (zero: exact,
     as in Table 1; ``flightctl.uncertainty.modeling_error.FORCE_ERRORS``)"""
+    wind: tuple = ()
+    """``Wind.vector()`` when the loop has wind, else empty"""
+    failures: tuple = ()
+    """``Failures.vector()`` when the loop has failures, else empty"""
 
     def __post_init__(self) -> None:
         for name, want in (
@@ -346,13 +427,15 @@ class RunParams:
                 self.effectiveness,
                 self.force_factors,
                 self.sensor_levels,
+                self.wind,
+                self.failures,
                 self.gains,
             ]
         ).astype(float)
 
 
-def _slices(sizes) -> dict[str, slice]:
-    out, i = {}, 0
+def _slices(sizes, start: int = 0) -> dict[str, slice]:
+    out, i = {}, start
     for name, n in sizes:
         out[name] = slice(i, i + n)
         i += n
@@ -376,15 +459,18 @@ N_FIXED_PARAMS = max(sl.stop for sl in PARAM_SLICES.values())
 
 
 def param_slices(cfg: ClosedLoopConfig) -> dict[str, slice]:
-    """``PARAM_SLICES`` plus ``"sensors"`` (with sensors) and ``"gains"``: the layout of a
-    config's params input."""
-    n = len(cfg.gain_names())
-    ns = N_SENSOR_PARAMS if cfg.sensors is not None else 0
-    return {
-        **PARAM_SLICES,
-        "sensors": slice(N_FIXED_PARAMS, N_FIXED_PARAMS + ns),
-        "gains": slice(N_FIXED_PARAMS + ns, N_FIXED_PARAMS + ns + n),
-    }
+    """``PARAM_SLICES`` plus ``"sensors"``, ``"wind"``, ``"failures"`` (empty without them)
+    and ``"gains"``: the layout of a config's params input."""
+    tail = _slices(
+        (
+            ("sensors", N_SENSOR_PARAMS if cfg.sensors is not None else 0),
+            ("wind", N_WIND_PARAMS if cfg.wind is not None else 0),
+            ("failures", cfg.failures.size if cfg.failures is not None else 0),
+            ("gains", len(cfg.gain_names())),
+        ),
+        start=N_FIXED_PARAMS,
+    )
+    return {**PARAM_SLICES, **tail}
 
 
 def n_run_params(cfg: ClosedLoopConfig) -> int:
@@ -414,6 +500,8 @@ class Layout:
     """steps since the last control sample (sampled-data control)"""
     sensors: slice
     """the sensors' delay register and filter state"""
+    failures: slice
+    """the failures' latched values (``Failures.latches``)"""
     size: int
 
     @staticmethod
@@ -429,9 +517,14 @@ class Layout:
                 ("throttle_held", 1),
                 ("phase", 1),
                 ("sensors", cfg.sensors.n_states if cfg.sensors is not None else 0),
+                ("failures", len(_latches(cfg))),
             )
         )
-        return Layout(size=sl["sensors"].stop, **sl)
+        return Layout(size=sl["failures"].stop, **sl)
+
+
+def _latches(cfg: ClosedLoopConfig) -> tuple[str, ...]:
+    return () if cfg.failures is None else cfg.failures.latches(cfg.actuators is not None)
 
 
 LOOP_OUTPUTS = (
@@ -446,6 +539,22 @@ LOOP_OUTPUTS = (
     "phi_dot",
 )
 """per-step outputs every loop has (the controller's diagnostics follow)"""
+AIR_OUTPUTS = (
+    "wind_north_fps",
+    "wind_east_fps",
+    "wind_down_fps",
+    "vt_air_fps",
+    "alpha_air",
+    "beta_air",
+)
+"""outputs of a loop with wind or gusts, after the diagnostics: the air mass's velocity at the
+aircraft, mean wind and gusts (north, east, down) [ft/s], and the airspeed [ft/s], alpha and
+beta [rad] relative to it"""
+SURFACE_OUTPUTS = ("elevator_position", "aileron_position", "rudder_position")
+"""outputs of a loop with failures and without actuators, last: the surfaces' positions the
+plant sees at the start of the step [rad] (a stuck or floating surface's, not the command)"""
+N_GUST_ROWS = 6
+"""gust inputs per step: u, v, w [ft/s] (body axes) and p, q, r [rad/s]"""
 
 
 def _hadamard_ratio(m):
@@ -482,6 +591,8 @@ class _Model:
         self.thrust_scale = 1 + forces[3]
         self.tau = params[sl["actuator_tau"]]
         self.eff = params[sl["effectiveness"]]
+        self.wind = params[sl["wind"]]
+        self.failures = params[sl["failures"]]
         gains = params[sl["gains"]]
         n_ctrl = len(cfg.controller.gains.names())
         self.ctrl_gains = type(cfg.controller.gains).symbolic(gains[:n_ctrl])
@@ -580,17 +691,65 @@ def _checked(ctrl: Controller, out: ControlOutput) -> ControlOutput:
     return replace(out, state_rate=ca.reshape(rate, rate.numel(), 1), diagnostics=diags)
 
 
-def _plant_rates(m: _Model, x, act, u_cmd, throttle):
-    """d/dt of the plant and actuator states for a surface command held constant."""
+def _air_motion(m: _Model, x, gust) -> AirMotion | None:
+    """The air mass's motion at state ``x`` with the step's gusts (None: still air)."""
     cfg = m.cfg
+    if not cfg.air_moving:
+        return None
+    wind = shear = None
+    if cfg.wind is not None:
+        wind, shear = wind_ned(cfg.wind.shear, m.wind, x[X.ALT])
+        if cfg.wind.shear.value == "none":
+            shear = None
+    return AirMotion(
+        wind_ned=wind,
+        wind_ned_per_ft=shear,
+        gust_body=None if gust is None else gust[:3],
+        gust_rates=None if gust is None else gust[3:],
+    )
+
+
+def _sensed(m: _Model, x, gust):
+    """The state as the controller's sensors see it: with gusts, the air-data channels read the
+    local flow (vanes and pitot), the others the state."""
+    if gust is None:
+        return x
+    vt, alpha, beta, *_ = air_relative(x, _air_motion(m, x, gust))
+    seen = ca.SX(x)
+    seen[X.VT], seen[X.ALPHA], seen[X.BETA] = vt, alpha, beta
+    return seen
+
+
+def _surfaces(m: _Model, x, act, u_cmd, air, fs: FailureState | None):
+    """(the surfaces' positions the plant sees, the actuators' rates) for a held command, with
+    the failures of ``fs``."""
+    cfg = m.cfg
+    if fs is not None:
+        _, air_alpha, air_beta, *_ = air_relative(x, air)
     if cfg.actuators is not None:
-        surf = act
         act_dot = cfg.actuators.rates(act, u_cmd, m.tau)
-    else:
-        surf = u_cmd
-        act_dot = ca.SX(0, 1)
+        if fs is None:
+            return act, act_dot
+        return faults.failed_actuators(
+            fs, act, act_dot, u_cmd, m.tau, cfg.actuators, air_alpha, air_beta
+        )
+    if fs is None:
+        return u_cmd, ca.SX(0, 1)
+    return faults.failed_surfaces(fs, u_cmd, air_alpha, air_beta), ca.SX(0, 1)
+
+
+def _plant_rates(m: _Model, x, act, u_cmd, throttle, gust=None, fs: FailureState | None = None):
+    """d/dt of the plant and actuator states for a surface command held constant, in the
+    step's gusts and with the failures of ``fs``."""
+    cfg = m.cfg
+    air = _air_motion(m, x, gust)
+    surf, act_dot = _surfaces(m, x, act, u_cmd, air, fs)
     u_plant = ca.vertcat(throttle, m.eff[0] * surf[0], m.eff[1] * surf[1], m.eff[2] * surf[2])
-    xdot = m.plant.derivative(x, u_plant)
+    loss = faults.surface_loss(fs) if fs is not None else None
+    if air is None and loss is None:
+        xdot = m.plant.derivative(x, u_plant)
+    else:  # the flat Earth only (ClosedLoopConfig refuses the others)
+        xdot = state_derivative(x, u_plant, m.truth, air, loss)
     if cfg.speed_mode is SpeedMode.FROZEN_V:
         xdot[X.VT] = 0.0
     return xdot, act_dot
@@ -634,12 +793,22 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     rows = cfg.step_input_rows()
     r = r_in[rows["commands"]]
     residual = r_in[rows["residual"]] if cfg.surface_residual else None
+    gust = r_in[rows["gusts"]] if cfg.gusting else None
     n_p = n_run_params(cfg)
     params_ext = ca.SX.sym("params", n_p + N_FILTER_COEFFS)
     params = params_ext[:n_p]
     coeffs = params_ext[n_p:]
     m = _Model(cfg, params)
     dt = cfg.dt_s
+    fs = None
+    if cfg.failures is not None:
+        fs = FailureState(
+            cfg.failures,
+            m.failures,
+            r_in[rows["clock"]][0],
+            z[lay.failures],
+            cfg.actuators is not None,
+        )
 
     k = N_FILTER // N_CHANNELS
     phi_h, gam_h = ca.reshape(coeffs[: k * k], k, k), coeffs[k * k : k * k + k]
@@ -669,7 +838,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
 
     no_filter_rate = ca.SX.zeros(N_FILTER)
     no_hold_rate = ca.SX.zeros(lay.sensors.start - lay.u_last.start)
-    no_sensor_rate = ca.SX.zeros(lay.sensors.stop - lay.sensors.start)
+    no_sensor_rate = ca.SX.zeros(lay.failures.stop - lay.sensors.start)
 
     cmd_in = r_in[rows["controller_commands"]]
     noise_in = r_in[rows["noise"]]
@@ -684,7 +853,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         if held is None:
             u, thr, out, int_dot, diag = _control(
                 m,
-                seen(x, zz),
+                _sensed(m, seen(x, zz), gust),
                 ref_of(filt[stage]),
                 zz[lay.controller],
                 zz[lay.integral],
@@ -696,7 +865,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
             )
         else:
             u, thr, out, int_dot, diag = held
-        xdot, act_dot = _plant_rates(m, x, act, u, thr)
+        xdot, act_dot = _plant_rates(m, x, act, u, thr, gust, fs)
         parts = [
             xdot,
             act_dot,
@@ -710,7 +879,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
 
     if cfg.control_mode is ControlMode.CONTINUOUS:
         z = discrete(
-            seen(z[lay.plant], z),
+            _sensed(m, seen(z[lay.plant], z), gust),
             z[lay.actuators] if cfg.actuators is not None else u_last,
             m.plant.navigation(z[lay.plant]),
         )
@@ -731,7 +900,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
             sample = ca.SX(1.0 if sample else 0.0)
         cstate = z[lay.controller]
         surfaces = z[lay.actuators] if cfg.actuators is not None else u_last
-        x_seen = seen(z[lay.plant], z)
+        x_seen = _sensed(m, seen(z[lay.plant], z), gust)
         if cfg.sensors is not None:
             y, memory_next = measure(
                 cfg.sensors,
@@ -741,6 +910,9 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
                 noise_in,
                 z[lay.sensors],
             )
+            x_seen, surfaces = y[:NX], y[NX:]
+        if fs is not None and cfg.failures.sensors:
+            y = faults.faulty_measurement(fs, ca.vertcat(x_seen, surfaces))
             x_seen, surfaces = y[:NX], y[NX:]
         z = discrete(x_seen, surfaces, m.plant.navigation(z[lay.plant]))
         cstate = z[lay.controller]
@@ -776,6 +948,11 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         z_next[lay.phase] = ca.if_else(phase + 1 >= n_hold, 0.0, phase + 1)
         if cfg.sensors is not None:
             z_next[lay.sensors] = memory_next
+        if fs is not None:
+            if cfg.actuators is not None:
+                z_next[lay.actuators] = faults.stuck_given_reset(fs, z_next[lay.actuators])
+            if lay.failures.stop > lay.failures.start:
+                z_next[lay.failures] = fs.memory_vector()
     u, thr, diag, xdot = info
     x1_rates = m.plant.measured_rates(z[lay.plant], z[lay.throttle_held], xdot)
     z_next[lay.filter] = ca.vec(filt[2])
@@ -785,6 +962,13 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     outputs = ca.vertcat(
         u, thr, diag[:2], x1_rates[X.ALPHA], x1_rates[X.BETA], x1_rates[X.PHI], diag[2:]
     )
+    if cfg.air_moving:
+        outputs = ca.vertcat(outputs, _air_outputs(m, z[lay.plant], gust))
+    if cfg.failures is not None and cfg.actuators is None:
+        # where the plant's surfaces are at the start of the step (stuck or floating)
+        x0 = z[lay.plant]
+        surf, _ = _surfaces(m, x0, z[lay.actuators], u, _air_motion(m, x0, gust), fs)
+        outputs = ca.vertcat(outputs, surf)
     # Common-subexpression elimination across the controller, the plant and the RK4 stages
     # (the affine split and the plant share the aero polynomials).
     both = ca.cse(ca.vertcat(z_next, outputs))
@@ -796,6 +980,16 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         ["z", "r", "params"],
         ["z_next", "outputs"],
     )
+
+
+def _air_outputs(m: _Model, x, gust):
+    """``AIR_OUTPUTS`` at the start of the step."""
+    air = _air_motion(m, x, gust)
+    moving = ca.SX.zeros(3) if air.wind_ned is None else air.wind_ned
+    if air.gust_body is not None:
+        moving = moving + body_to_ned(x[X.PHI], x[X.THETA], x[X.PSI]) @ air.gust_body
+    vt, alpha, beta, *_ = air_relative(x, air)
+    return ca.vertcat(moving, vt, alpha, beta)
 
 
 def run_step(cfg: ClosedLoopConfig) -> ca.Function:
@@ -843,6 +1037,10 @@ def initial_state(
     z[lay.throttle_held] = throttle0
     if cfg.sensors is not None:
         z[lay.sensors] = initial_memory(cfg.sensors, np.concatenate([x0, u0_surfaces]))
+    if cfg.failures is not None:
+        z[lay.failures] = faults.initial_latches(
+            cfg.failures, cfg.actuators is not None, x0, u0_surfaces
+        )
     return z
 
 

@@ -52,6 +52,11 @@ AeroBench GCAS scenario, a falsification counterexample); without commands the c
 
 With an initial state the trim at (speed_fps, altitude_ft) still gives the initial surfaces,
 the trim throttle and the autothrottle's reference; the plant starts from the given state.
+
+A scenario may also carry the air it is flown in and its failures: the ``[wind]``,
+``[turbulence]``, ``[gusts.NAME]`` and ``[failures.NAME]`` tables of
+``flightctl.sim.environment``, with numbers (a campaign or league spec may sample them; its
+tables replace the scenario's).
 """
 
 from __future__ import annotations
@@ -68,12 +73,14 @@ from flightctl.control.registry import names as controller_names
 from flightctl.io import parse_toml, read_toml
 from flightctl.model.aero import AERO_MODELS
 from flightctl.model.atmosphere import ATMOSPHERES
+from flightctl.sim.environment import TABLE_KEYS, EnvironmentSpec, parse_environment
 from flightctl.sim.modes import ControlMode, SpeedMode
 from flightctl.validation import (
     Boolean,
     Interval,
     Key,
     Options,
+    ParameterError,
     Table,
     check_table,
     fail,
@@ -253,6 +260,8 @@ class Scenario:
     """the closed loop the scenario is flown with (None: the caller's)"""
     requirement: Requirement | None = None
     """what the run must satisfy (a falsification's counterexample records it; None: none)"""
+    environment: EnvironmentSpec = EnvironmentSpec()
+    """its [wind], [turbulence], [gusts.NAME] and [failures.NAME] tables (numbers only)"""
 
     def __post_init__(self) -> None:
         if not (self.speed_fps > 0 and math.isfinite(self.speed_fps)):
@@ -331,9 +340,17 @@ def _loop(table, where: str) -> LoopSpec:
 
 def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
     """Validate a parsed TOML document (``{"scenario": {...}}``) into a ``Scenario``."""
-    if set(data) != {"scenario"}:
-        extra = names_text(sorted(set(data) - {"scenario"})) or "(none)"
-        raise ValueError(f"{source}: expected one [scenario] table; found keys {extra}")
+    tables = set(data) - {"scenario"} - set(TABLE_KEYS)
+    if "scenario" not in data or tables:
+        extra = names_text(sorted(tables)) or "(none)"
+        raise ValueError(
+            f"{source}: expected one [scenario] table (and optionally "
+            f"{', '.join(f'[{t}]' for t in TABLE_KEYS)}); found keys {extra}"
+        )
+    try:
+        env = parse_environment(data)
+    except ParameterError as exc:
+        raise ValueError(f"{source}: {exc}") from None
     sc = data["scenario"]
     if not isinstance(sc, dict):
         raise ValueError(
@@ -398,7 +415,7 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
             )
         )
     try:
-        return Scenario(commands=tuple(steps), **top, **extra)
+        return Scenario(commands=tuple(steps), environment=env, **top, **extra)
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
 
@@ -423,7 +440,7 @@ def scenario_to_dict(sc: Scenario) -> dict:
          "phi_deg": c.phi_deg}
         for c in sc.commands
     ]  # fmt: skip
-    return {"scenario": out}
+    return {"scenario": out, **sc.environment.to_dict()}
 
 
 def load_scenario(path: str | Path) -> Scenario:

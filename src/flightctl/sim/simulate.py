@@ -32,9 +32,15 @@ from flightctl.model.actuators import Actuators
 from flightctl.model.aero import aero_model
 from flightctl.model.atmosphere import ATMOSPHERES
 from flightctl.model.dynamics import F16
+from flightctl.model.gust import gust_velocities
+from flightctl.model.params import f16_params
 from flightctl.model.state import NU, NX, X
+from flightctl.model.turbulence import draw_gusts, field_at
 from flightctl.sim.closed_loop import (
+    AIR_OUTPUTS,
     N_CHANNELS,
+    N_GUST_ROWS,
+    SURFACE_OUTPUTS,
     ClosedLoopConfig,
     Layout,
     RunParams,
@@ -55,6 +61,7 @@ from flightctl.sim.compile import (
     own_code,
     source_digest,
 )
+from flightctl.sim.environment import environment, with_environment
 from flightctl.sim.modes import ControlMode
 from flightctl.sim.plants import PlantKind, nominal_params, truth_of
 from flightctl.sim.rolled import loop_mx, loop_source
@@ -99,16 +106,21 @@ class RunSetup:
     """the controller's own commands (its ``command_names``) x steps; None when it has none"""
     trim_raw: np.ndarray | None = None
     """the trimmed raw state of a round-Earth plant (None on the flat Earth)"""
+    gusts: np.ndarray | None = None
+    """the gusts of each step (turbulence and discrete gusts), 6 x steps: u, v, w [ft/s] in
+    body axes, p, q, r [rad/s] (loops with gusts only)"""
+    clock: np.ndarray | None = None
+    """each step's start time [s], the failures' clock (loops with failures only)"""
 
     def step_inputs(self) -> np.ndarray:
         """The per-step input of the compiled run: the reference commands, the controller's
-        own commands, then the sensors' noise."""
-        parts = [self.commands]
-        if self.controller_commands is not None:
-            parts.append(self.controller_commands)
-        if self.noise is not None:
-            parts.append(self.noise)
-        return parts[0] if len(parts) == 1 else np.vstack(parts)
+        own commands, then the sensors' noise, the gusts and the clock (those the loop has;
+        ``ClosedLoopConfig.step_input_rows``)."""
+        parts = (self.commands, self.controller_commands, self.noise, self.gusts, self.clock)
+        rows = [a for a in parts if a is not None]
+        if len(rows) == 1:
+            return self.commands
+        return np.vstack([np.atleast_2d(a) for a in rows])
 
 
 def truth_plant(cfg: ClosedLoopConfig):
@@ -229,9 +241,15 @@ def setup_run(
     modeling_error: ModelingError | None = None,
     duration_s: float | None = None,
     noise_seed: int = 0,
+    turbulence_seed: int = 0,
 ) -> RunSetup:
-    """Trim the truth at the scenario's condition and lay out the inputs of a run (the gains
-    and sensor levels are ``cfg``'s; the sensors' noise is drawn from ``noise_seed``)."""
+    """Trim the truth at the scenario's condition and lay out the inputs of a run (the gains,
+    sensor levels, wind, gusts and failures are ``cfg``'s; the sensors' noise is drawn from
+    ``noise_seed``, the turbulence from ``turbulence_seed``).
+
+    A horizontal wind leaves the trim of the scenario's level flight as it is (relative to the
+    air mass, with or without shear: the wind does not change along a level path), so the
+    trim is the still-air one."""
     duration = scenario.duration_s if duration_s is None else float(duration_s)
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration {duration} s must be positive")
@@ -259,6 +277,7 @@ def setup_run(
             f"scenario altitude {scenario.altitude_ft} ft is outside the "
             f"{cfg.atmosphere.name} atmosphere ({lo:g} to {hi:.0f} ft)"
         )
+    _check_scenario_environment(cfg, scenario)
     res = _trim_cached(_trim_key(cfg), scenario.speed_fps, scenario.altitude_ft)
     cmds = scenario.command_history(cfg.dt_s, steps, float(res.state[X.ALPHA]))
     check_commands(cfg, cmds)
@@ -274,6 +293,8 @@ def setup_run(
         plant_params=() if cfg.plant is PlantKind.FLAT else nominal_plant_params(cfg.plant),
         actuator_tau_s=tau,
         sensor_levels=tuple(cfg.sensor_levels.vector()) if cfg.sensors is not None else (),
+        wind=tuple(cfg.wind.vector()) if cfg.wind is not None else (),
+        failures=tuple(cfg.failures.vector()) if cfg.failures is not None else (),
     )
     ctrl_cmds = None
     if cfg.n_commands:
@@ -283,6 +304,8 @@ def setup_run(
         ctrl_cmds = np.repeat(np.asarray(hold, dtype=float).reshape(-1, 1), steps, axis=1)
     return RunSetup(
         noise=draw_noise(noise_seed, steps) if cfg.sensors is not None else None,
+        gusts=gust_inputs(cfg, scenario.speed_fps, scenario.altitude_ft, steps, turbulence_seed),
+        clock=failure_clock(cfg, steps),
         z0=z0,
         commands=cmds,
         params=params,
@@ -309,6 +332,61 @@ def loop_config(loop: LoopSpec) -> ClosedLoopConfig:
         dt_s=loop.dt_s,
     )
     return cfg.with_gains(dict(loop.gains)) if loop.gains else cfg
+
+
+def _check_scenario_environment(cfg: ClosedLoopConfig, scenario: Scenario) -> None:
+    env = scenario.environment
+    missing = [
+        name
+        for name, given, has in (
+            ("wind", env.wind, cfg.wind),
+            ("turbulence", env.turbulence, cfg.turbulence),
+            ("gusts", env.gusts, cfg.gusts),
+            ("failures", env.failures, cfg.failures),
+        )
+        if given and not has
+    ]
+    if missing:
+        raise ValueError(
+            f"scenario {scenario.name} has a [{missing[0]}] table that the loop does not fly: "
+            "use simulate(), or with_scenario_environment(cfg, scenario) for the loop"
+        )
+
+
+def with_scenario_environment(cfg: ClosedLoopConfig, scenario: Scenario) -> ClosedLoopConfig:
+    """``cfg`` with the scenario's wind, turbulence, gusts and failures where it has none."""
+    if not scenario.environment:
+        return cfg
+    return with_environment(cfg, environment(scenario.environment), override=False)
+
+
+def gust_inputs(
+    cfg: ClosedLoopConfig,
+    speed_fps: float,
+    altitude_ft: float,
+    steps: int,
+    seed: int,
+    sample: int = 0,
+) -> np.ndarray | None:
+    """The gust rows of a run (None for a loop without gusts): the turbulence of
+    ``cfg.turbulence`` at the scenario's airspeed and altitude, drawn from (``seed``,
+    ``sample``) (``flightctl.model.turbulence.draw_gusts``), plus the discrete gusts flown into
+    at the scenario's airspeed."""
+    if not cfg.gusting:
+        return None
+    out = np.zeros((N_GUST_ROWS, steps))
+    if cfg.turbulence is not None and cfg.turbulence.scale > 0:
+        span = f16_params(inertia_constants="exact").b_ft
+        field = field_at(cfg.turbulence, altitude_ft, speed_fps, span)
+        out += draw_gusts(field, cfg.dt_s, steps, seed, sample)
+    if cfg.gusts:
+        out[:3] += gust_velocities(cfg.gusts, np.arange(steps) * cfg.dt_s, speed_fps)
+    return out
+
+
+def failure_clock(cfg: ClosedLoopConfig, steps: int) -> np.ndarray | None:
+    """The failures' clock row (each step's start time) or None for a loop without failures."""
+    return None if cfg.failures is None else np.arange(steps) * cfg.dt_s
 
 
 def trim_point(
@@ -540,7 +618,7 @@ def _execute(cfg: ClosedLoopConfig, setup: RunSetup, compiled: bool = True) -> t
         raise ValueError(
             f"the run takes {cfg.n_step_inputs} inputs per step for {n} steps, the setup has "
             f"{inputs.shape[0]} x {inputs.shape[1]}: were the setup and the config made with "
-            "different sensors?"
+            "different sensors, gusts or failures?"
         )
     if z0.size != run.size1_in(0):
         raise ValueError(
@@ -628,11 +706,12 @@ def _trajectory(
         meas = measured_function(cfg).map(len(raw))
         states = np.asarray(meas(raw.T, thr.reshape(1, -1)), dtype=float).T
     filt = z_all[:, lay.filter].reshape(n + 1, 3, 3, order="F")  # [k, derivative, channel]
-    surfaces = (
-        z_all[:, lay.actuators]
-        if cfg.actuators is not None
-        else np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])
-    )
+    if cfg.actuators is not None:
+        surfaces = z_all[:, lay.actuators]
+    elif cfg.failures is not None:  # where the plant's surfaces are (stuck, floating)
+        surfaces = np.column_stack([o[n] for n in SURFACE_OUTPUTS])
+    else:
+        surfaces = np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])
     cmds = np.column_stack([setup.commands, setup.commands[:, -1:]]).T
     time_s = np.arange(n + 1) * cfg.dt_s
     bad_k, reason = _first_failure(cfg, states, out, o)
@@ -658,6 +737,10 @@ def _trajectory(
         det_g1=keep(o["det_g1"]),
         g2_ratio=keep(o["g2_ratio"]),
         x1_dot=keep(np.column_stack([o["alpha_dot"], o["beta_dot"], o["phi_dot"]])),
+        air_velocity_ned=(
+            keep(np.column_stack([o[n] for n in AIR_OUTPUTS[:3]])) if cfg.air_moving else None
+        ),
+        air_data=keep(np.column_stack([o[n] for n in AIR_OUTPUTS[3:]])) if cfg.air_moving else None,
         controller=cfg.controller.name,
         raw_states=None if raw is None else keep(raw),
         plant=cfg.plant.value,
@@ -729,17 +812,22 @@ def simulate(
     compiled: bool = True,
     max_memory_gb: float | None = None,
     noise_seed: int = 0,
+    turbulence_seed: int = 0,
 ) -> Trajectory:
     """Fly ``scenario`` (default: the paper's) with ``cfg`` (its controller and gains; None:
     the scenario's own loop if it has one, else the default loop) and the controller's moment
     model in error by ``modeling_error`` (None: exact); a ``Trajectory``.
+    The scenario's own wind, turbulence, gusts and failures fly where ``cfg`` has none
+    (``with_scenario_environment``); ``noise_seed`` and ``turbulence_seed`` draw the sensors'
+    noise and the turbulence.
 
     A run whose memory estimate exceeds the available memory (or ``max_memory_gb``) is refused
     before anything is built (``check_memory``)."""
     scenario = scenario or paper_scenario()
     if cfg is None:
         cfg = loop_config(scenario.loop) if scenario.loop is not None else ClosedLoopConfig()
-    setup = setup_run(cfg, scenario, modeling_error, duration_s, noise_seed)
+    cfg = with_scenario_environment(cfg, scenario)
+    setup = setup_run(cfg, scenario, modeling_error, duration_s, noise_seed, turbulence_seed)
     check_memory(cfg, setup.steps, 1, max_memory_gb)
     samples, outs, wall = _execute(cfg, setup, compiled)
     return replace(_trajectory(cfg, setup, samples, outs), wall_time_s=wall)

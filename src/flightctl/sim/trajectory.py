@@ -61,6 +61,12 @@ class Trajectory:
     angle, ...); None on the flat Earth, where ``states`` is the raw state"""
     plant: str = "flat"
     """the plant kind flown (``flightctl.sim.plants.PlantKind``)"""
+    air_velocity_ned: np.ndarray | None = None
+    """the air mass's velocity at the aircraft, mean wind and gusts, (north, east, down)
+    [ft/s], shape (n, 3); None in still air"""
+    air_data: np.ndarray | None = None
+    """airspeed [ft/s], alpha, beta [rad] relative to the whole air mass, gusts included (the
+    states are relative to its mean motion), shape (n, 3); None in still air"""
 
     @property
     def lyapunov(self) -> np.ndarray:
@@ -102,6 +108,13 @@ class Trajectory:
         cols["throttle"] = self.throttle
         for name, values in self.diagnostics.items():
             cols[name] = values
+        if self.air_velocity_ned is not None:
+            for j, axis in enumerate(("north", "east", "down")):
+                cols[f"wind_{axis}_fps"] = self.air_velocity_ned[:, j]
+        if self.air_data is not None:
+            cols["vt_air_fps"] = self.air_data[:, 0]
+            cols["alpha_air_deg"] = self.air_data[:, 1] * DEG
+            cols["beta_air_deg"] = self.air_data[:, 2] * DEG
         return cols
 
     def to_csv(self, path=None) -> str:

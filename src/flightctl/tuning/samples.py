@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from flightctl.campaigns.batch import batch_memory, run_inputs
+from flightctl.campaigns.environment_spec import effective
 from flightctl.campaigns.plan import Plan, check_command_envelope, loop_config
 from flightctl.campaigns.sampling import draw, varying_columns
 from flightctl.campaigns.spec import CampaignSpec, from_text, load_spec
@@ -129,8 +130,9 @@ def draw_samples(
     if int(n) < 1:
         raise ValueError(f"need at least one sample, got {n}")
     seed = spec.seed if seed is None else int(seed)
-    spec = replace(spec, seed=seed)
     scen = load_scenario(spec.scenario_source)
+    # the tables flown: the spec's, and the scenario's where it has none (as a campaign's plan)
+    spec = replace(spec, seed=seed, environment=effective(spec.environment, scen.environment))
     setup = setup_run(cfg, scen, duration_s=spec.duration_s)
     check_command_envelope(spec, cfg, setup)
     name = cfg.controller.name
