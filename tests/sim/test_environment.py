@@ -361,3 +361,16 @@ def test_a_falsification_refuses_a_scenario_with_air_or_failures(tmp_path):
     spec = from_text(example_spec().replace('"aerobench-gcas"', f'"{path}"'), "spec.toml")
     with pytest.raises(ValueError, match=r"has \[wind\]: a falsification flies still air"):
         Problem(spec)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"wind": Wind(speed_fps=10.0)},
+        {"turbulence": Turbulence()},
+        {"failures": Failures((("r", SurfaceFailure("rudder", "loss", 1.0, loss_rel=1.0)),))},
+    ],
+)
+def test_the_round_earth_plants_refuse_air_and_failures(kw):
+    with pytest.raises(ValueError, match="flies the flat-Earth plant only.*not plant round-earth"):
+        ClosedLoopConfig(plant="round-earth", **kw)
