@@ -32,6 +32,7 @@ from flightctl.metrics.envelope import envelope_check, envelope_signals  # noqa:
 from flightctl.metrics.tracking import rms_surface_rate_dps  # noqa: E402
 from flightctl.model.actuators import Actuators  # noqa: E402
 from flightctl.model.state import X  # noqa: E402
+from flightctl.model.turbulence import Turbulence  # noqa: E402
 from flightctl.sim.closed_loop import ClosedLoopConfig, Layout  # noqa: E402
 from flightctl.sim.compile import call_numpy  # noqa: E402
 from flightctl.sim.scenario import paper_scenario  # noqa: E402
@@ -357,3 +358,5 @@ def test_bad_task_options_are_one_line_errors():
         EnvTask(effort_weight=-1.0)
     with pytest.raises(ValueError, match="flat-Earth"):
         EnvTask(loop=ClosedLoopConfig(plant="round-earth"))
+    with pytest.raises(ValueError, match="still air without failures"):
+        EnvTask(loop=ClosedLoopConfig(turbulence=Turbulence()))
