@@ -21,7 +21,17 @@ except PackageNotFoundError:  # running from a source tree that was never instal
     __version__ = "0+unknown"
 
 LAYERS = (
-    ("units", "io", "memory", "data", "options", "optional", "validation", "progress"),
+    (
+        "units",
+        "io",
+        "memory",
+        "data",
+        "options",
+        "optional",
+        "validation",
+        "progress",
+        "figure",
+    ),
     ("model",),
     ("analysis",),
     ("uncertainty",),

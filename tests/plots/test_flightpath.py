@@ -41,8 +41,9 @@ def test_path_ground_track_and_attitude_symbols(turn):
     import matplotlib.pyplot as plt
 
     before = plt.get_fignums()
-    ax = plot_flightpath([(turn, "turn", "-")], title="turn", marker_every_s=5.0)
+    fig = plot_flightpath([(turn, "turn", "-")], title="turn", marker_every_s=5.0)
     assert plt.get_fignums() == before  # its own canvas, not a pyplot figure
+    (ax,) = fig.axes
     lines = ax.get_lines()
     path = lines[0]
     east, north, alt = path.get_data_3d()
@@ -69,8 +70,9 @@ def test_path_ground_track_and_attitude_symbols(turn):
     assert heading == pytest.approx(math.degrees(turn.states[k, X.PSI]), abs=0.5)
     climb = math.degrees(math.atan2(seen[2], math.hypot(seen[0], seen[1])))
     assert climb == pytest.approx(math.degrees(turn.states[k, X.THETA]), abs=0.5)
-    png = figure_png(ax)
+    png = figure_png(fig)
     assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 20_000
+    assert figure_png(ax) == png == fig._repr_png_()  # axes or figure; as a notebook shows it
 
 
 def test_diverged_run_is_marked(turn):
@@ -82,7 +84,7 @@ def test_diverged_run_is_marked(turn):
         diverged=True,
         reason="test",
     )
-    ax = plot_flightpath([short, turn])
+    (ax,) = plot_flightpath([short, turn]).axes
     crosses = [c for c in ax.collections if len(c.get_offsets()) == 1]
     assert len(crosses) >= 3  # two starts and the diverged end
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["backstepping"] * 2
@@ -94,7 +96,7 @@ def test_into_axes_of_ones_own():
     fig = Figure()
     ax = fig.add_subplot(projection="3d")
     t = simulate(ClosedLoopConfig(), scenario("coordinated-turn"), duration_s=1.0)
-    assert plot_flightpath([t], ax=ax) is ax
+    assert plot_flightpath([t], ax=ax) is fig
     assert len(ax.get_lines()) == 2 + 3  # path, track, one symbol (at t = 0)
 
 

@@ -29,8 +29,11 @@ matplotlib.use("svg")
 from flightctl.plots import response
 before = matplotlib.get_backend()
 sys.modules.pop("matplotlib.pyplot", None)
-png = response.figure_png(response.plot_response([(RUN, "run", "-")], title="t"))
+fig = response.plot_response([(RUN, "run", "-")], title="t")
+png = response.figure_png(fig)
 assert png.startswith(PNG), png[:8]
+assert fig._repr_png_() == png and fig.png() == png  # what a notebook displays
+assert len(fig.axes) == 6
 assert matplotlib.get_backend() == before == "svg", matplotlib.get_backend()
 assert "matplotlib.pyplot" not in sys.modules
 print("ok")
@@ -62,7 +65,19 @@ def test_draws_into_axes_given_by_the_caller():
     fig = Figure()
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, 2)
-    assert plot_response([(_run(), "run", "-")], axes=axes) is axes
+    assert plot_response([(_run(), "run", "-")], axes=axes) is fig
     assert all(len(ax.lines) >= 1 for ax in axes.ravel())
     assert len(axes[0, 0].lines) == 2  # the run and the filtered command
     assert figure_png(axes).startswith(PNG_MAGIC)
+
+
+def test_returns_a_figure_whose_panels_are_the_papers():
+    from flightctl.figure import Figure
+    from flightctl.plots.response import PANELS, plot_response
+
+    run = _run()
+    fig = plot_response([(run, "run", "-")])
+    assert isinstance(fig, Figure)
+    assert [ax.get_ylabel() for ax in fig.axes] == [PANELS[i][3] for i in (0, 3, 1, 4, 2, 5)]
+    np.testing.assert_allclose(fig.axes[0].lines[0].get_ydata(), np.degrees(run.x1[:, 0]))
+    np.testing.assert_allclose(fig.axes[1].lines[0].get_ydata(), np.degrees(run.surfaces[:, 0]))

@@ -1,11 +1,11 @@
 """The league's heat map: controllers against scenario x condition, coloured by a metric.
 
-A plain ``matplotlib.figure.Figure`` drawn on its own Agg canvas: no pyplot state and no
-backend switch (the user's backend is untouched). Each column is a cell (scenario, condition),
-grouped by scenario; each row a controller; the colour is the cell's value (the report
-statistic of the report metric, log scale when every value is positive). A controller that
-fails a cell is hatched and marked with its failure rate; a cell that could not be flown is
-grey with "not flown"; the best of each cell is outlined.
+A ``flightctl.figure.Figure`` (matplotlib's, drawn on its own Agg canvas): no pyplot state and
+no backend switch (the user's backend is untouched), shown inline in a notebook. Each column is
+a cell (scenario, condition), grouped by scenario; each row a controller; the colour is the
+cell's value (the report statistic of the report metric, log scale when every value is
+positive). A controller that fails a cell is hatched and marked with its failure rate; a cell
+that could not be flown is grey with "not flown"; the best of each cell is outlined.
 """
 
 from __future__ import annotations
@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib import colormaps, colors, ticker
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from flightctl.figure import Figure
 from flightctl.io import write_atomic
 
 HEATMAP_FILE = "heatmap.png"
@@ -40,7 +39,6 @@ def heatmap(results: dict, ax=None):
     if ax is None:
         width = max(6.5, 0.45 * len(cells) + 3.0)
         fig = Figure(figsize=(width, 1.6 + 0.45 * len(ctrls) + 0.8), layout="constrained")
-        FigureCanvasAgg(fig)
         ax = fig.add_subplot()
     else:
         fig = ax.figure

@@ -1,9 +1,10 @@
 """Figures of a campaign: error CDFs per controller, and error against the factor that matters.
 
 Each function takes the metrics table (a pandas DataFrame, one row per sample and controller)
-and an optional array of Axes, and returns the Figure. Without Axes the figure is a plain
-``matplotlib.figure.Figure``: no pyplot state and no backend switch, so drawing works the same
-in a script, a notebook or a worker. ``save_figures`` writes both as PNG.
+and an optional array of Axes, and returns the Figure. Without Axes the figure is a
+``flightctl.figure.Figure`` (matplotlib's on its own Agg canvas): no pyplot state and no backend
+switch, so drawing works the same in a script, a notebook (where it shows itself) or a worker.
+``save_figures`` writes both as PNG.
 
 Degenerate tables are results too, and the figures say what they lack: an axis with no
 completed run says so in its middle ("every run diverged"), an axis whose values are not all
@@ -18,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib import ticker
-from matplotlib.figure import Figure
 
 from flightctl.campaigns.columns import CHANNELS, SURFACES
 from flightctl.campaigns.stats import (
@@ -26,6 +26,7 @@ from flightctl.campaigns.stats import (
     pooled_most_influential,
     varying_parameters,
 )
+from flightctl.figure import Figure
 from flightctl.io import write_atomic
 
 _LABEL = {"alpha": r"$\alpha$", "beta": r"$\beta$", "phi": r"$\phi$"}

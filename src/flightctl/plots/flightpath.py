@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+import flightctl.figure as flightctl_figure
 from flightctl.model.state import X
 from flightctl.sim.trajectory import Trajectory
 
@@ -39,17 +40,14 @@ def body_axes_ned(phi, theta, psi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _axes():
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(9, 7.5))
-    FigureCanvasAgg(fig)
+    fig = flightctl_figure.Figure(figsize=(9, 7.5))
     return fig, fig.add_subplot(projection="3d")
 
 
 def plot_flightpath(runs, ax=None, title: str | None = None, marker_every_s: float = 2.0):
     """Draw the 3-D paths of ``runs``: a sequence of (Trajectory, label, matplotlib line style),
-    or Trajectory objects. Returns the 3-D axes."""
+    or Trajectory objects. Returns the figure (its 3-D axes: ``fig.axes[0]``); into ``ax`` (3-D
+    axes of your own) when given, whose figure is returned."""
     runs = [(r, r.controller, "-") if isinstance(r, Trajectory) else r for r in runs]
     if not runs:
         raise ValueError("plot_flightpath needs at least one trajectory")
@@ -115,7 +113,7 @@ def plot_flightpath(runs, ax=None, title: str | None = None, marker_every_s: flo
                 f"{title}\n(ground track dashed; attitude every {marker_every_s:g} s)", fontsize=10
             )
         fig.tight_layout()
-    return ax
+    return ax.figure
 
 
 __all__ = ["body_axes_ned", "plot_flightpath"]

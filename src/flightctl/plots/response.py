@@ -1,17 +1,17 @@
 """Time-response figures in the layout of the paper's Figs. 3 and 4 (x1 and u against time).
 
-Headless and side-effect free: a new figure is a ``matplotlib.figure.Figure`` on its own Agg
-canvas, never a pyplot figure, so drawing and saving work without a display and the user's
-backend (and pyplot's list of open figures) is left as it was. Pass ``axes`` to draw into a
-figure of your own (pyplot, a notebook, a GUI).
+Headless and side-effect free: a new figure is a ``flightctl.figure.Figure`` (a matplotlib
+``Figure`` on its own Agg canvas, never a pyplot figure), so drawing and saving work without a
+display, the user's backend (and pyplot's list of open figures) is left as it was, and in a
+notebook the returned figure shows itself. Pass ``axes`` to draw into a figure of your own
+(pyplot, a GUI).
 """
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 
+import flightctl.figure as flightctl_figure
 from flightctl.sim.trajectory import Trajectory
 from flightctl.units import DEG_PER_RAD as DEG
 
@@ -27,13 +27,9 @@ PANELS = (
 
 def _figure():
     """A new 3 x 2 figure on an Agg canvas (no pyplot, no backend switch)."""
-    # matplotlib takes ~0.5 s to import: loaded when a figure is drawn, not with this module
-    # (which the CLI and flightctl.report import for runs that draw nothing).
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 8.5))
-    FigureCanvasAgg(fig)
+    # matplotlib (~0.5 s to import) is loaded when a figure is first drawn, not with this
+    # module, which the CLI and flightctl.report import for runs that draw nothing.
+    fig = flightctl_figure.Figure(figsize=(10, 8.5))
     axes = fig.subplots(3, 2, sharex=True)
     return fig, axes
 
@@ -43,12 +39,18 @@ def plot_response(
 ):
     """Plot alpha, beta, phi (left) and de, da, dr (right) against time.
 
-    ``runs``: sequence of (Trajectory, label, matplotlib line style). The filtered command x1d
-    of ``command_from`` (default: the first run) is drawn dotted. Returns the axes (3 x 2).
+    ``runs``: sequence of (Trajectory, label, matplotlib line style), or Trajectory objects
+    (labelled by their controller). The filtered command x1d of ``command_from`` (default: the
+    first run) is drawn dotted. Returns the figure (``fig.axes``: the six panels, row by row);
+    into ``axes`` (a 3 x 2 array of your own) when given, whose figure is returned.
     """
+    runs = [(r, r.controller, "-") if isinstance(r, Trajectory) else r for r in runs]
+    if not runs:
+        raise ValueError("plot_response needs at least one trajectory")
     fig = None
     if axes is None:
         fig, axes = _figure()
+    axes = np.asarray(axes)
     ref = command_from or runs[0][0]
     for (_name, kind, j, ylabel), ax in zip(PANELS, axes.T.ravel()):
         for traj, label, style in runs:
@@ -74,15 +76,15 @@ def plot_response(
         if title:
             fig.suptitle(title)
         fig.tight_layout()
-    return axes
+    return axes.ravel()[0].figure
 
 
-def figure_png(axes) -> bytes:
-    """The figure of ``axes`` as PNG bytes (for atomic writing).
+def figure_png(fig) -> bytes:
+    """A figure as PNG bytes (for atomic writing): ``fig`` a figure, or axes of one.
 
     Figures made here belong to no pyplot state and need no closing; a pyplot figure passed in
-    through ``axes`` stays open (close it with ``plt.close``)."""
-    fig = np.asarray(axes).ravel()[0].figure
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    return buf.getvalue()
+    stays open (close it with ``plt.close``)."""
+
+    if not hasattr(fig, "savefig"):  # axes (an array of them, or one)
+        fig = np.asarray(fig, dtype=object).ravel()[0].figure
+    return flightctl_figure.png_bytes(fig)

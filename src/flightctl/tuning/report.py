@@ -1,7 +1,7 @@
 """What a tuning writes: gains.toml, history.csv, convergence.png, report.md, result.json.
 
-The convergence figure is drawn on its own Agg canvas (``matplotlib.figure.Figure`` +
-``FigureCanvasAgg``: the user's pyplot backend and state are never touched). The files go into
+The convergence figure is drawn on its own Agg canvas (``flightctl.figure.Figure``: the user's
+pyplot backend and state are never touched). The files go into
 a folder the tuning holds (``flightctl.io.OutputFolder``: locked, its manifest run.json saying
 whether the run finished), each written atomically, gains.toml last: a run that stops on the
 way (a full disk) leaves no gain file, and its other files are removed. A tuning in which no
@@ -16,6 +16,7 @@ import json
 import math
 from pathlib import Path
 
+import flightctl.figure as flightctl_figure
 from flightctl.control.gain_file import gains_toml
 from flightctl.io import OutputFolder, json_safe
 from flightctl.tuning.compare import paired
@@ -69,11 +70,7 @@ def _cell(v) -> str:
 
 def convergence_png(result: TuningResult) -> bytes:
     """The convergence figure (objective, gradient norm, effort against iteration) as PNG."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(9.0, 3.2), dpi=100)
-    FigureCanvasAgg(fig)
+    fig = flightctl_figure.Figure(figsize=(9.0, 3.2), dpi=100)
     h = result.history
     it = [r["iteration"] for r in h]
     ax1, ax2, ax3 = fig.subplots(1, 3)
