@@ -4,7 +4,9 @@ A controller is a frozen dataclass deriving from ``flightctl.Controller``: a ``n
 gains (a ``GainSet``: run inputs, so changing them does not recompile), optional internal
 state, the names of its diagnostics, and its law, written in CasADi expressions of the
 ``ControlContext``. ``register_controller`` makes it known to ``simulate``, campaign and league
-specs and the CLI of this process.
+specs and the CLI of this process; the class is registered when the module is imported, so the
+command line flies it too: ``flightctl simulate --import examples/custom_controller.py
+--controller two-loop-inversion``.
 
 The law here is a plain two-loop dynamic inversion, deliberately simpler than the paper's:
 the attitude loop asks for the body rates that make (alpha, beta, phi) approach the filtered
@@ -27,17 +29,17 @@ from flightctl import (
     Controller,
     ControlOutput,
     GainSet,
+    X,
     controller,
     controller_names,
     gain,
     paper_modeling_error,
     register_controller,
     simulate,
+    solve3,
+    split_terms,
 )
 from flightctl import summary as run_summary
-from flightctl.analysis.affine import split_terms
-from flightctl.control.linalg import solve3
-from flightctl.model.state import X
 
 QUICK = os.environ.get("FLIGHTCTL_EXAMPLE_QUICK") == "1"
 
@@ -49,6 +51,7 @@ class InversionGains(GainSet):
     k_int: float = gain(1.0, "1/s^2", "integral of the rate error")
 
 
+@register_controller
 @dataclass(frozen=True)
 class TwoLoopInversion(Controller):
     """Two-loop dynamic inversion with an integral rate loop (an example, not a paper's law)."""
@@ -76,7 +79,6 @@ class TwoLoopInversion(Controller):
 
 
 def main() -> None:
-    register_controller(TwoLoopInversion)
     print("registered controllers:", ", ".join(controller_names()))
     duration = 3.0 if QUICK else None  # None: the paper's 20 s
     for gains in ({}, {"k_rate": 16.0}):

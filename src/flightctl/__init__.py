@@ -23,6 +23,7 @@ except PackageNotFoundError:  # running from a source tree that was never instal
 LAYERS = (
     (
         "units",
+        "plugins",
         "io",
         "memory",
         "data",
@@ -56,6 +57,8 @@ environments -> the command line."""
 
 
 if TYPE_CHECKING:
+    from flightctl.analysis.affine import AffineSplit as AffineSplit
+    from flightctl.analysis.affine import split_terms as split_terms
     from flightctl.analysis.linearize import LinearModel as LinearModel
     from flightctl.analysis.linearize import linearize as linearize
     from flightctl.analysis.trim import TrimCondition as TrimCondition
@@ -73,6 +76,7 @@ if TYPE_CHECKING:
     from flightctl.control.gain_file import write_gains as write_gains
     from flightctl.control.gains import GainSet as GainSet
     from flightctl.control.gains import gain as gain
+    from flightctl.control.linalg import solve3 as solve3
     from flightctl.control.neural import Adaptive as Adaptive
     from flightctl.control.neural import AdaptiveForm as AdaptiveForm
     from flightctl.control.neural import AdaptiveGains as AdaptiveGains
@@ -90,6 +94,8 @@ if TYPE_CHECKING:
     from flightctl.model.dynamics import F16 as F16
     from flightctl.model.gust import Gust as Gust
     from flightctl.model.params import f16_params as f16_params
+    from flightctl.model.state import U as U
+    from flightctl.model.state import X as X
     from flightctl.model.turbulence import Turbulence as Turbulence
     from flightctl.model.wind import Wind as Wind
     from flightctl.report.assumptions import check_assumptions as check_assumptions
@@ -111,6 +117,7 @@ if TYPE_CHECKING:
 _API = {
     "Actuators": "flightctl.model.actuators",
     "Adaptive": "flightctl.control.neural",
+    "AffineSplit": "flightctl.analysis.affine",
     "AdaptiveForm": "flightctl.control.neural",
     "AdaptiveGains": "flightctl.control.neural",
     "Autothrottle": "flightctl.control.autothrottle",
@@ -142,8 +149,10 @@ _API = {
     "TrimResult": "flightctl.analysis.trim",
     "Turbulence": "flightctl.model.turbulence",
     "TwoTimescale": "flightctl.control.two_timescale",
+    "U": "flightctl.model.state",
     "US1976": "flightctl.model.atmosphere",
     "Wind": "flightctl.model.wind",
+    "X": "flightctl.model.state",
     "check_assumptions": "flightctl.report.assumptions",
     "f16_params": "flightctl.model.params",
     "gain": "flightctl.control.gains",
@@ -153,6 +162,8 @@ _API = {
     "read_gains": "flightctl.control.gain_file",
     "reproduce": "flightctl.report.reproduce",
     "simulate": "flightctl.sim.simulate",
+    "solve3": "flightctl.control.linalg",
+    "split_terms": "flightctl.analysis.affine",
     "summary": "flightctl.metrics.tracking",
     "trim": "flightctl.analysis.trim",
     "write_gains": "flightctl.control.gain_file",
@@ -167,6 +178,7 @@ _RENAMED = {
 __all__ = [
     "Actuators",
     "Adaptive",
+    "AffineSplit",
     "AdaptiveForm",
     "AdaptiveGains",
     "Autothrottle",
@@ -199,8 +211,10 @@ __all__ = [
     "TrimResult",
     "Turbulence",
     "TwoTimescale",
+    "U",
     "US1976",
     "Wind",
+    "X",
     "__version__",
     "check_assumptions",
     "controller",
@@ -215,6 +229,8 @@ __all__ = [
     "register_controller",
     "reproduce",
     "simulate",
+    "solve3",
+    "split_terms",
     "summary",
     "trim",
     "write_gains",

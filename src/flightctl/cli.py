@@ -25,6 +25,8 @@ from flightctl.commands import (
     EXIT_USAGE,
     UsageError,
     build_command,
+    import_modules,
+    imports_in,
     interrupt_for,
     on_signal,
     reset_signals,
@@ -46,6 +48,8 @@ EPILOG = (
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # argparse's own errors: one line, exit 2
+        if message.startswith("argument --controller: invalid choice"):
+            message += "; a controller of your own: --import MODULE (or a plugin package)"
         self.exit(2, f"{self.prog}: error: {_fit(message)}\n")
 
 
@@ -134,15 +138,23 @@ def _replay(caught) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = _command_in(argv)
-    parser = build_parser(() if command is None else (command,))
-    args = parser.parse_args(argv)
+    with warnings.catch_warnings(record=True) as early:  # a plugin ignored, ...: as below
+        warnings.simplefilter("default")
+        if command is not None:
+            # Before the parser: the controllers a module registers are choices of its flags.
+            try:
+                import_modules(imports_in(argv))
+            except BaseException as exc:
+                return _failure(command, exc)
+        parser = build_parser(() if command is None else (command,))
+        args = parser.parse_args(argv)
     reset_signals()
     previous = _install_signal_handlers()
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("default")
             code = int(args.handler(args) or 0)
-        _replay(caught)
+        _replay(early + caught)
         return code
     except BaseException as exc:
         return _failure(args.command, exc)

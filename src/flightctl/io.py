@@ -13,7 +13,8 @@
   the mark of a run that did not finish.
 - ``sha256_file`` and the ``.sha256`` sidecars that record a file's checksum.
 
-A base module: it imports nothing from flightctl.
+A base module: of flightctl it imports only ``flightctl.plugins`` (a manifest lists the
+modules of ``--import``).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import flightctl.plugins as plugins
 
 
 def write_atomic(path: Path | str, data: bytes | str) -> None:
@@ -634,6 +637,9 @@ class OutputFolder:
         self.discard = discard
         self.stop_requested = stop_requested
         self.manifest: dict = {"command": command, "status": RUNNING, **(fields or {})}
+        imported = plugins.imported()
+        if imported:  # the user's modules the run's controllers may come from (--import)
+            self.manifest["imports"] = [m.to_dict() for m in imported]
         self.files: list[str] = []
         self._lock = FolderLock(self.folder, command=lock_command or command, notice=notice)
         self._made = not self.folder.exists()

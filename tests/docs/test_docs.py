@@ -234,3 +234,28 @@ def test_the_readme_is_short_and_its_doc_links_resolve():
     assert len(links) >= 6
     for link in links:
         assert (ROOT / link).is_file(), f"README links to missing {link}"
+
+
+def test_every_name_the_examples_import_is_on_an_api_page():
+    """A tutorial script uses only documented names: each ``from flightctl... import name`` of
+    ``examples/`` is on an API page (as ``flightctl.name`` or under its module's path)."""
+    import importlib
+
+    documented = {n for _, n in api_names()}
+    missing = []
+    for script in sorted((ROOT / "examples").glob("*.py")):
+        for node in ast.walk(ast.parse(script.read_text())):
+            if not (
+                isinstance(node, ast.ImportFrom) and (node.module or "").startswith("flightctl")
+            ):
+                continue
+            for alias in node.names:
+                full = f"{node.module}.{alias.name}"
+                obj = getattr(importlib.import_module(node.module), alias.name)
+                top = getattr(importlib.import_module("flightctl"), alias.name, None)
+                if full in documented or (f"flightctl.{alias.name}" in documented and top is obj):
+                    continue
+                missing.append(f"{script.name}: {full}")
+    assert not missing, "names the examples import that no API page documents: " + ", ".join(
+        missing
+    )

@@ -14,6 +14,12 @@ retried, with nothing the cluster could lose. A failure Dask does not recover fr
 Ctrl-C stops the client (one line, the workers are shut down with the cluster) instead of
 printing every worker's traceback.
 
+Controllers of your own need nothing on the workers beyond what the client has: a plugin
+package's (``flightctl.controllers`` entry points) is found by the worker in its own
+environment, and a class registered at run time (by a script, an ``--import``-ed module, a
+notebook) travels with each task, pickled by value, and is registered on the worker before
+the chunk is flown (``with_controllers``): no ``--preload``.
+
 Requires ``dask[distributed]`` (the optional ``campaign`` extra), imported inside the functions
 that use it. Workers of a remote cluster need flightctl (and a C compiler, or they fall back to
 the CasADi VM).
@@ -24,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import signal
+import sys
 import threading
 import uuid
 from collections.abc import Iterable, Iterator
@@ -33,7 +40,9 @@ import flightctl.sim.compile as sim_compile
 from flightctl.campaigns.batch import BatchCache, compute_chunk
 from flightctl.campaigns.plan import Plan, prepare
 from flightctl.campaigns.spec import CampaignSpec
+from flightctl.control.registry import adopt, run_time_classes
 from flightctl.optional import require
+from flightctl.plugins import user_module_names
 from flightctl.sim.scenario import Scenario
 from flightctl.validation import Interval, String, check, fail
 
@@ -66,6 +75,34 @@ def _task(spec, scenario, fingerprint, k, workers):
     """A Dask task: chunk ``k``'s columns."""
     plan, cache = worker_state(spec, scenario, fingerprint)
     return k, compute_chunk(plan, k, workers, cache), sim_compile.source_digest()
+
+
+def with_controllers(classes: bytes, task, *args):
+    """A Dask task: ``task(*args)`` after registering ``classes`` (``shipped_controllers``: the
+    client's run-time controller classes, pickled) in the worker's registry."""
+    import cloudpickle
+
+    adopt(cloudpickle.loads(classes))
+    return task(*args)
+
+
+def shipped_controllers(plan) -> bytes:
+    """The controller classes of ``plan`` that a worker cannot find by itself (registered at
+    run time in the client), pickled by cloudpickle: by value for a class of ``__main__`` (a
+    notebook, a script) or of a module of ``--import``, which a worker cannot import; by
+    reference for the others."""
+    import cloudpickle
+
+    classes = run_time_classes(cfg.controller.name for cfg in plan.configs.values())
+    modules = [sys.modules[n] for n in user_module_names() if n in sys.modules]
+    for module in modules:
+        cloudpickle.register_pickle_by_value(module)
+    try:
+        # Pickled here, not by Dask: Dask falls back to cloudpickle only for __main__ objects.
+        return cloudpickle.dumps(classes)
+    finally:
+        for module in modules:
+            cloudpickle.unregister_pickle_by_value(module)
 
 
 @contextlib.contextmanager
@@ -131,8 +168,11 @@ def dask_chunks(
             # The spec and scenario go with each task (small), not scattered: a cluster that
             # loses every worker at once restarts them and loses nothing (module docstring).
             args = (plan.spec, plan.scenario, plan.fingerprint) if task is None else ()
+            classes = shipped_controllers(plan)
             futures = [
                 client.submit(
+                    with_controllers,
+                    classes,
                     task or _task,
                     *args,
                     k,
@@ -175,4 +215,11 @@ def dask_chunks(
             cluster.close()
 
 
-__all__ = ["check_dask_args", "dask_chunks", "open_cluster", "worker_state"]
+__all__ = [
+    "check_dask_args",
+    "dask_chunks",
+    "open_cluster",
+    "shipped_controllers",
+    "with_controllers",
+    "worker_state",
+]

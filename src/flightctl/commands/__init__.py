@@ -34,6 +34,8 @@ __all__ = [
     "EXIT_FAILED",
     "EXIT_OK",
     "EXIT_USAGE",
+    "IMPORT_FLAG",
+    "WITHOUT_IMPORT",
     "Terminated",
     "UsageError",
     "build_command",
@@ -41,6 +43,8 @@ __all__ = [
     "check_out_folder",
     "emit_json",
     "flag_error",
+    "import_modules",
+    "imports_in",
     "interrupt_for",
     "load_spec_arg",
     "on_signal",
@@ -178,10 +182,80 @@ command can exit 1 (a failure), 2 (bad input) and 128+N (a signal); only those l
 exit 3 (``flightctl.commands`` modules add their own row)"""  # fmt: skip
 
 
+IMPORT_FLAG = "--import"
+"""the flag that names a module or script of the user's (its controllers registered on import)"""
+
+WITHOUT_IMPORT = frozenset(
+    {
+        "reproduce",
+        "check-assumptions",
+        "trim",
+        "derivative",
+        "linearize",
+        "scenarios",
+        "campaign example",
+        "league example",
+    }
+)
+"""commands that fly no controller of the user's (every other command, and every command added
+later, takes ``--import``)"""
+
+
 def build_command(name: str, parser) -> None:
-    """Fill in ``parser`` for command ``name`` (imports the command's module)."""
+    """Fill in ``parser`` for command ``name`` (imports the command's module), and give it
+    (and each of its subcommands) ``--import`` unless ``WITHOUT_IMPORT`` lists it."""
     module = __import__(f"flightctl.commands.{COMMANDS[name][0]}", fromlist=["build"])
     module.build(name, parser)
+    _add_import_flag(parser, name)
+
+
+def _add_import_flag(parser, name: str) -> None:
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for action in subs:
+        for sub, p in action.choices.items():
+            _add_import_flag(p, f"{name} {sub}")
+    if subs or name in WITHOUT_IMPORT:
+        return
+    parser.add_argument(
+        IMPORT_FLAG,
+        action="append",
+        default=[],
+        dest="imports",
+        metavar="MODULE",
+        help="import MODULE first (repeatable): a module name (searched in the current folder "
+        "first, as python -m does) or the path of a .py file; the controllers it registers "
+        "can then be named, and they fly on Dask workers too",
+    )
+
+
+def imports_in(argv) -> list[str]:
+    """The values of ``--import`` in ``argv`` (``--import M`` or ``--import=M``; up to
+    ``--``), found before the parser is built: the controllers they register are choices."""
+    out = []
+    tokens = iter(argv)
+    for token in tokens:
+        if token == "--":
+            break
+        if token == IMPORT_FLAG:
+            value = next(tokens, None)
+            if value is None or value.startswith("-"):
+                raise UsageError(f"{IMPORT_FLAG} needs a module name or the path of a .py file")
+            out.append(value)
+        elif token.startswith(IMPORT_FLAG + "="):
+            out.append(token.partition("=")[2])
+    return out
+
+
+def import_modules(modules) -> None:
+    """Import each of ``modules`` (``flightctl.plugins.import_user_module``); one-line
+    ``UsageError`` for a module that is missing or fails to import."""
+    from flightctl.plugins import import_user_module
+
+    for text in modules:
+        try:
+            import_user_module(text, IMPORT_FLAG)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
 
 
 def emit_json(obj) -> None:

@@ -696,6 +696,9 @@ def _controllers(args) -> int:
         emit_json(listing)
         return 0
     for c in listing["controllers"]:
+        if "error" in c:
+            print(f"{c['name']}: DOES NOT LOAD: {c['error']}")
+            continue
         print(f"{c['name']}: {c['description']}")
         if c["adapts"]:
             protection = c["saturation_protection"] or "none"
