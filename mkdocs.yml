@@ -75,6 +75,7 @@ nav:
       - Controllers, gains and the registry: howto/controllers.md
       - Monte Carlo campaigns: howto/campaigns.md
       - Campaigns on a Dask cluster: howto/dask.md
+      - Notebooks: howto/notebooks.md
       - The compile cache: howto/compile-cache.md
       - Actuators and sensors: howto/actuators-sensors.md
       - Wind, turbulence, gusts and failures: howto/wind-turbulence-failures.md

@@ -32,6 +32,7 @@ LAYERS = (
         "validation",
         "progress",
         "figure",
+        "display",
     ),
     ("model",),
     ("analysis",),

@@ -18,6 +18,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from flightctl.display import html_matrix, html_table
 from flightctl.io import read_bytes, read_text, write_atomic
 from flightctl.model.dynamics import F16
 from flightctl.model.state import INPUT_NAMES, INPUT_UNITS, NU, NX, STATE_NAMES, STATE_UNITS, X
@@ -119,6 +120,29 @@ class LinearModel:
         clash = set(self.meta) & _RESERVED
         if clash:
             raise ValueError(f"meta: key {sorted(clash)[0]!r} is reserved for the linear model")
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: the operating point, the eigenvalues of A and the matrices."""
+        eig = np.linalg.eigvals(self.a) if self.a.size else np.array([])
+        op = [
+            (f"{n} [{u}]", float(v)) for n, u, v in zip(self.state_names, self.state_units, self.x0)
+        ]
+        op += [
+            (f"{n} [{u}]", float(v)) for n, u, v in zip(self.input_names, self.input_units, self.u0)
+        ]
+        eigs = ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" if z.imag else f"{z.real:.4g}" for z in eig)
+        head = html_table(
+            f"LinearModel: {len(self.state_names)} states, {len(self.input_names)} inputs, "
+            f"{len(self.output_names)} outputs",
+            [("eigenvalues of A [1/s]", eigs or "-"),
+             ("unstable (Re > 0)", int(np.sum(eig.real > 0)))] + op,
+        )  # fmt: skip
+        parts = [head, html_matrix("A", self.state_names, self.state_names, self.a),
+                 html_matrix("B", self.state_names, self.input_names, self.b)]  # fmt: skip
+        if len(self.output_names):
+            parts.append(html_matrix("C", self.output_names, self.state_names, self.c))
+            parts.append(html_matrix("D", self.output_names, self.input_names, self.d))
+        return "".join(parts)
 
     def to_statespace(self):
         """A python-control ``StateSpace``.

@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from flightctl.data import load
+from flightctl.display import html_table
 from flightctl.model.dynamics import F16, AirMotion, state_derivative
 from flightctl.model.engine import tgear
 from flightctl.model.state import INPUT_NAMES, STATE_NAMES, U, X
@@ -88,6 +89,20 @@ class TrimResult:
     """why it failed, in one line (empty when converged)"""
     warnings: tuple = field(default=())
     """envelope notes (e.g. alpha outside the aero model's fit range)"""
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: converged or why not, the residual, the trimmed state and input."""
+        rows: list[tuple[str, object]] = [
+            ("converged", self.converged),
+            ("residual", self.residual),
+        ]
+        if self.message:
+            rows.append(("message", self.message))
+        rows += [(f"{n}", v) for n, v in self.state_dict().items()]
+        rows += [(f"{n}", v) for n, v in self.input_dict().items()]
+        rows += [("at bound", ", ".join(self.at_bounds))] if self.at_bounds else []
+        rows += [("warning", w) for w in self.warnings]
+        return html_table("TrimResult (Stevens & Lewis units, angles in rad)", rows)
 
     def state_dict(self) -> dict:
         return {n: float(v) for n, v in zip(STATE_NAMES, self.state)}

@@ -37,6 +37,7 @@ from flightctl.campaigns.manifest import (
 from flightctl.campaigns.plan import Plan, prepare
 from flightctl.campaigns.results import summary_meta, write_summary
 from flightctl.campaigns.spec import CampaignSpec
+from flightctl.display import html_table, record_rows
 from flightctl.io import OutputFolder, check_output_folder, interrupt_behind, write_checked
 from flightctl.memory import MemoryEstimate, check_memory
 from flightctl.optional import require
@@ -90,6 +91,10 @@ class CampaignResult:
             "notes": list(self.notes),
             "summary": self.summary,
         }
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: the folder, the runs and chunks, the timings and notes."""
+        return html_table("CampaignResult", record_rows(self.to_dict()))
 
 
 def run_campaign(

@@ -50,6 +50,7 @@ from flightctl.campaigns.manifest import (
     write_json,
 )
 from flightctl.campaigns.runner import BACKENDS, _close
+from flightctl.display import html_table, record_rows
 from flightctl.io import (
     RUN_MANIFEST,
     OutputFolder,
@@ -133,6 +134,20 @@ class LeagueResult:
             "overall": self.results["overall"],
             "failed_cells": self.results["failed_cells"],
         }
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: the run's counts and timings, then each controller's standing
+        (cells won, mean rank, runs failed), best mean rank first."""
+        overall = self.results["overall"]
+        order = sorted(overall, key=lambda c: overall[c]["mean_rank"] or float("inf"))
+        standing = [
+            (c, f"won {o['cells_won']} / {o['cells_flown']} cells, mean rank "
+                f"{o['mean_rank'] if o['mean_rank'] is None else round(o['mean_rank'], 3)}, "
+                f"{o['runs_failed']} / {o['runs']} runs failed")
+            for c in order
+            for o in (overall[c],)
+        ]  # fmt: skip
+        return html_table("LeagueResult", record_rows(self.to_dict()) + standing)
 
 
 def local_chunks(

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flightctl.display import html_table
 from flightctl.io import write_atomic
 from flightctl.model.state import STATE_NAMES, X
 from flightctl.units import DEG_PER_RAD as DEG
@@ -128,6 +129,28 @@ class Trajectory:
         if path is not None:
             write_atomic(path, text)
         return text
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: the run's extent, its outcome and its tracking errors."""
+        n = len(self.time_s)
+        rows: list[tuple[str, object]] = [
+            ("controller", self.controller or "-"),
+            ("samples", n),
+            ("duration [s]", float(self.time_s[-1] - self.time_s[0]) if n else 0.0),
+        ]
+        if self.diverged:
+            rows.append(("DIVERGED at [s]", self.diverged_at_s))
+            rows.append(("reason", self.reason))
+        if n:
+            err = np.abs(self.tracking_error) * DEG
+            for j, ch in enumerate(("alpha", "beta", "phi")):
+                rms = float(np.sqrt(np.mean(err[:, j] ** 2)))
+                rows.append((f"{ch} error max / RMS [deg]", f"{err[:, j].max():.4g} / {rms:.4g}"))
+            rows.append(("final speed [ft/s]", float(self.states[-1, X.VT])))
+            rows.append(("final altitude [ft]", float(self.states[-1, X.ALT])))
+        if self.wall_time_s is not None:
+            rows.append(("wall time [s]", self.wall_time_s))
+        return html_table("Trajectory", rows)
 
     def to_pandas(self):
         """A pandas DataFrame of ``columns()`` (needs pandas)."""

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
+from flightctl.display import html_table
 from flightctl.memory import MemoryEstimate, check_memory
 from flightctl.sim.sensitivity import OUTPUTS, evaluate, sensitivity_memory_bytes
 from flightctl.tuning.problem import TuningProblem
@@ -172,6 +173,25 @@ class TuningResult:
     """the lowest RMS surface rate any iterate reached over the training set [deg/s]"""
     reason: str = ""
     """why there are no gains ("" when ``feasible``): how close the iterates came"""
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: feasible or why not, objective and effort before and after, and
+        each gain from its start to its tuned value."""
+        rows: list[tuple[str, object]] = [("feasible", self.feasible)]
+        if self.reason:
+            rows.append(("reason", self.reason))
+        rows += [
+            ("objective start / final", f"{self.objective_start:.4g} / {self.objective_final:.4g}"),
+            ("RMS surface rate start / final / bound [deg/s]",
+             f"{self.effort_start_dps:.4g} / {self.effort_final_dps:.4g} / "
+             f"{self.effort_limit_dps:.4g}"),
+            ("iterations / evaluations", f"{self.iterations} / {self.evaluations}"),
+            ("message", self.message),
+        ]  # fmt: skip
+        for name, start in self.start_gains.items():
+            final = "-" if self.gains is None else f"{self.gains[name]:.6g}"
+            rows.append((f"gain {name}", f"{start:.6g} -> {final}"))
+        return html_table("TuningResult", rows)
 
     def config(self):
         """The closed loop with the tuned gains."""
