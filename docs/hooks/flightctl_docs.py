@@ -3,6 +3,7 @@
 A page asks for a generated block with a marker on a line of its own:
 
     <!-- flightctl:cli -->                 every command's --help, from flightctl.cli.build_parser
+    <!-- flightctl:usage COMMAND -->       one command's usage lines, from the same parser
     <!-- flightctl:exit-codes -->          every exit code of every command (flightctl.commands)
     <!-- flightctl:keys TABLE -->          the declared keys of one spec table (KEY_TABLES)
     <!-- flightctl:scalars -->             the scalar uncertainties of a campaign spec
@@ -274,6 +275,24 @@ def cli_markdown() -> str:
             os.environ["COLUMNS"] = old
 
 
+def usage_markdown(command: str) -> str:
+    """The usage lines of ``flightctl COMMAND`` as its parser prints them."""
+    from flightctl.cli import build_parser
+
+    old = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "100"
+    try:
+        for name, p in _parsers(build_parser(), "flightctl"):
+            if name == f"flightctl {command}":
+                return f"```text\n{p.format_usage().rstrip()}\n```"
+        raise ValueError(f"flightctl:usage: no command {command!r}")
+    finally:
+        if old is None:
+            os.environ.pop("COLUMNS", None)
+        else:
+            os.environ["COLUMNS"] = old
+
+
 def exit_codes_markdown() -> str:
     """Every exit code of every command, in one table (``flightctl.commands.EXIT_CODES`` and
     ``COMMAND_EXITS``)."""
@@ -303,6 +322,8 @@ def exit_codes_markdown() -> str:
 def generate(kind: str, arg: str | None) -> str:
     if kind == "cli":
         return cli_markdown()
+    if kind == "usage" and arg:
+        return usage_markdown(arg)
     if kind == "exit-codes":
         return exit_codes_markdown()
     if kind == "keys" and arg:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from flightctl.commands import (
@@ -76,6 +77,25 @@ def _build_simulate(p) -> None:
         metavar="NAME|FILE.toml",
         help="the commands and flight condition: a library scenario ('flightctl scenarios' "
         "lists them) or a scenario file (default: paper, the paper's Sec. V)",
+    )
+    p.add_argument(
+        "--speed-fps",
+        type=float,
+        default=None,
+        help="fly the scenario at this airspeed [ft/s] (trimmed there; default: the scenario's)",
+    )
+    p.add_argument(
+        "--altitude-ft",
+        type=float,
+        default=None,
+        help="fly the scenario at this altitude [ft] (default: the scenario's)",
+    )
+    p.add_argument(
+        "--xcg",
+        type=float,
+        default=None,
+        help="the truth's c.g. [fraction of cbar, 0 < xcg < 1], trimmed there; the "
+        "controller's model keeps the nominal 0.35 (default: 0.35)",
     )
     p.add_argument(
         "--plant-aero",
@@ -230,6 +250,57 @@ def _build_controllers(c) -> None:
 def _positive(value, name: str) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise UsageError(f"{name} must be a positive number of seconds, got {value}")
+
+
+def _at_condition(scen, args):
+    """The scenario at ``--speed-fps`` and ``--altitude-ft`` (its alpha commands stay relative
+    to the new trim); one-line errors for values out of range."""
+    if args.speed_fps is None and args.altitude_ft is None:
+        return scen
+    from flightctl.sim.scenario import MAX_SPEED_FPS
+
+    v, h = args.speed_fps, args.altitude_ft
+    if v is not None and not (math.isfinite(v) and 0 < v <= MAX_SPEED_FPS):
+        raise UsageError(f"--speed-fps must be in (0, {MAX_SPEED_FPS:g}] ft/s, got {v}")
+    if h is not None and not math.isfinite(h):
+        raise UsageError(f"--altitude-ft must be a number of feet, got {h}")
+    if scen.initial_state is not None:
+        raise UsageError(
+            f"scenario {scen.name} starts from its own initial state: --speed-fps and "
+            "--altitude-ft apply to a scenario trimmed at its condition"
+        )
+    return replace(
+        scen,
+        speed_fps=scen.speed_fps if v is None else v,
+        altitude_ft=scen.altitude_ft if h is None else h,
+    )
+
+
+def _at_xcg(cfg, scen, setup, xcg):
+    """``setup`` with the truth at c.g. ``xcg`` (trimmed there), as a league condition."""
+    if xcg is None:
+        return setup
+    from flightctl.sim.closed_loop import PLANT_PARAM_NAMES, nominal_plant_params
+    from flightctl.sim.simulate import at_cg
+
+    if not (math.isfinite(xcg) and 0 < xcg < 1):
+        raise UsageError(f"--xcg must be a fraction of the chord, 0 < xcg < 1, got {xcg}")
+    if scen.initial_state is not None:
+        raise UsageError(f"scenario {scen.name} starts from its own initial state: no --xcg")
+    try:
+        setup = at_cg(cfg, scen, setup, xcg)
+    except ValueError as exc:
+        raise UsageError(f"--xcg {xcg:g}: the truth {exc}") from None
+    plant = list(nominal_plant_params(cfg.plant))
+    plant[PLANT_PARAM_NAMES.index("xcg")] = float(xcg)
+    return replace(setup, params=replace(setup.params, plant_params=tuple(plant)))
+
+
+def _truth_xcg(cfg, setup) -> float:
+    from flightctl.sim.closed_loop import PLANT_PARAM_NAMES, nominal_plant_params
+
+    plant = setup.params.plant_params or nominal_plant_params(cfg.plant)
+    return float(plant[PLANT_PARAM_NAMES.index("xcg")])
 
 
 def _control_period(args) -> int:
@@ -394,7 +465,6 @@ def _resolve_loop(args, loop):
 
 
 def _config_from_args(args, loop):
-    from dataclasses import replace
 
     from flightctl.control.gain_file import read_gains
     from flightctl.sim.environment import with_environment
@@ -469,7 +539,7 @@ def _simulate(args) -> int:
     _check_out(args.out, "simulate")
     _check_acmi(args.acmi)
     error = preset(args.modeling_error)
-    scen = scenario(args.scenario)
+    scen = _at_condition(scenario(args.scenario), args)
     loop = _resolve_loop(args, scen.loop)
     cfg = with_scenario_environment(_config_from_args(args, loop), scen)
     if args.turbulence_seed is not None and cfg.turbulence is None:
@@ -479,6 +549,7 @@ def _simulate(args) -> int:
         )
     seed = args.turbulence_seed or 0
     setup = setup_run(cfg, scen, error, args.duration_s, args.noise_seed or 0, seed)
+    setup = _at_xcg(cfg, scen, setup, args.xcg)
     # Before anything is built: a run too long or a network too large for the memory.
     check_memory(
         cfg,
@@ -496,6 +567,9 @@ def _simulate(args) -> int:
             "options": {k: str(getattr(cfg.controller, k)) for k in cfg.controller.option_names()},
             "modeling_error": error.name,
             "scenario": scen.name,
+            "speed_fps": scen.speed_fps,
+            "altitude_ft": scen.altitude_ft,
+            "xcg": _truth_xcg(cfg, setup),
             "plant_aero": args.plant_aero,
             "dt_s": args.dt_s,
             "alpha_trim_deg": setup.meta["alpha_trim_deg"],

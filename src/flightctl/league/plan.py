@@ -52,14 +52,12 @@ from flightctl.model.wind import Wind
 from flightctl.sim.closed_loop import (
     PLANT_PARAM_NAMES,
     ClosedLoopConfig,
-    initial_state,
     nominal_plant_params,
 )
 from flightctl.sim.environment import Environment, with_environment
 from flightctl.sim.faults import Failures
 from flightctl.sim.scenario import Scenario
-from flightctl.sim.simulate import RunSetup, check_commands, setup_run, trim_point
-from flightctl.units import DEG_PER_RAD as DEG
+from flightctl.sim.simulate import RunSetup, at_cg, check_commands, setup_run, trim_point
 
 NOMINAL_XCG = nominal_plant_params()[PLANT_PARAM_NAMES.index("xcg")]
 """the flat-Earth F-16's nominal c.g. (a plant kind's own: ``nominal_xcg``)"""
@@ -142,22 +140,7 @@ def cell_setup(
     at = replace(scen, speed_fps=condition.speed_fps, altitude_ft=condition.altitude_ft)
     setup = setup_run(cfg, at, duration_s=duration_s)  # validates; trims the nominal truth
     if condition.xcg != nominal_xcg(cfg):
-        try:
-            res = trim_point(cfg, at.speed_fps, at.altitude_ft, condition.xcg)
-        except ValueError as exc:
-            raise ValueError(f"does not trim at xcg {condition.xcg:g}: {exc}") from None
-        z0 = initial_state(cfg, res.state, res.input[1:], float(res.input[0]), raw=res.raw)
-        alpha = float(res.state[X.ALPHA])
-        setup = replace(
-            setup,
-            z0=z0,
-            commands=at.command_history(cfg.dt_s, setup.steps, alpha),
-            params=replace(setup.params, throttle_trim=float(res.input[0])),
-            trim_state=res.state,
-            trim_input=res.input,
-            trim_raw=res.raw,
-            meta={**setup.meta, "alpha_trim_deg": alpha * DEG},
-        )
+        setup = at_cg(cfg, at, setup, condition.xcg)
     if alpha_shift_rad is not None:
         alpha = float(setup.trim_state[X.ALPHA])
         cmds = np.array(at.command_history(cfg.dt_s, setup.steps, alpha_shift_rad), copy=True)

@@ -318,6 +318,30 @@ def setup_run(
     )
 
 
+def at_cg(cfg: ClosedLoopConfig, scenario: Scenario, setup: RunSetup, xcg: float) -> RunSetup:
+    """``setup`` (``setup_run``'s of ``scenario``) with the truth trimmed at the c.g. ``xcg``
+    [fraction of cbar] (``trim_point``): its initial state, trim throttle and alpha commands;
+    the controller's model keeps the nominal c.g. The truth's parameters
+    (``RunParams.plant_params``) are the caller's to set (a campaign's samples perturb them).
+    One-line ``ValueError`` when the truth does not trim there."""
+    try:
+        res = trim_point(cfg, scenario.speed_fps, scenario.altitude_ft, xcg)
+    except ValueError as exc:
+        raise ValueError(f"does not trim at xcg {xcg:g}: {exc}") from None
+    z0 = initial_state(cfg, res.state, res.input[1:], float(res.input[0]), raw=res.raw)
+    alpha = float(res.state[X.ALPHA])
+    return replace(
+        setup,
+        z0=z0,
+        commands=scenario.command_history(cfg.dt_s, setup.steps, alpha),
+        params=replace(setup.params, throttle_trim=float(res.input[0])),
+        trim_state=res.state,
+        trim_input=res.input,
+        trim_raw=res.raw,
+        meta={**setup.meta, "alpha_trim_deg": alpha * DEG},
+    )
+
+
 def loop_config(loop: LoopSpec) -> ClosedLoopConfig:
     """The closed loop of a scenario's [scenario.loop] table (one-line ``ValueError`` for an
     option or gain the controller does not have)."""
