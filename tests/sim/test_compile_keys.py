@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import types
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -132,11 +133,19 @@ def test_an_edited_law_recompiles_in_a_new_process_and_in_the_same_one(
     monkeypatch.delitem(sys.modules, "userlaw")
 
 
-def _cell(rate: float, decorate) -> type:
-    """A notebook cell that defines the law (again) and registers it."""
-    scope: dict = {}
-    exec(textwrap.dedent(LAW.replace("RATE", repr(rate))), scope)  # a class defined anew
-    return decorate(scope["UserLaw"])
+def _cell(rate: float, decorate, module: str = "__main__") -> type:
+    """A notebook cell that defines the law (again) and registers it (a notebook's classes
+    belong to ``__main__``)."""
+    scope: dict = {"__name__": module}
+    made = module not in sys.modules  # dataclasses look the class's module up
+    if made:
+        sys.modules[module] = types.ModuleType(module)
+    try:
+        exec(textwrap.dedent(LAW.replace("RATE", repr(rate))), scope)  # a class defined anew
+        return decorate(scope["UserLaw"])
+    finally:
+        if made:
+            del sys.modules[module]
 
 
 def test_a_law_defined_again_in_a_notebook_recompiles(fresh):
@@ -144,9 +153,10 @@ def test_a_law_defined_again_in_a_notebook_recompiles(fresh):
     try:
         first = _cell(1.0, register)
         a = simulate(ClosedLoopConfig(controller=make("test-user-law")), duration_s=DURATION_S)
+        # a class of another module under the name: refused; the cell run again: replaces
         with pytest.raises(ValueError, match="registered already.*replace=True"):
-            _cell(3.0, register)
-        second = _cell(3.0, register(replace=True))
+            _cell(3.0, register, module="another_module")
+        second = _cell(3.0, register)  # no "registered already", no replace=True needed
         assert second is not first and make("test-user-law").__class__ is second
         b = simulate(ClosedLoopConfig(controller=make("test-user-law")), duration_s=DURATION_S)
         assert np.max(np.abs(a.states - b.states)) > 1e-4
