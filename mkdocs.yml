@@ -104,6 +104,7 @@ nav:
       - The paper's method: theory/method.md
       - Theorem 2 and the R1 correction: theory/theorem2.md
       - Errata: theory/errata.md
+      - Derivations and modelling choices: theory/derivations.md
       - What is implemented: theory/implementation.md
       - The added controllers: theory/added-controllers.md
       - Lyapunov monitoring: theory/lyapunov.md

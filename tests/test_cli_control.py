@@ -157,7 +157,9 @@ def test_reproduce_writes_every_file(tmp_path):
     assert "## Ablations and the effort-matched baseline" in (out / "report.md").read_text()
     assert claims["Sec. III"]  # c1 < 0.13 along the manoeuvre
     assert s["assumptions_along_fig3"]["max_c1"] < 0.13
-    assert claims["(theory note) the literal printed Theorem 2 diverges with the Table 1 error"]
+    assert claims[
+        "(docs/theory/theorem2.md) the literal printed Theorem 2 diverges with the Table 1 error"
+    ]
     fig4 = [c for c in s["claims"] if "bank-angle error is clearly below" in c["claim"]]
     assert len(fig4) == 1 and fig4[0]["holds"]
 

@@ -1,4 +1,4 @@
-"""The third-order command filter against its closed-form step response (theory note Sec. 5)."""
+"""The third-order command filter against its closed-form step response (docs/theory/derivations.md, the command filter)."""
 
 import numpy as np
 import pytest

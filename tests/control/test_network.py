@@ -1,5 +1,5 @@
 """The network of Theorem 2 (Eqs. 45-47, 60-61, 69-70) against independent computations:
-NumPy formulas written from the theory note (Secs. 3.2 and 4) and central differences. Also the
+NumPy formulas written from docs/theory/theorem2.md and docs/theory/derivations.md (the network) and central differences. Also the
 small pieces the laws are built from (the 3x3 solve, the weight layout, the controller's state,
 gains and options), each against NumPy or a value written out here."""
 

@@ -1,8 +1,8 @@
-"""The closed-loop identities of the proofs of Theorems 1 and 2 (theory note Secs. 2-4), as tests.
+"""The closed-loop identities of the proofs of Theorems 1 and 2 (docs/theory/derivations.md; docs/theory/theorem2.md), as tests.
 
 Every expected value here is computed independently of the law under test:
 
-* z1, x2d (Eq. 28) and z2 are written out below from the theory note, on top of the affine split
+* z1, x2d (Eq. 28) and z2 are written out below from the derivations, on top of the affine split
   (``split_terms``) only, with CasADi's generic ``solve`` (the library uses its own adjugate
   ``solve3``);
 * z1_dot and z2_dot come from automatic differentiation (``jtimes``) of those z's along the model
@@ -193,7 +193,7 @@ def theorem1_function(ctrl, period=0.005, v_moves=False):
     x, xf = ca.SX.sym("x", NX), ca.SX.sym("xf", 9)
     thr = ca.SX.sym("throttle")
     # thrust enters x2d through f1; with V moving it is held, as the law's partials are (the
-    # thrust's Mach dependence times V_dot is neglected with the V_dot term, theory note Sec. 2)
+    # thrust's Mach dependence times V_dot is neglected with the V_dot term, docs/theory/derivations.md)
     t_held = ca.SX.sym("thrust")
     z1, x2d, z2, sp = z_of(plant, x, xf, k1, t_held if v_moves else None)
     out = ctrl.law(context(plant, x, xf, np.zeros(13), ca.DM.zeros(3), period), empty_state(),
@@ -310,7 +310,7 @@ def test_the_library_z1_z2_x2d_are_eq28(bs_run):
 def test_the_true_plant_differs_from_the_model_by_the_neglected_terms_only(bs_run):
     """Along the truth, z2_dot differs from the model's only by what Theorem 1 neglects, and
     that is small: the surfaces' force terms h1 u (Assumption 7) through dz2/dx1 = -dx2d/dx1,
-    Morelli's non-affine elevator terms (theory note Sec. 1.4) and the altitude and power rates
+    Morelli's non-affine elevator terms (docs/theory/derivations.md, the affine split) and the altitude and power rates
     (V_dot is zero in the frozen-V loop; x2d does not depend on psi or the position). Because
     the exact-model law tracks closely, these neglected terms are what is left of z2_dot
     (a few 1e-3 rad/s^2), so they bound the tracking error, not the identity."""
@@ -458,7 +458,7 @@ def theorem2_function(ctrl: Adaptive, factors, period=0.005):
 def expected_theorem2(
     ctrl: Adaptive, x, weights, u_prev, z1, z2, u, factors, options=None, surfaces=None
 ):
-    """(z2_dot, vec of the weight rates) from the theory note, in NumPy, for ``ctrl.form``:
+    """(z2_dot, vec of the weight rates) from docs/theory/theorem2.md, in NumPy, for ``ctrl.form``:
 
     R1:      z2_dot = -k2 z2 - (g1+g1a)^T z1 + nu + v(z2) - Delta2,  rates with z2
     R2:      z2_dot = -k2 z2 - (g1+g1a)^T z1 + ghat2 (nu + v(s)) - Delta2, s = ghat2^T z2
@@ -749,7 +749,7 @@ def test_gains_of_the_proof_are_the_papers():
 
 # -- the closed-loop assembly: one step by hand ---------------------------------------------------
 def np_filter_step(xf, r, omega, zeta, dt):
-    """The command filter over dt with r held (theory note Sec. 5), by SciPy's expm."""
+    """The command filter over dt with r held (docs/theory/derivations.md, the command filter), by SciPy's expm."""
     from scipy.linalg import expm
 
     a = np.array([[0, 1, 0], [0, 0, 1], [-(omega**3), -(2 * zeta + 1) * omega**2,

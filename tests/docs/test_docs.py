@@ -259,3 +259,19 @@ def test_every_name_the_examples_import_is_on_an_api_page():
     assert not missing, "names the examples import that no API page documents: " + ", ".join(
         missing
     )
+
+
+def test_nothing_cites_notes_that_do_not_ship():
+    """The code and the docs cite the project's own pages (docs/theory/...), never the
+    developers' notes, which do not ship with the project."""
+    pattern = re.compile(r"theory note|shared/(design|reference|paper)")
+    hits = []
+    for base in ("src", "docs", "examples", "bench"):
+        for path in sorted((ROOT / base).rglob("*")):
+            if path.is_file() and path.suffix in (".py", ".md", ".toml", ".json", ".txt"):
+                for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+                    if pattern.search(line):
+                        hits.append(f"{path.relative_to(ROOT)}:{n}")
+    if pattern.search((ROOT / "README.md").read_text()):
+        hits.append("README.md")
+    assert not hits, "cites notes that do not ship: " + ", ".join(hits)

@@ -1,4 +1,4 @@
-"""The paper's affine split of the F-16 equations (Eqs. 10-15; theory note Sec. 1).
+"""The paper's affine split of the F-16 equations (Eqs. 10-15; docs/theory/derivations.md).
 
     x1_dot = f1 + g1 x2 + g1a x2 + h1 u + f1g         x1 = [alpha, beta, phi]
     x2_dot = f2 + f2a x2 + g2 u                       x2 = [p, q, r],  u = [de, da, dr]

@@ -10,8 +10,9 @@ over many points; the 2-norms and singular values are then taken in NumPy (batch
     Assumption 5   c1 = c_g1a c_g1^-1 < 1, with c_g1a >= ||g1a||_2 (Eq. 20) and
                    c_g1^-1 >= ||g1^-1||_2 (Eq. 19) bounds over the set. ``max_c1`` is the paper's
                    constant: sup ||g1a|| times sup ||g1^-1|| over the set, which is the smallest
-                   valid c1 on that set. The pointwise max of ||g1a|| ||g1^-1|| (<= max_c1; the
-                   theory note's "0.089 along the manoeuvre") is reported as ``max_c1_pointwise``.
+                   valid c1 on that set. The pointwise max of ||g1a|| ||g1^-1|| (<= max_c1;
+                   0.0899 along the manoeuvre, docs/theory/assumptions.md) is reported as
+                   ``max_c1_pointwise``.
                    The paper says c1 < 0.13 for its model (``PAPER_CLAIM_C1``).
     Assumption 6   g2(alpha, beta) invertible: its smallest singular value sigma_min(g2) > 0 and
                    its inverse condition number sigma_min/sigma_max >= ``MIN_G2_INV_COND``.
@@ -192,7 +193,7 @@ def evaluate_points(plant: F16, states, thrust, surfaces, chunk: int = 200_000) 
 
 
 def det_g1_closed_form(alpha, beta, phi, theta):
-    """det g1 = -(c_a + t_th (s_a c_ph + t_b s_ph)) (theory note Sec. 1)."""
+    """det g1 = -(c_a + t_th (s_a c_ph + t_b s_ph)) (docs/theory/derivations.md)."""
     return -(
         np.cos(alpha) + np.tan(theta) * (np.sin(alpha) * np.cos(phi) + np.tan(beta) * np.sin(phi))
     )

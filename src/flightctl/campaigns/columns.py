@@ -45,8 +45,9 @@ LYAPUNOV_COLUMNS = METRIC_COLUMNS[-3:]
 LYAPUNOV_EVERY = 40
 """campaigns monitor the Lyapunov quantities at every 40th sample (0.2 s at 5 ms)"""
 CONTRACTION_COLUMN = "contraction_rho_trim"
-"""rho(I - ghat2^-1 g2) of the sample's moment factors at the paper's trim (theory note
-Sec. 3.2 (a): below 1 the u-dependent part of the modeling error is a contraction)"""
+"""rho(I - ghat2^-1 g2) of the sample's moment factors at the paper's trim (the contraction
+condition of docs/theory/derivations.md: below 1 the u-dependent part of the modeling error is a
+contraction)"""
 
 
 def metric_row(summary: dict, lyapunov: dict | None = None) -> dict:

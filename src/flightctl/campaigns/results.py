@@ -92,7 +92,8 @@ def compute_summary(df, meta: dict | None = None) -> dict:
             "max": finite_or_none(rho.max()) if rho.size else None,
             "samples_at_or_above_1": int((rho >= 1.0).sum()),
             "meaning": "rho(I - ghat2^-1 g2) at the paper's trim; below 1 the u-dependent part "
-            "of the modeling error is a contraction (theory note Sec. 3.2 (a))",
+            "of the modeling error is a contraction (docs/theory/derivations.md, the "
+            "contraction condition)",
         }
     out["paired"] = paired_summary(df, controllers, ERROR_METRICS)
     out["notes"] = degenerate_notes(out)

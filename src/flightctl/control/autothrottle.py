@@ -1,4 +1,4 @@
-"""A simple airspeed-hold autothrottle (theory note Sec. 7).
+"""A simple airspeed-hold autothrottle (docs/theory/derivations.md, constant airspeed).
 
 The paper's controller commands the three surfaces only and assumes constant V (Assumption 2).
 A PI loop on airspeed keeps that assumption approximately true in the full 6-DOF plant:

@@ -1,4 +1,4 @@
-"""Backstepping controller of Theorem 1 (Eqs. 27-29; theory note Sec. 2).
+"""Backstepping controller of Theorem 1 (Eqs. 27-29; docs/theory/derivations.md).
 
     z1  = x1 - x1d
     x2d = g1^-1 [-k1 z1 - f1 - f1g + x1d_dot]                                   (28)

@@ -1,4 +1,4 @@
-"""The paper's third-order linear command filter (theory note Sec. 5).
+"""The paper's third-order linear command filter (docs/theory/derivations.md, the command filter).
 
 Per channel (alpha, beta, phi): x1d / r = w^3 / ((s + w)(s^2 + 2 zeta w s + w^2)). Its state
 [x1d, x1d_dot, x1d_ddot] gives the reference and its first two derivatives directly, continuous

@@ -13,7 +13,7 @@ at the surfaces u_s that act (the actuators' positions when the loop has actuato
 
 by the single-hidden-layer network of the adaptive controller (``flightctl.control.neural``,
 Eqs. 46-47), nu_ad = What^T sigma(Vhat^T x_nn), plus its robust term v (Eqs. 60-61), both in
-angular-acceleration units inside the surface demand (as in the theory note's fix R1):
+angular-acceleration units inside the surface demand (as in R1, docs/theory/theorem2.md):
 
     u0 = ghat2^-1 (-K2 z2 - fhat2 - fhat2a x2 + x2c_dot - ghat1^T v1 + nu_ad + v)
 
@@ -55,15 +55,15 @@ Wt = W - What, Vt = V - Vhat,
     V' = -K1 |v1|^2 - K2 |v2|^2 + v2^T (w + v) + kappa tr(Wt^T What) + kappa tr(Vt^T Vhat)
 
 exactly, w being the network's approximation residual of Eq. 51 (Theorem 2's z1^T g1a x2d term
-does not appear: ghat1 includes g1a). The bounds of Lemmas 2-3 (theory note Sec. 4, with
-k_v >= max(C3, C4)) then give, as in Theorem 2, that v1, v2 and the weight errors are uniformly
-ultimately bounded while x_nn stays in the compact set of (ii) (k2 kappa > 4 C2^2); the residual
-set shrinks with larger gamma and smaller eps, not with K1, K2 alone. Not proven: a bound on the
-true errors z = v + xi while a limit is active. xi is the output of a stable linear cascade
-(-K1, -K2) driven by the filters' and the actuators' lag and the limits, so once the limits
-release it decays to the small residual their finite bandwidth leaves; while a surface
-saturates xi (hence z) may grow. The guarantee is that neither the tracking law (on v) nor the
-adaptation is corrupted meanwhile.
+does not appear: ghat1 includes g1a). The bounds of Lemmas 2-3 (docs/theory/derivations.md, the
+network; with k_v >= max(C3, C4)) then give, as in Theorem 2, that v1, v2 and the weight errors
+are uniformly ultimately bounded while x_nn stays in the compact set of (ii) (k2 kappa > 4
+C2^2); the residual set shrinks with larger gamma and smaller eps, not with K1, K2 alone. Not
+proven: a bound on the true errors z = v + xi while a limit is active. xi is the output of a
+stable linear cascade (-K1, -K2) driven by the filters' and the actuators' lag and the limits,
+so once the limits release it decays to the small residual their finite bandwidth leaves; while
+a surface saturates xi (hence z) may grow. The guarantee is that neither the tracking law (on v)
+nor the adaptation is corrupted meanwhile.
 
 With ``network = False`` (and no robust term) the law is plain command-filtered backstepping.
 """

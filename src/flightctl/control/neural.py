@@ -64,7 +64,7 @@ class AdaptiveForm(Option):
 
 
 class NetworkInputs(Option):
-    """The network's input vector x0 (theory note Sec. 4)."""
+    """The network's input vector x0 (docs/theory/derivations.md, the network)."""
 
     STATES = "states"
     """x0 = [alpha, beta, phi, p, q, r] (N1 = 6)"""
@@ -102,9 +102,9 @@ class WeightUpdate(Option):
 
     EULER = "euler"
     """forward Euler of Eqs. 69-70, the command made with the weights before the step (the
-    theory note's check; the default). The network's output then lags its update by a sample:
-    the adaptation loop is stable only while h |eig(B K S^T)| < k2 (``flightctl.metrics.
-    adaptation``), which R2 at 5 ms breaks"""
+    default, as in docs/theory/derivations.md, the network). The network's output then lags
+    its update by a sample: the adaptation loop is stable only while h |eig(B K S^T)| < k2
+    (``flightctl.metrics.adaptation``), which R2 at 5 ms breaks"""
     SYMPLECTIC = "symplectic"
     """forward Euler, the command made with the advanced weights (stable while the loop's
     omega h < 2)"""

@@ -1,6 +1,6 @@
 """Control effort of a run, and backstepping matched to another controller's effort.
 
-A controller beats another only at equal control effort (``shared/design/league.md`` Sec. 4).
+A controller beats another only at equal control effort (docs/results/fair-comparison.md).
 The measure used here is the RMS surface-command rate: the root mean square over time and over
 the three surfaces of d(command)/dt [deg/s], the differences of the commands held over each
 step divided by the step. It charges what an actuator must deliver and what high gains cost.

@@ -1,7 +1,7 @@
 """Lyapunov monitoring along a run: V1, V2, the residual sets D1 and D2, the contraction radius.
 
 What the proofs of Theorems 1 and 2 promise, checked on the flown trajectory (paper Eqs. 34-42
-and 71-80; the constants of Lemma 2 as reconstructed in the theory note, Sec. 4):
+and 71-80; the constants of Lemma 2 as reconstructed in docs/theory/derivations.md, the network):
 
 * **D1** (Eq. 42): with c1 = c_g1a c_g1^-1 (Assumption 5) and c2 = c_f1 + c_f1g + c_x1d_dot, the
   sups taken along the run, mu1 = min((k1/2)(1 - c1), k2), Eq. 40 gives V1_dot < 0 whenever
@@ -14,9 +14,10 @@ and 71-80; the constants of Lemma 2 as reconstructed in the theory note, Sec. 4)
   which nobody knows: the recorded V2 takes them as zero, and membership of D2 is decided with
   |Z-tilde| <= |Z-hat| + Z_M ("certainly inside") and |Z-tilde| >= |Z-hat| - Z_M ("certainly
   outside"); in between it is undetermined.
-* **Contraction radius** rho(I - ghat2^-1 g2) at every sample (theory note Sec. 3.2 (a)): below 1
-  the u-dependent part of the modeling error is a contraction, the regime in which the adaptive
-  argument applies with the network's inputs including u; its maximum along the run is reported.
+* **Contraction radius** rho(I - ghat2^-1 g2) at every sample (docs/theory/derivations.md, the
+  contraction condition): below 1 the u-dependent part of the modeling error is a contraction,
+  the regime in which the adaptive argument applies with the network's inputs including u; its
+  maximum along the run is reported.
 
 Rates of V are differences of the recorded values over the sample times.
 """

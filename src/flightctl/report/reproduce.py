@@ -283,8 +283,9 @@ def _claims(alpha_trim: float, sums: dict, table1: list, checks) -> list[dict]:
             "holds": worst_t1 < 0.05,
         },
         {
-            "claim": "(theory note Sec. 3.2 (a)) the Table 1 error keeps rho(I - ghat2^-1 g2) "
-            "below 1 along the Fig. 4 run, the regime where the adaptive argument applies",
+            "claim": "(the contraction condition, docs/theory/derivations.md) the Table 1 error "
+            "keeps rho(I - ghat2^-1 g2) below 1 along the Fig. 4 run, the regime where the "
+            "adaptive argument applies",
             "ours": f"largest rho {lyap_ad['contraction_rho_max']:.3f} at t = "
             f"{lyap_ad['contraction_rho_max_at_s']:.2f} s (along the trajectory, not only at "
             "the trim)",
@@ -299,7 +300,8 @@ def _claims(alpha_trim: float, sums: dict, table1: list, checks) -> list[dict]:
             "holds": lyap_ad["d2"]["fraction_certainly_outside"] == 0.0,
         },
         {
-            "claim": "(theory note) the literal printed Theorem 2 diverges with the Table 1 error",
+            "claim": "(docs/theory/theorem2.md) the literal printed Theorem 2 diverges with the "
+            "Table 1 error",
             "ours": lit["reason"] or "did not diverge",
             "holds": bool(lit["diverged"]),
         },
@@ -446,7 +448,7 @@ def _report_md(result: dict, table1: list) -> str:
         "digitised curves. They use the paper's layout: alpha, beta, phi and the three "
         "deflections against time; solid lines the controller, dotted the (filtered) command; "
         "in Fig. 4 adaptive solid and backstepping dashed.",
-        "- Theorem 2 is implemented in the consistent form R1 of the theory note (NN output "
+        "- Theorem 2 is implemented in the consistent form R1 (docs/theory/theorem2.md; NN output "
         "and robust term in angular-acceleration units). The literal printed form drops a g2 "
         "factor; with the Table 1 error it diverges (row above), so it cannot be what produced "
         "the paper's Fig. 4.",

@@ -6,7 +6,7 @@ from flightctl.options import Option
 
 
 class SpeedMode(Option):
-    """How the airspeed is handled (theory note Sec. 7)."""
+    """How the airspeed is handled (docs/theory/derivations.md, constant airspeed)."""
 
     AUTOTHROTTLE = "autothrottle"
     """a PI autothrottle holds the scenario's airspeed (default)"""

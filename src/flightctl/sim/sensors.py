@@ -19,11 +19,12 @@ are measured exactly (density 0). The structure (delay, filter on or off) is com
 
 Sensors need sampled-data control: a measurement exists at the sample instants only.
 
-Typical levels for a fighter's sensors (defaults of the league, not published constants), given
-as the one sigma of a 5-ms sample: body rates 0.1 deg/s plus a bias of 0.05 deg/s, attitude
-0.05 deg, alpha and beta 0.1 to 0.2 deg, airspeed 1 ft/s, surfaces 0.05 deg; as densities,
-those sigmas times sqrt(0.005 s) (0.1 deg/s per sample is 0.00707 deg/s/sqrt(Hz)), so 5-ms runs
-fly the noise they flew when the levels were per-sample sigmas.
+Typical levels for a fighter's sensors (defaults of the league, stated as typical, not
+published constants; docs/howto/actuators-sensors.md), given as the one sigma of a 5-ms
+sample: body rates 0.1 deg/s plus a bias of 0.05 deg/s, attitude 0.05 deg, alpha and beta 0.1
+to 0.2 deg, airspeed 1 ft/s, surfaces 0.05 deg; as densities, those sigmas times sqrt(0.005 s)
+(0.1 deg/s per sample is 0.00707 deg/s/sqrt(Hz)), so 5-ms runs fly the noise they flew when the
+levels were per-sample sigmas.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Modeling error of the controller's aerodynamic moments (theory note Sec. 6, paper Table 1).
+"""Modeling error of the controller's aerodynamic moments (Table 1; docs/theory/derivations.md).
 
 The truth (plant) keeps the nominal coefficient functions C_j. The controller's model uses
 
