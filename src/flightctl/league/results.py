@@ -72,15 +72,38 @@ def _quantiles(values: np.ndarray) -> dict:
     return {s: finite_or_none(_statistic(values, s)) for s in ("median", "mean", "p95")}
 
 
+_MEASURED = re.compile(r"[-+]?\d+\.\d+(?:e[-+]?\d+)?|(?<=fell to )\d+")
+"""the measured values in a divergence reason (they vary from run to run; the limits they are
+compared with do not)"""
+
+
 def failure_key(row) -> str:
     """A failed run's reason with its measured values replaced by ``#`` (so that like reasons
     count together): "diverged: ..." or "left the envelope (the limits broken)"."""
     if row["diverged"]:
-        text = str(row["reason"]).split(": ", 1)[-1]
-        # The measured values vary from run to run; the limits they are compared with do not.
-        text = re.sub(r"[-+]?\d+\.\d+(e[-+]?\d+)?", "#", text)
-        return "diverged: " + re.sub(r"fell to \d+", "fell to #", text)
+        return "diverged: " + _MEASURED.sub("#", str(row["reason"]).split(": ", 1)[-1])
     return f"left the envelope ({row['envelope_limits_violated']})"
+
+
+def _measured(row) -> list[float]:
+    if not row["diverged"]:
+        return []
+    return [float(v) for v in _MEASURED.findall(str(row["reason"]).split(": ", 1)[-1])]
+
+
+def _with_ranges(key: str, values: list[list[float]]) -> str:
+    """``key`` with each ``#`` replaced by the range its runs measured ("32.1 to 45.3", or the
+    one value), so a reason reads "beta = 31.2 to 40.5 deg left ...", never "beta = # deg"."""
+    columns = list(zip(*values)) if values and all(len(v) == key.count("#") for v in values) else []
+    if not columns:
+        return key
+    parts = key.split("#")
+    out = parts[0]
+    for col, rest in zip(columns, parts[1:]):
+        lo, hi = min(col), max(col)
+        out += f"{lo:.4g}" if lo == hi else f"{lo:.4g} to {hi:.4g}"
+        out += rest
+    return out
 
 
 def _cell_controller(d, statistic: str, metric: str, max_rate: float) -> dict:
@@ -94,10 +117,13 @@ def _cell_controller(d, statistic: str, metric: str, max_rate: float) -> dict:
         m: _quantiles(good[m].to_numpy(dtype=float))
         for m in dict.fromkeys((metric, *SUMMARY_METRICS))
     }
-    reasons: dict[str, int] = {}
+    counts: dict[str, int] = {}
+    measured: dict[str, list[list[float]]] = {}
     for _, row in d[failed].iterrows():
         key = failure_key(row)
-        reasons[key] = reasons.get(key, 0) + 1
+        counts[key] = counts.get(key, 0) + 1
+        measured.setdefault(key, []).append(_measured(row))
+    reasons = {_with_ranges(k, measured[k]): n for k, n in counts.items()}
     rate = k / n if n else math.nan
     value = _statistic(good[metric].to_numpy(dtype=float), statistic)
     return {
