@@ -500,7 +500,7 @@ TUNE_FLAGS = st.fixed_dictionaries(
             _flag(["mean", "max", "cvar:0.9"], ["cvar:0", "cvar:1", "cvar:x", "median"]),
             st.text(max_size=8),
         ),
-        "--max-rms-rate-dps": _flag(["2.5", "10"], ["0", "-1", "nan", "inf", "1e309", "x"]),
+        "--max-rms-surface-rate-dps": _flag(["2.5", "10"], ["0", "-1", "nan", "inf", "1e309", "x"]),
         "--max-iter": _flag(["1", "30"], ["0", "-3", "x"]),
         "--validation-seed": _flag(["4", "100"], ["3", "-1", "x"]),
         "--option": _flag(["include_vdot_term=true"], ["hidden=20", "=", "x", "k=1"]),

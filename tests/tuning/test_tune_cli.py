@@ -58,7 +58,7 @@ def cli_run(tmp_path_factory):
         "4",
         "--max-iter",
         "15",
-        "--max-rms-rate-dps",
+        "--max-rms-surface-rate-dps",
         "4.3",
     ]
     code, stdout, stderr = _run([*argv, "--json"])
@@ -180,7 +180,8 @@ def _bad_cases(root):
         (["--bounds", str(root / "missing.toml")], "bounds file not found"),
         (["--objective", "median"], "objective 'median'"),
         (["--objective", "cvar:1.5"], "cvar:ALPHA needs 0 < ALPHA < 1"),
-        (["--max-rms-rate-dps", "-1"], "--max-rms-rate-dps must be a positive number"),
+        (["--max-rms-rate-dps", "-1"], "--max-rms-surface-rate-dps must be a positive number"),
+        (["--max-rms-surface-rate-dps", "0"], "--max-rms-surface-rate-dps must be a positive"),
         (["--gains", str(root / "other.toml")], "is for controller adaptive"),
         (["--option", "hidden=20"], "controller backstepping has no such option"),
         (["--validation-seed", "2001"], "is the training seed"),
@@ -305,7 +306,7 @@ def test_no_gains_within_the_bound_is_exit_1_and_no_gains_file(cli_run, tmp_path
     """Before: the last (infeasible) iterate was written as gains.toml under a header claiming
     the bound held, exit 0. A bound of 1 deg/s against the start's 3.9 is out of reach."""
     out = tmp_path / "infeasible"
-    argv = _argv_into(cli_run, out, max_rms_rate_dps=1.0, max_iter=3, samples=2)
+    argv = _argv_into(cli_run, out, max_rms_surface_rate_dps=1.0, max_iter=3, samples=2)
     code, stdout, err = _run([*argv, "--json"])
     assert code == 1, err
     assert len(err.splitlines()) == 1 and "no gains meet the bound" in err, err
@@ -324,7 +325,7 @@ def test_no_gains_within_the_bound_is_exit_1_and_no_gains_file(cli_run, tmp_path
     assert result["feasible"] is False and result["gains"] is None
     assert all(not h["feasible"] for h in result["history"])
     # In text mode too: exit 1, the one line on stderr, and no gains printed as tuned.
-    code, stdout, err = _run(_argv_into(cli_run, tmp_path / "text", max_rms_rate_dps=1.0,
+    code, stdout, err = _run(_argv_into(cli_run, tmp_path / "text", max_rms_surface_rate_dps=1.0,
                                         max_iter=3, samples=2))  # fmt: skip
     assert code == 1 and "no gains meet the bound" in err, err
     assert "->" not in stdout.split("gains", 1)[-1].splitlines()[0], stdout

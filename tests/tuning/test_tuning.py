@@ -33,7 +33,7 @@ def test_tuning_from_k2_halved_lowers_the_objective_and_raises_k2(setting, objec
     cfg, train, effort = setting
     poor = cfg.with_gains({"k2": PAPER_K2 / 2})
     prob = make_problem(
-        poor, objective=Objective.parse(objective), max_iter=20, max_rms_rate_dps=effort
+        poor, objective=Objective.parse(objective), max_iter=20, max_rms_surface_rate_dps=effort
     )
     res = tune(prob, train)
     assert res.objective_final < 0.6 * res.objective_start, res.message
@@ -62,7 +62,7 @@ def test_the_effort_bound_binds(setting):
     """With less effort allowed than the start uses, the tuning ends at (not above) the bound."""
     cfg, train, effort = setting
     tight = 0.97 * effort
-    prob = make_problem(cfg, max_iter=25, max_rms_rate_dps=tight)
+    prob = make_problem(cfg, max_iter=25, max_rms_surface_rate_dps=tight)
     res = tune(prob, train)
     assert res.effort_final_dps <= tight * (1 + 1e-4)
     assert res.effort_final_dps >= tight * 0.99  # tracking pushes it against the bound
@@ -71,7 +71,7 @@ def test_the_effort_bound_binds(setting):
 
 def test_a_tuning_repeats_exactly(setting):
     cfg, train, effort = setting
-    prob = make_problem(cfg.with_gains({"k2": 4.0}), max_iter=6, max_rms_rate_dps=effort)
+    prob = make_problem(cfg.with_gains({"k2": 4.0}), max_iter=6, max_rms_surface_rate_dps=effort)
     a, b = tune(prob, train), tune(prob, train)
     assert a.gains == b.gains
     assert [h["objective"] for h in a.history] == [h["objective"] for h in b.history]
@@ -82,7 +82,10 @@ def test_only_the_named_gains_move(setting, tmp_path):
     path = tmp_path / "bounds.toml"
     path.write_text("[bounds]\nk2 = [2.0, 40.0]\n")
     prob = make_problem(
-        cfg.with_gains({"k2": 4.0}), read_tuning_file(path), max_iter=10, max_rms_rate_dps=effort
+        cfg.with_gains({"k2": 4.0}),
+        read_tuning_file(path),
+        max_iter=10,
+        max_rms_surface_rate_dps=effort,
     )
     assert prob.tuned == ("k2",)
     res = tune(prob, train)
@@ -141,3 +144,13 @@ def test_a_spec_with_sampled_gains_is_refused(short_spec):
     spec = replace(short_spec, gains=(("k2", Distribution("uniform", low=5.0, high=9.0)),))
     with pytest.raises(ValueError, match="gains.k2 must be a fixed number"):
         check_spec_for_tuning(spec)
+
+
+def test_the_old_name_of_the_effort_bound_still_works_with_a_deprecation():
+    from flightctl.sim.closed_loop import ClosedLoopConfig
+
+    with pytest.warns(DeprecationWarning, match="max_rms_surface_rate_dps"):
+        prob = make_problem(ClosedLoopConfig(), max_rms_rate_dps=2.5)
+    assert prob.max_rms_surface_rate_dps == 2.5
+    with pytest.warns(DeprecationWarning, match="max_rms_surface_rate_dps"):
+        assert prob.max_rms_rate_dps == 2.5

@@ -81,7 +81,9 @@ def build(name: str, p) -> None:
         "--max-iter", type=positive_int, default=30, metavar="K", help="SLSQP iterations (30)"
     )
     p.add_argument(
-        "--max-rms-rate-dps",
+        "--max-rms-surface-rate-dps",
+        "--max-rms-rate-dps",  # the deprecated spelling, still accepted
+        dest="max_rms_surface_rate_dps",
         type=float,
         default=None,
         metavar="X",
@@ -164,11 +166,12 @@ def prepare(args):
 
     check_out_folder(args.out, "--out", command="tune")  # writable and free, before any flight
     objective = Objective.parse(args.objective)
-    if args.max_rms_rate_dps is not None and not (
-        math.isfinite(args.max_rms_rate_dps) and args.max_rms_rate_dps > 0
+    if args.max_rms_surface_rate_dps is not None and not (
+        math.isfinite(args.max_rms_surface_rate_dps) and args.max_rms_surface_rate_dps > 0
     ):
         raise UsageError(
-            f"--max-rms-rate-dps must be a positive number of deg/s, got {args.max_rms_rate_dps}"
+            "--max-rms-surface-rate-dps must be a positive number of deg/s, got "
+            f"{args.max_rms_surface_rate_dps}"
         )
     spec = tuning_spec(args.spec)
     check_spec_for_tuning(spec)
@@ -193,7 +196,7 @@ def prepare(args):
             tfile,
             objective,
             max_iter=args.max_iter,
-            max_rms_rate_dps=args.max_rms_rate_dps,
+            max_rms_surface_rate_dps=args.max_rms_surface_rate_dps,
             workers=args.workers,
         )
     except ValueError as exc:
@@ -274,7 +277,7 @@ def _tune(args) -> int:
     if not result.feasible:
         print(
             f"flightctl tune: no gains meet the bound: {result.reason}; no gains.toml written "
-            "(loosen --max-rms-rate-dps, raise --max-iter, or start from other --gains)",
+            "(loosen --max-rms-surface-rate-dps, raise --max-iter, or start from other --gains)",
             file=sys.stderr,
         )
         return 1

@@ -168,7 +168,7 @@ def fair_comparison(
         effort_limit_dps = float(max(starts))
     arms = {}
     for c in controllers:
-        prob = replace(problems[c], max_rms_rate_dps=effort_limit_dps)
+        prob = replace(problems[c], max_rms_surface_rate_dps=effort_limit_dps)
         res = tune(prob, trains[c], progress=(lambda r, c=c: progress(c, r)) if progress else None)
         val = draw_samples(spec, cfgs[c], validation_samples, seed=v_seed)
         before = validate(cfgs[c], val, weights, workers)

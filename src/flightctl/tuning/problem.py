@@ -5,8 +5,8 @@ step means the same relative change for k1 = 3 and eps = 0.001. Constraints over
 set (``flightctl.sim.sensitivity`` for the quantities):
 
 * effort: the RMS surface-command rate over the training set (the root of the mean over the
-  samples of each run's mean square rate) at most ``max_rms_rate_dps`` (default: the start's),
-  so that a tuned controller cannot win by using more control;
+  samples of each run's mean square rate) at most ``max_rms_surface_rate_dps`` (default: the
+  start's), so that a tuned controller cannot win by using more control;
 * deflection: on every training sample the smooth upper bound of the largest
   |deflection| / limit at most ``max_deflection_frac`` (default 1: no surface held at its limit).
 
@@ -27,6 +27,7 @@ A tuning file (``--bounds FILE.toml``) sets any of these::
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -55,7 +56,7 @@ class TuningProblem:
     """upper bounds of the tuned gains"""
     objective: Objective = field(default_factory=Objective)
     weights: CostWeights = field(default_factory=CostWeights)
-    max_rms_rate_dps: float | None = None
+    max_rms_surface_rate_dps: float | None = None
     """effort bound [deg/s]; None: the start's RMS surface rate over the training set"""
     max_deflection_frac: float = 1.0
     """largest |deflection| / position limit on every training sample"""
@@ -78,6 +79,16 @@ class TuningProblem:
     def tuned_index(self) -> np.ndarray:
         names = self.cfg.gain_names()
         return np.array([names.index(n) for n in self.tuned], dtype=int)
+
+    @property
+    def max_rms_rate_dps(self) -> float | None:
+        """Deprecated name of ``max_rms_surface_rate_dps``."""
+        warnings.warn(
+            "TuningProblem.max_rms_rate_dps is deprecated: use max_rms_surface_rate_dps",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.max_rms_surface_rate_dps
 
     def check(self) -> TuningProblem:
         """Raise a one-line ``ValueError`` for an unknown gain, empty or inverted bounds, bounds
@@ -114,11 +125,12 @@ class TuningProblem:
                 raise ValueError(
                     f"bounds.{n} = [{lo:g}, {hi:g}] exclude the start value {start[n]:g}"
                 )
-        if self.max_rms_rate_dps is not None and not (
-            math.isfinite(self.max_rms_rate_dps) and self.max_rms_rate_dps > 0
+        if self.max_rms_surface_rate_dps is not None and not (
+            math.isfinite(self.max_rms_surface_rate_dps) and self.max_rms_surface_rate_dps > 0
         ):
             raise ValueError(
-                f"max_rms_surface_rate_dps = {self.max_rms_rate_dps} must be a positive number"
+                f"max_rms_surface_rate_dps = {self.max_rms_surface_rate_dps} must be a positive "
+                "number"
             )
         if not (0 < self.max_deflection_frac <= 1.0):
             raise ValueError(f"max_deflection_frac = {self.max_deflection_frac} must be in (0, 1]")
@@ -163,7 +175,8 @@ class TuningFile:
 
     bounds: dict
     """gain -> (low, high)"""
-    max_rms_rate_dps: float | None = None
+    max_rms_surface_rate_dps: float | None = None
+    """[constraints] max_rms_surface_rate_dps [deg/s]; None: not in the file"""
     max_deflection_frac: float | None = None
     cost: dict = field(default_factory=dict)
     """CostWeights fields"""
@@ -224,7 +237,7 @@ def read_tuning_file(path: str | Path) -> TuningFile:
         raise ValueError(f"{src}: cost: {exc}") from None
     return TuningFile(
         bounds=bounds,
-        max_rms_rate_dps=cons.get("max_rms_surface_rate_dps"),
+        max_rms_surface_rate_dps=cons.get("max_rms_surface_rate_dps"),
         max_deflection_frac=cons.get("max_deflection_frac"),
         cost=dict(cost),
     )
@@ -235,12 +248,23 @@ def make_problem(
     tuning_file: TuningFile | None = None,
     objective: Objective | None = None,
     max_iter: int = 30,
-    max_rms_rate_dps: float | None = None,
+    max_rms_surface_rate_dps: float | None = None,
     workers: int = 2,
     weights: CostWeights | None = None,
+    max_rms_rate_dps: float | None = None,
 ) -> TuningProblem:
     """A checked problem: the file's [bounds] gains (default: the controller's own gains with
-    ``default_bounds``), its constraints and cost weights; explicit arguments win."""
+    ``default_bounds``), its constraints and cost weights; explicit arguments win.
+    ``max_rms_rate_dps`` is the deprecated name of ``max_rms_surface_rate_dps``."""
+    if max_rms_rate_dps is not None:
+        warnings.warn(
+            "make_problem(max_rms_rate_dps=...) is deprecated: use max_rms_surface_rate_dps "
+            "(the tuning file's key)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        if max_rms_surface_rate_dps is None:
+            max_rms_surface_rate_dps = max_rms_rate_dps
     tf = tuning_file or TuningFile(bounds={})
     names = cfg.gain_names()
     unknown = [n for n in tf.bounds if n not in names]
@@ -265,7 +289,11 @@ def make_problem(
         upper=upper,
         objective=objective or Objective(),
         weights=weights,
-        max_rms_rate_dps=max_rms_rate_dps if max_rms_rate_dps is not None else tf.max_rms_rate_dps,
+        max_rms_surface_rate_dps=(
+            max_rms_surface_rate_dps
+            if max_rms_surface_rate_dps is not None
+            else tf.max_rms_surface_rate_dps
+        ),
         max_deflection_frac=(tf.max_deflection_frac if tf.max_deflection_frac is not None else 1.0),
         max_iter=max_iter,
         workers=workers,

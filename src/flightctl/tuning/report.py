@@ -237,7 +237,7 @@ def infeasible_report_md(result: TuningResult, source: str, train_seed: int) -> 
         f"{result.effort_limit_dps:.4g} deg/s; the start's {result.effort_start_dps:.4g}, the "
         f"lowest any iterate reached {result.effort_best_dps:.4g}.",
         f"- Bound on the largest |deflection| / position limit: {p.max_deflection_frac:g}.",
-        "- What to try: a looser `--max-rms-rate-dps`, more `--max-iter`, or start gains "
+        "- What to try: a looser `--max-rms-surface-rate-dps`, more `--max-iter`, or start gains "
         "(`--gains`) nearer the bound.",
         "",
         "![convergence](convergence.png)",

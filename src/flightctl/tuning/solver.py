@@ -253,7 +253,7 @@ def tune(
     f0 = obj.value(e0.cost)
     if not f0 > 0:
         raise RuntimeError(f"the start's objective is {f0:g}; nothing to tune")
-    limit = problem.max_rms_rate_dps or e0.rms_rate_dps
+    limit = problem.max_rms_surface_rate_dps or e0.rms_rate_dps
     e_lim2 = limit**2
     d_lim2 = problem.max_deflection_frac**2
     g0 = obj.weights(e0.cost) @ e0.d_cost / f0
