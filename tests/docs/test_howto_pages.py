@@ -83,6 +83,10 @@ PAGES: dict[str, Page] = {
         quick=((r"--runs 4 --acmi-samples 2", "--runs 2 --acmi-samples 1"),),
         quick_too_long="its campaign's batched runs compile for minutes on a cold cache",
     ),
+    "rl.md": Page(
+        skip=((r"train_residual_ppo", "needs the rl extra (PyTorch), which `all` leaves out"),),
+        quick_too_long="flightctl envs flies episodes of every league controller",
+    ),
     "scenario-files.md": Page(),
     "simulate.md": Page(),
     "tuning.md": Page(),
