@@ -90,6 +90,7 @@ PAGES: dict[str, Page] = {
     "scenario-files.md": Page(),
     "simulate.md": Page(),
     "tuning.md": Page(),
+    "wind-turbulence-failures.md": Page(),
 }
 
 
