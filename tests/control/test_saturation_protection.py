@@ -203,3 +203,33 @@ def test_the_state_and_the_registry_say_which_laws_protect_their_adaptation():
     assert Adaptive(protection="hedged").protection is SaturationProtection.HEDGED
     with pytest.raises(ValueError, match="^unknown protection 'pch': use one of none, hedged"):
         Adaptive(protection="pch")
+
+
+@pytest.mark.parametrize("update", ["euler", "implicit"])
+def test_the_hedge_is_stepped_and_monitored_in_the_compensated_errors(trimmed, update):
+    """Sampled control steps xi by one Euler step of its rate (whatever the weights' update),
+    and the hedged law's Lyapunov monitor is Theorem 2's V2 in v = z - xi: 0.5 (|z1 - xi1|^2 +
+    |z2 - xi2|^2) plus the weights' part, with z from the affine split (``z_of``)."""
+    from flightctl.control.neural import lyapunov_v2_weights, unpack
+
+    ctrl = _hedged(update=update)
+    plant = _plant()
+    syms, ctx = symbolic_context(ctrl, plant, True)
+    ctx = replace(ctx, model=with_moment_error(plant, ca.DM(np.asarray(paper().e, float))))
+    out = ctrl.law(ctx, syms.state, ctrl.gains)
+    xf = ca.SX.zeros(9)
+    xf[0::3], xf[1::3], xf[2::3] = syms.ref[0:3], syms.ref[3:6], syms.ref[6:9]
+    z1, _, z2, _ = z_of(plant, syms.x, xf, ctrl.gains.k1)
+    nw = ctrl.n_weights
+    xi1, xi2 = syms.state[nw : nw + 3], syms.state[nw + 3 :]
+    w, v = unpack(syms.state[:nw], ctrl.shapes)
+    v2 = 0.5 * (ca.sumsqr(z1 - xi1) + ca.sumsqr(z2 - xi2)) + lyapunov_v2_weights(w, v, ctrl.gains)
+    args = [syms.x, syms.state, syms.ref, syms.surfaces, syms.u_prev]
+    f = ca.Function(
+        "f", args, [out.state_step[nw:], out.state_rate[nw:], out.diagnostics["lyapunov_v2"], v2]
+    )
+    for point in _points(trimmed, ctrl, seed=3):
+        step, rate, lyap, want = (np.asarray(r, float).ravel() for r in f(*point))
+        np.testing.assert_allclose(step, ctx.period_s * rate, rtol=1e-12, atol=1e-15)
+        assert np.max(np.abs(rate)) > 1e-3  # xi really moves at these points
+        np.testing.assert_allclose(lyap, want, rtol=1e-12)
