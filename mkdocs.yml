@@ -119,5 +119,6 @@ nav:
       - The Table-1 campaign: results/campaigns.md
       - The default league: results/league.md
       - The fault grid: results/fault-grid.md
+      - Gains per flight condition: results/schedules.md
       - Performance: results/performance.md
       - AeroBench's GCAS and its falsification: results/aerobench-gcas.md

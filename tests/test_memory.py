@@ -118,7 +118,9 @@ def test_league_refuses_before_any_work(tmp_path, monkeypatch):
     _forbid(monkeypatch, "flightctl.league.runner.warm", "a run function was built")
     spec = from_text(
         '[league]\nname = "x"\nsamples = 1000\nseed = 1\nchunk_runs = 1000\n'
-        'controllers = ["backstepping"]\nscenarios = ["paper"]\nduration_s = 400.0\n'
+        # alpha-doublets ends at the trim: feasible for 400 s (the paper's held -2-deg command
+        # dives into the ground, an infeasible task the league would not fly)
+        'controllers = ["backstepping"]\nscenarios = ["alpha-doublets"]\nduration_s = 400.0\n'
         "[conditions]\nspeed_fps = [500.0]\naltitude_ft = [10000.0]\n",
         "league.toml",
     )

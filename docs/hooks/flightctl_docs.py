@@ -151,8 +151,10 @@ def _interval(spec) -> str:
 
 
 def gains_markdown() -> str:
-    """Every registered controller's gains, then the command filter's and the autothrottle's."""
+    """Every registered controller's gains, then the command filter's, the autothrottle's and
+    the outer loops'."""
     from flightctl.control import registry
+    from flightctl.control.guidance import GuidanceGains
     from flightctl.sim.closed_loop import ClosedLoopConfig
 
     out = []
@@ -172,6 +174,7 @@ def gains_markdown() -> str:
     for prefix, part, what in (
         ("filter_", cfg.command_filter, "the command filter (every controller)"),
         ("autothrottle_", cfg.autothrottle, "the autothrottle (every controller)"),
+        ("guidance_", GuidanceGains(), "the outer loops (a scenario with `loops`)"),
     ):
         out.append(f"**{what}**\n")
         out.append("| gain | unit | interval | default | meaning |")

@@ -191,13 +191,34 @@ actuators = true
 
 # ----------------------------------------------------------------------------- planning
 def test_every_library_scenario_trims_on_the_default_grid():
+    """Every library scenario is laid out at every default condition; the cells not flown are
+    exactly the tasks no aircraft could fly, each with its reason (``tests/sim/
+    test_feasibility.py`` derives them)."""
     spec = from_text(example_spec(), "default.toml").with_samples(1)
     # every library scenario in still air (the turbulent one flies in the fault-grid league)
-    assert set(spec.scenarios) == {n for n in library_scenarios() if not scenario(n).environment}
-    plan = league_plan.prepare(spec)
-    bad = [f"{c.scenario} at {c.condition.label}: {c.reason}" for c in plan.cells if not c.ok]
+    still = tuple(n for n in library_scenarios() if not scenario(n).environment)
+    assert set(spec.scenarios) <= set(still)
+    plan = league_plan.prepare(replace(spec, scenarios=still))
+    bad = [
+        f"{c.scenario} at {c.condition.label}: {c.reason}"
+        for c in plan.cells
+        if not c.ok and not c.infeasible
+    ]
     assert not bad, "\n".join(bad)
-    assert len(plan.cells) == 5 * 6 and len(plan.chunks) == 30
+    infeasible = {(c.scenario, c.condition.key): c.reason for c in plan.cells if c.infeasible}
+    why = {
+        ("paper", "V800-h5000-cg0.35"): "below -2 g",
+        ("alpha-doublets", "V800-h5000-cg0.35"): "below -2 g",
+        ("high-alpha-capture", "V800-h5000-cg0.35"): "above 9 g",
+        ("bank-to-bank", "V350-h25000-cg0.35"): "altitude loop asks for more lift",
+        ("heading-change", "V350-h25000-cg0.35"): "altitude loop asks for more lift",
+        ("load-factor-pull", "V350-h25000-cg0.35"): "load_factor loop asks for more lift",
+    }
+    assert set(infeasible) == set(why)
+    for key, text in why.items():
+        assert infeasible[key].startswith("infeasible task: ") and text in infeasible[key]
+    n = len(still) * 6
+    assert len(plan.cells) == n and len(plan.chunks) == n - len(why)
 
 
 def test_cells_that_cannot_be_flown_are_reported(tmp_path):

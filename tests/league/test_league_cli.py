@@ -27,15 +27,24 @@ def test_the_example_runs_at_reduced_size(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "# duration_s = 20.0" in text
     spec = tmp_path / "league.toml"
-    spec.write_text(text.replace("# duration_s = 20.0", "duration_s = 2.0"))
+    # 2.5 s: long enough for the one task no aircraft flies that soon
+    spec.write_text(text.replace("# duration_s = 20.0", "duration_s = 2.5"))
     out = tmp_path / "out"
     args = ["league", "--spec", str(spec), "--out", str(out), "--samples", "2", "--workers", "2"]
     assert main([*args, "--json"]) == 0
     cap = capsys.readouterr()
     assert cap.err == ""  # no progress bar when stderr is not a terminal
     res = json.loads(cap.out)
-    assert res["samples"] == 2 and res["cells"] == 30 and res["runs_computed"] == 2 * 6 * 30
     r = json.loads((out / "league.json").read_text())
+    # cut to 2.5 s, one task is beyond any aircraft: the 25-deg capture at 800 ft/s and 5,000
+    # ft pulls past 9 g by 2.12 s (not flown, counted against no controller)
+    infeasible = [(f["scenario"], f["condition"]) for f in r["infeasible_cells"]]
+    assert infeasible == [("high-alpha-capture", "V800-h5000-cg0.35")]
+    assert res["infeasible_cells"] == r["infeasible_cells"]
+    assert not [f for f in r["failed_cells"] if f["scenario"] == "high-alpha-capture"
+                and f["condition"] == "V800-h5000-cg0.35"]  # fmt: skip
+    assert "## Infeasible tasks" in (out / "league.md").read_text()
+    assert res["samples"] == 2 and res["cells"] == 30 and res["runs_computed"] == 2 * 6 * 29
     assert r["league"]["controllers"] == [
         "backstepping",
         "adaptive",
@@ -53,7 +62,7 @@ def test_the_example_runs_at_reduced_size(tmp_path, capsys):
     assert (out / "metrics.parquet").read_bytes() == before
     # Resumed when complete: nothing to fly, the same table.
     assert main([*args, "--resume"]) == 0
-    assert "0 chunks computed, 30 reused" in capsys.readouterr().out
+    assert "0 chunks computed, 29 reused" in capsys.readouterr().out
     assert (out / "metrics.parquet").read_bytes() == before
 
 
@@ -154,8 +163,15 @@ def test_scenarios_lists_the_library(capsys):
 
 
 def test_library_scenarios_hold_what_their_names_say():
-    peak = {n: max(abs(c.phi_deg) for c in scenario(n).commands) for n in library_scenarios()}
-    assert peak["bank-to-bank"] == 60.0 and peak["coordinated-turn"] == 45.0
+    peak = {
+        n: max(abs(c.phi_deg or 0.0) for c in scenario(n).commands) for n in library_scenarios()
+    }
+    assert peak["bank-to-bank"] == 60.0 and peak["coordinated-turn"] == 30.0
+    assert scenario("bank-to-bank").loops == ("altitude",)
+    assert scenario("coordinated-turn").loops == ("altitude",)
+    assert scenario("heading-change").loops == ("altitude", "heading")
+    pull = scenario("load-factor-pull")
+    assert max(dict(c.mission).get("load_factor_g", 1.0) for c in pull.commands) == 2.5
     hi = scenario("high-alpha-capture")
     assert max(c.alpha_deg for c in hi.commands if c.alpha_deg != "trim") == 25.0
     doublets = [c.alpha_deg for c in scenario("alpha-doublets").commands]

@@ -165,6 +165,28 @@ def test_failure_is_whichever_came_first():
     assert list(ok) == list(P.PERFORMANCE_COLUMNS)
 
 
+def test_speed_lost_to_a_shared_autothrottle_is_not_the_controllers():
+    """The speed floor broken first, with the shared autothrottle: reported, not a failure of
+    the controller; the same run of a controller that owns its throttle fails; a run whose
+    first violation is another limit fails either way."""
+    t = np.arange(6) * 0.1
+    x = _states(6)
+    x[3:, X.VT] = 280.0  # the floor broken at 0.3 s
+    run = _trajectory(t, [5.0] * 6, [5.0] * 6, states=x)
+    nz = np.ones(6)
+    shared = P.performance(run, nz, shared_throttle=True)
+    assert shared["speed_lost_to_autothrottle"] and not shared["failed"]
+    assert shared["failure"].startswith("speed lost to the shared autothrottle: left the flight")
+    owned = P.performance(run, nz, shared_throttle=False)
+    assert owned["failed"] and not owned["speed_lost_to_autothrottle"]
+    nz_first = nz.copy()
+    nz_first[2] = -2.5  # Nz broken before the speed
+    other = P.performance(run, nz_first, shared_throttle=True)
+    assert other["failed"] and not other["speed_lost_to_autothrottle"]
+    early = replace(run, diverged=True, diverged_at_s=0.1, reason="diverged at t = 0.100 s: y")
+    assert P.performance(early, nz, shared_throttle=True)["failed"]
+
+
 def test_run_performance_uses_the_runs_truth():
     """The same trajectory judged with a heavier truth: the envelope's signals are the truth's,
     so Nz (pilot station, zero in 1-g flight) changes as the equations say: the aerodynamic

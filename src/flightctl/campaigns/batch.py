@@ -330,7 +330,8 @@ def run_inputs(
         )
         params = replace(params, wind=wind, failures=failures)
         z0s.append(z0)
-        rows = [cmds, noise[i] if sensing else None, gusts, clock]
+        rows = [cmds, base.controller_commands, base.mission, noise[i] if sensing else None]
+        rows += [gusts, clock]
         rs.append(np.vstack([np.atleast_2d(r) for r in rows if r is not None]))
         ps.append(params.vector())
         per.append((z0, cmds, params))

@@ -22,7 +22,7 @@ from flightctl.model.state import X
 from flightctl.sim.closed_loop import ClosedLoopConfig, nominal_plant_params
 from flightctl.sim.scenario import Scenario
 from flightctl.sim.scenario import scenario as load_scenario
-from flightctl.sim.simulate import RunSetup, setup_run
+from flightctl.sim.simulate import RunSetup, for_scenario, setup_run
 from flightctl.units import RAD_PER_DEG as DEG
 from flightctl.validation import fail
 
@@ -59,7 +59,7 @@ def prepare(
     scen = scenario if scenario is not None else load_scenario(spec.scenario_source)
     fingerprint = fingerprint or spec.fingerprint()
     spec = replace(spec, environment=effective(spec.environment, scen.environment))
-    configs = configs_of(spec)
+    configs = {c: for_scenario(cfg, scen) for c, cfg in configs_of(spec).items()}
     setups = {c: setup_run(cfg, scen, duration_s=spec.duration_s) for c, cfg in configs.items()}
     check_command_envelope(spec, next(iter(configs.values())), next(iter(setups.values())))
     n, m = spec.runs, spec.chunk_runs

@@ -54,6 +54,7 @@ from flightctl.campaigns.environment_spec import (
 )
 from flightctl.campaigns.sensor_spec import SensorSpec, parse_sensors
 from flightctl.control import registry
+from flightctl.control.guidance import EVERY_LOOP
 from flightctl.io import parse_toml, read_text
 from flightctl.model.actuators import Actuators
 from flightctl.model.aero import AERO_MODELS, aero_model
@@ -416,11 +417,19 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
 
 
 def loop_gain_names(controllers) -> dict[str, tuple[str, ...]]:
-    """controller -> the gains of its closed loop (``ClosedLoopConfig.gain_names``)."""
+    """controller -> the gains of its closed loop (``ClosedLoopConfig.gain_names``), the outer
+    loops' ``guidance_*`` included (a scenario with loops flies them; one without has none)."""
+    return {c: _checking_loop(c).gain_names() for c in controllers}
+
+
+def _checking_loop(controller, dt_s: float | None = None) -> ClosedLoopConfig:
     # With actuators: a loop's gains do not depend on them, and INDI refuses a loop without.
-    return {
-        c: ClosedLoopConfig(controller=c, actuators=Actuators()).gain_names() for c in controllers
-    }
+    return ClosedLoopConfig(
+        controller=controller,
+        actuators=Actuators(),
+        guidance=EVERY_LOOP,
+        **({} if dt_s is None else {"dt_s": dt_s}),
+    )
 
 
 def _parse_gains(table: dict, controllers, dt_s: float) -> tuple[tuple[str, Distribution], ...]:
@@ -450,9 +459,7 @@ def _parse_gains(table: dict, controllers, dt_s: float) -> tuple[tuple[str, Dist
                 continue
             for v in d.support():
                 try:
-                    ClosedLoopConfig(controller=c, dt_s=dt_s, actuators=Actuators()).with_gains(
-                        {name: float(v)}
-                    )
+                    _checking_loop(c, dt_s).with_gains({name: float(v)})
                 except ValueError as exc:
                     fail(where, f"values admissible for {c}", f"{v:g} ({exc})")
         out.append((name, d))

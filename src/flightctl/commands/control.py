@@ -464,11 +464,14 @@ def _resolve_loop(args, loop):
     )
 
 
-def _config_from_args(args, loop):
+def _config_from_args(args, loop, scen=None):
+    """The closed loop of the flags over ``loop`` (with the outer loops of scenario ``scen``,
+    whose gains a ``--gains`` file may then set)."""
+    from dataclasses import replace
 
     from flightctl.control.gain_file import read_gains
     from flightctl.sim.environment import with_environment
-    from flightctl.sim.simulate import loop_config
+    from flightctl.sim.simulate import for_scenario, loop_config
 
     sensors, levels = _sensors(args)
     options = {**dict(loop.options), **_controller_options(args)}
@@ -483,6 +486,8 @@ def _config_from_args(args, loop):
         cfg = with_environment(cfg, _environment(args))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    if scen is not None:
+        cfg = for_scenario(cfg, scen)
     if args.gains is None:
         return cfg
     file = read_gains(args.gains)
@@ -541,7 +546,7 @@ def _simulate(args) -> int:
     error = preset(args.modeling_error)
     scen = _at_condition(scenario(args.scenario), args)
     loop = _resolve_loop(args, scen.loop)
-    cfg = with_scenario_environment(_config_from_args(args, loop), scen)
+    cfg = with_scenario_environment(_config_from_args(args, loop, scen), scen)
     if args.turbulence_seed is not None and cfg.turbulence is None:
         raise UsageError(
             "--turbulence-seed needs turbulence (--turbulence FILE.toml, or a scenario with a "

@@ -187,4 +187,7 @@ def _print(res) -> None:
     failed = res.results["failed_cells"]
     if failed:
         print(f"  {len(failed)} failed (cell, controller) pairs: see league.md")
+    infeasible = res.results.get("infeasible_cells", [])
+    if infeasible:
+        print(f"  {len(infeasible)} infeasible tasks (no aircraft could fly them): see league.md")
     print(f"results in {res.out}/ (league.md, league.json, figures/heatmap.png, metrics.parquet)")

@@ -16,10 +16,11 @@ def build(name: str, p) -> None:
     """Fill in the parser of the ``scenarios`` command."""
     p.description = (
         "List the shipped scenarios (the paper's manoeuvre and the league's library): name, "
-        "duration, the flight condition of the file, the command steps and what it is for. "
-        "A league flies each of them from a fresh trim at every point of its condition grid. "
-        "The benchmark scenarios that fly their own loop from a stated state (AeroBench's "
-        "GCAS) follow; leagues do not fly them."
+        "duration, the flight condition of the file, the outer loops it flies (altitude, "
+        "flight_path, load_factor, heading: shared by every controller), the command steps "
+        "and what it is for. A league flies each of them from a fresh trim at every point of "
+        "its condition grid. The benchmark scenarios that fly their own loop from a stated "
+        "state (AeroBench's GCAS) follow; leagues do not fly them."
     )
     p.add_argument("--json", action="store_true", help="machine-readable list on stdout")
     p.set_defaults(handler=_list)
@@ -39,10 +40,23 @@ def _angle(value) -> str:
 
 
 def _steps(sc) -> list[dict]:
-    return [
-        {"time_s": c.time_s, "alpha_deg": c.alpha_deg, "beta_deg": c.beta_deg, "phi_deg": c.phi_deg}
-        for c in sc.commands
-    ]
+    """Each step's commands: the angles the scenario gives (an angle a loop sets is left out)
+    and the loops' mission commands."""
+    out = []
+    for c in sc.commands:
+        step = {"time_s": c.time_s}
+        for key in ("alpha_deg", "beta_deg", "phi_deg"):
+            if getattr(c, key) is not None:
+                step[key] = getattr(c, key)
+        step.update(dict(c.mission))
+        out.append(step)
+    return out
+
+
+def _step_text(step: dict) -> str:
+    names = {"alpha_deg": "alpha", "beta_deg": "beta", "phi_deg": "phi"}
+    parts = [f"{names.get(k, k)} {_angle(v)}" for k, v in step.items() if k != "time_s"]
+    return f"{step['time_s']:g} s: " + ", ".join(parts)
 
 
 def _benchmarks() -> list[dict]:
@@ -77,6 +91,7 @@ def _list(args) -> int:
                 "speed_fps": sc.speed_fps,
                 "altitude_ft": sc.altitude_ft,
                 "description": _description(text),
+                "loops": list(sc.loops),
                 "commands": _steps(sc),
             }
         )
@@ -85,17 +100,14 @@ def _list(args) -> int:
         emit_json({"scenarios": out, "benchmarks": benchmarks})
         return 0
     for s in out:
-        steps = "; ".join(
-            f"{c['time_s']:g} s: alpha {_angle(c['alpha_deg'])}, beta {c['beta_deg']:g}, "
-            f"phi {c['phi_deg']:g}"
-            for c in s["commands"]
-        )
+        steps = "; ".join(_step_text(c) for c in s["commands"])
+        loops = f"; outer loops: {', '.join(s['loops'])}" if s["loops"] else ""
         sys.stdout.write(
             f"{s['name']}\n"
             f"  {s['duration_s']:g} s; written at {s['speed_fps']:g} ft/s, "
-            f"{s['altitude_ft']:g} ft\n"
+            f"{s['altitude_ft']:g} ft{loops}\n"
             f"  {s['description']}\n"
-            f"  commands [deg]: {steps}\n"
+            f"  commands [deg, ft, g]: {steps}\n"
         )
     for b in benchmarks:
         loop = b["loop"] or {}

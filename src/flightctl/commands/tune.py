@@ -112,6 +112,37 @@ def build(name: str, p) -> None:
         help="a structural option of the controller (repeatable)",
     )
     p.add_argument(
+        "--speed-fps",
+        type=float,
+        action="append",
+        default=None,
+        metavar="V",
+        help="fly the spec's scenario trimmed at this airspeed [ft/s] (repeatable; with "
+        "--altitude-ft the grid of every combination, each condition flying the same "
+        "samples; default: the scenario's own condition)",
+    )
+    p.add_argument(
+        "--altitude-ft",
+        type=float,
+        action="append",
+        default=None,
+        metavar="H",
+        help="... and at this altitude [ft] (repeatable)",
+    )
+    p.add_argument(
+        "--alpha-relative-to-trim",
+        action="store_true",
+        help="re-base the scenario's alpha commands on each condition's trim (as a league's "
+        "alpha_relative_to_trim)",
+    )
+    p.add_argument(
+        "--schedule",
+        action="store_true",
+        help="tune a gain schedule over dynamic pressure instead of fixed gains: a breakpoint "
+        "at each condition's trim qbar, starting from the start gains at each (needs two or "
+        "more conditions; a --gains file with a [schedule] table gives any other schedule)",
+    )
+    p.add_argument(
         "--workers", type=positive_int, default=2, help="CasADi threads over the samples (2)"
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -149,18 +180,47 @@ def _options(args) -> dict:
     return parse_options(args.option, args.controller, known)
 
 
+def _conditions(args, scen) -> tuple | None:
+    """The grid of --speed-fps x --altitude-ft (None: neither given)."""
+    from flightctl.league.spec import Condition
+    from flightctl.model.params import f16_params
+
+    if args.speed_fps is None and args.altitude_ft is None:
+        if args.schedule or args.alpha_relative_to_trim:
+            flag = "--schedule" if args.schedule else "--alpha-relative-to-trim"
+            raise UsageError(f"{flag} needs a grid of conditions: give --speed-fps/--altitude-ft")
+        return None
+    import math
+
+    speeds = args.speed_fps or [scen.speed_fps]
+    alts = args.altitude_ft or [scen.altitude_ft]
+    for v in speeds:
+        if not (math.isfinite(v) and v > 0):
+            raise UsageError(f"--speed-fps {v:g}: give a positive number of ft/s")
+    for h in alts:
+        if not (math.isfinite(h) and h >= 0):
+            raise UsageError(f"--altitude-ft {h:g}: give a number of ft >= 0")
+    xcg = f16_params(inertia_constants="exact").xcg
+    return tuple(Condition(v, h, xcg) for h in alts for v in speeds)
+
+
 def prepare(args):
     """Every input checked, nothing run or written: (spec, problem, train, validation)."""
     import math
+    from dataclasses import replace
 
     from flightctl.control.gain_file import read_gains
     from flightctl.control.registry import make
+    from flightctl.sim.scenario import scenario as load_scenario
+    from flightctl.sim.simulate import for_scenario
     from flightctl.tuning.objective import Objective
     from flightctl.tuning.problem import make_problem, read_tuning_file
     from flightctl.tuning.samples import (
         check_spec_for_tuning,
+        draw_grid_samples,
         draw_samples,
         loop_config,
+        schedule_at_conditions,
         tuning_spec,
     )
 
@@ -175,7 +235,9 @@ def prepare(args):
         )
     spec = tuning_spec(args.spec)
     check_spec_for_tuning(spec)
-    cfg = loop_config(spec, make(args.controller, **_options(args)))
+    scen = load_scenario(spec.scenario_source)
+    conditions = _conditions(args, scen)
+    cfg = for_scenario(loop_config(spec, make(args.controller, **_options(args))), scen)
     fixed = {n: d.value for n, d in spec.gains if n in cfg.gain_names()}
     if fixed:
         cfg = cfg.with_gains(fixed)
@@ -189,6 +251,15 @@ def prepare(args):
             cfg = cfg.with_gains(file.gains)
         except ValueError as exc:
             raise UsageError(f"--gains {args.gains}: {exc}") from None
+    if args.schedule:
+        if cfg.schedule is not None:
+            raise UsageError("--schedule and a --gains file with a schedule: give one of them")
+        if len(conditions) < 2:
+            raise UsageError("--schedule needs two or more conditions (--speed-fps, --altitude-ft)")
+        try:
+            cfg = replace(cfg, schedule=schedule_at_conditions(cfg, conditions))
+        except ValueError as exc:
+            raise UsageError(f"--schedule: {exc}") from None
     tfile = read_tuning_file(args.bounds) if args.bounds is not None else None
     try:
         problem = make_problem(
@@ -207,14 +278,22 @@ def prepare(args):
         raise UsageError(
             f"--validation-seed {v_seed} is the training seed: validation needs other samples"
         )
-    _check_memory(args, spec, cfg)
-    train = draw_samples(spec, cfg, args.samples)
-    val = draw_samples(spec, cfg, args.validation_samples, seed=v_seed)
+    _check_memory(args, spec, cfg, 1 if conditions is None else len(conditions))
+    if conditions is None:
+        train = draw_samples(spec, cfg, args.samples)
+        val = draw_samples(spec, cfg, args.validation_samples, seed=v_seed)
+    else:
+        rel = args.alpha_relative_to_trim
+        train = draw_grid_samples(spec, cfg, args.samples, conditions, alpha_relative_to_trim=rel)
+        val = draw_grid_samples(
+            spec, cfg, args.validation_samples, conditions, seed=v_seed, alpha_relative_to_trim=rel
+        )
     return spec, problem, train, val
 
 
-def _check_memory(args, spec, cfg) -> None:
-    """Refuse, before any sample is drawn, a tuning too large for the memory."""
+def _check_memory(args, spec, cfg, n_conditions: int = 1) -> None:
+    """Refuse, before any sample is drawn, a tuning too large for the memory (over a grid,
+    every sample is flown at each of its ``n_conditions`` conditions)."""
     from flightctl.memory import check_memory
     from flightctl.sim.scenario import scenario
     from flightctl.sim.simulate import setup_run
@@ -228,7 +307,15 @@ def _check_memory(args, spec, cfg) -> None:
         "fewer --workers"
     )
     check_memory(
-        tuning_memory(cfg, steps, args.samples, args.validation_samples, args.workers, fix, CHUNK)
+        tuning_memory(
+            cfg,
+            steps,
+            args.samples * n_conditions,
+            args.validation_samples * n_conditions,
+            args.workers,
+            fix,
+            CHUNK,
+        )
     )
 
 

@@ -15,7 +15,7 @@ import time
 from flightctl.campaigns import batch as campaign_batch
 from flightctl.campaigns.batch import BatchCache
 from flightctl.campaigns.environment_spec import TURBULENCE_SEED_COLUMN
-from flightctl.campaigns.sampling import turbulence_seed
+from flightctl.campaigns.sampling import GAIN_PREFIX, turbulence_seed
 from flightctl.league.plan import LeaguePlan
 from flightctl.metrics.performance import run_performance
 
@@ -49,6 +49,11 @@ def compute_chunk(plan: LeaguePlan, k: int, workers: int, cache: BatchCache) -> 
         if values is None and name == TURBULENCE_SEED_COLUMN:
             values = [turbulence_seed(plan.spec.seed, s) for s in cols["sample"]]
         cols[name] = [math.nan] * n if values is None else values
+    # every chunk of the league has the gain columns of every cell (a scenario's outer loops
+    # add their gains), NaN where a cell's loops lack the gain, in one order
+    flown = {k: cols.pop(k) for k in [k for k in cols if k.startswith(GAIN_PREFIX)]}
+    for g in league_gains(plan):
+        cols[f"{GAIN_PREFIX}{g}"] = flown.get(f"{GAIN_PREFIX}{g}", [math.nan] * n)
     c = cell.condition
     cols.update(
         cell=[cell.index] * n,
@@ -62,6 +67,21 @@ def compute_chunk(plan: LeaguePlan, k: int, workers: int, cache: BatchCache) -> 
     return cols
 
 
+def league_gains(plan: LeaguePlan) -> tuple[str, ...]:
+    """Every gain any cell's loops fly, sorted (the gain columns of every chunk)."""
+    return tuple(
+        sorted(
+            {
+                g
+                for cell in plan.cells
+                if cell.ok
+                for cfg in cell.plan.configs.values()
+                for g in cfg.gain_names()
+            }
+        )
+    )
+
+
 def warm(plan: LeaguePlan, workers: int, cache: BatchCache) -> float:
     """Build (or load) every batched function the league needs; the time taken [s]."""
     t0 = time.perf_counter()
@@ -71,4 +91,4 @@ def warm(plan: LeaguePlan, workers: int, cache: BatchCache) -> float:
     return time.perf_counter() - t0
 
 
-__all__ = ["CELL_COLUMNS", "compute_chunk", "warm"]
+__all__ = ["CELL_COLUMNS", "compute_chunk", "league_gains", "warm"]

@@ -5,7 +5,7 @@ no backend switch (the user's backend is untouched), shown inline in a notebook.
 a cell (scenario, condition), grouped by scenario; each row a controller; the colour is the
 cell's value (the report statistic of the report metric, log scale when every value is
 positive). A controller that fails a cell is hatched and marked with its failure rate; a cell
-that could not be flown is grey with "not flown"; the best of each cell is outlined.
+that could not be flown is grey with "not flown" (or "infeasible task"); the best of each cell is outlined.
 """
 
 from __future__ import annotations
@@ -52,7 +52,8 @@ def heatmap(results: dict, ax=None):
     image = ax.imshow(np.ma.masked_invalid(values), aspect="auto", cmap=cmap, norm=norm)
     for j, e in enumerate(cells):
         if not e["flown"]:
-            ax.text(j, (len(ctrls) - 1) / 2, "not flown", rotation=90, ha="center",
+            what = "infeasible task" if e.get("infeasible") else "not flown"
+            ax.text(j, (len(ctrls) - 1) / 2, what, rotation=90, ha="center",
                     va="center", fontsize=6.5, color="#555555")  # fmt: skip
             continue
         for i, c in enumerate(ctrls):

@@ -11,7 +11,11 @@ chunk exactly as it flies a campaign's. Every cell shares the spec's closed loop
 levels and noise seed from the league's seed and the sample's index alone: the same in every
 cell (common random numbers, like the model errors). A cell that cannot be flown (the condition
 does not trim, the commands leave the aerodynamic model's envelope there, or the sampled command
-scales would) is kept as a failed cell with the reason; it has no chunks. In a robustness case
+scales would) is kept as a failed cell with the reason; it has no chunks. So is a cell whose
+task no aircraft could fly (``flightctl.sim.feasibility.check_task`` on its nominal commands,
+against the league's envelope): an "infeasible task", with the reason, counted against no
+controller. A scenario that flies outer loops (``Scenario.loops``) is flown by every entry
+with those loops (the same guidance and gains for every controller). In a robustness case
 (``flightctl.league.cases``) a cell's campaign spec is the template with the case's fixed ghat2
 factors and actuator time constant, its loops have the case's sensor delay, and its nominal runs
 the case's force-model errors, which every sample's parameters keep.
@@ -46,6 +50,7 @@ from flightctl.campaigns.environment_spec import (
 )
 from flightctl.campaigns.plan import Plan, check_command_envelope
 from flightctl.league.spec import NO_FAILURE, Condition, LeagueSpec
+from flightctl.metrics.envelope import AEROBENCH
 from flightctl.model.state import X
 from flightctl.model.turbulence import Turbulence
 from flightctl.model.wind import Wind
@@ -56,8 +61,17 @@ from flightctl.sim.closed_loop import (
 )
 from flightctl.sim.environment import Environment, with_environment
 from flightctl.sim.faults import Failures
+from flightctl.sim.feasibility import Feasibility, TaskLimits, check_task
 from flightctl.sim.scenario import Scenario
-from flightctl.sim.simulate import RunSetup, at_cg, check_commands, setup_run, trim_point
+from flightctl.sim.simulate import (
+    RunSetup,
+    at_cg,
+    check_commands,
+    for_scenario,
+    setup_run,
+    trim_point,
+)
+from flightctl.units import DEG_PER_RAD as DEG
 
 NOMINAL_XCG = nominal_plant_params()[PLANT_PARAM_NAMES.index("xcg")]
 """the flat-Earth F-16's nominal c.g. (a plant kind's own: ``nominal_xcg``)"""
@@ -82,12 +96,15 @@ class Cell:
     """its entry in ``league.scenarios`` (a library name or a file)"""
     condition: Condition
     plan: Plan | None
+    """the cell's campaign plan; None when the cell cannot be flown"""
     failure_case: str = NO_FAILURE
     """the cell's failure case (``LeagueSpec.failures``)"""
-    """the cell's campaign plan; None when the cell cannot be flown"""
     reason: str = ""
     """why the cell cannot be flown ("" when it can)"""
     alpha_trim_deg: float = math.nan
+    feasibility: Feasibility | None = None
+    """what the cell's task demands of any aircraft (None when it was not judged: the cell
+    could not be laid out)"""
 
     @property
     def ok(self) -> bool:
@@ -99,6 +116,11 @@ class Cell:
         if self.failure_case == NO_FAILURE:
             return self.scenario
         return f"{self.scenario} [{self.failure_case}]"
+
+    @property
+    def infeasible(self) -> bool:
+        """no aircraft could fly the cell's task (``flightctl.sim.feasibility``)"""
+        return self.feasibility is not None and not self.feasibility.feasible
 
 
 @dataclass(frozen=True)
@@ -138,6 +160,7 @@ def cell_setup(
     ``alpha_trim(condition) + (command - alpha_trim(file))`` with ``alpha_shift_rad`` the
     file's trim alpha. ``ValueError`` (one line) when the cell cannot be flown."""
     at = replace(scen, speed_fps=condition.speed_fps, altitude_ft=condition.altitude_ft)
+    cfg = for_scenario(cfg, at)
     setup = setup_run(cfg, at, duration_s=duration_s)  # validates; trims the nominal truth
     if condition.xcg != nominal_xcg(cfg):
         setup = at_cg(cfg, at, setup, condition.xcg)
@@ -166,6 +189,7 @@ def _cell_plan(spec: LeagueSpec, template, configs, scen: Scenario, cond: Condit
                fingerprint: str, shift) -> Plan:  # fmt: skip
     case = spec.case(cond.case)
     template = case.template(template)  # the failure case's, with the robustness case's
+    configs = {c: for_scenario(cfg, scen) for c, cfg in configs.items()}
     setups = {}
     for c, cfg in configs.items():
         setup = cell_setup(cfg, scen, cond, spec.duration_s, shift)
@@ -217,6 +241,37 @@ def _union(templates) -> Environment | None:
     )
 
 
+def task_limits(spec: LeagueSpec) -> TaskLimits:
+    """The envelope a league's tasks are judged against: the one its runs are checked
+    against (``flightctl.metrics.envelope.AEROBENCH``)."""
+    env = AEROBENCH
+    return TaskLimits(
+        nz_min_g=env.nz_min_g,
+        nz_max_g=env.nz_max_g,
+        alpha_min_deg=env.alpha_min_deg,
+        alpha_max_deg=env.alpha_max_deg,
+        speed_min_fps=env.speed_min_fps,
+        min_altitude_ft=env.min_altitude_ft,
+    )
+
+
+def cell_feasibility(spec: LeagueSpec, plan: Plan, cond: Condition) -> Feasibility:
+    """``check_task`` of a laid-out cell: its scenario at its condition, with the nominal
+    commands every entry flies (the first entry's loop, with the fixed numbers of [gains]: the
+    task does not depend on the controller, but on the filter's and the outer loops' gains)."""
+    first = next(iter(plan.configs))
+    cfg = plan.configs[first]
+    fixed = {n: d.value for n, d in spec.template.gains if not d.varies()}
+    fixed = {n: v for n, v in fixed.items() if n in cfg.gain_names()}
+    return check_task(
+        cfg.with_gains(fixed) if fixed else cfg,
+        plan.scenario,
+        cond,
+        task_limits(spec),
+        commands=plan.setups[first].commands,
+    )
+
+
 def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> LeaguePlan:
     """Trim every cell, lay out its nominal runs and number the chunks (see the module
     docstring); cells that cannot be flown are kept with the reason."""
@@ -240,6 +295,7 @@ def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> LeaguePlan:
             }
     first_cfg = next(iter(configs.values()))
     cells, chunks, chunk_cells, chunk_local = [], [], [], []
+    judged: dict = {}
     for source in spec.scenarios:
         scen = spec.scenario(source)
         shift = file_trim_alpha(first_cfg, scen) if source in spec.alpha_relative_to_trim else None
@@ -256,7 +312,20 @@ def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> LeaguePlan:
                     cells.append(Cell(index, scen.name, source, cond, None, failure, str(exc)))
                     continue
                 alpha = next(iter(plan.setups.values())).meta.get("alpha_trim_deg", math.nan)
-                cells.append(Cell(index, scen.name, source, cond, plan, failure, "", float(alpha)))
+                # the task is the same in every failure and robustness case: judged once
+                key = (source, cond.speed_fps, cond.altitude_ft, cond.xcg)
+                if key not in judged:
+                    judged[key] = cell_feasibility(spec, plan, cond)
+                feas = judged[key]
+                if not feas.feasible:
+                    reason = f"infeasible task: {feas.reason}"
+                    cells.append(
+                        Cell(index, scen.name, source, cond, None, failure, reason, alpha, feas)
+                    )
+                    continue
+                cells.append(
+                    Cell(index, scen.name, source, cond, plan, failure, "", float(alpha), feas)
+                )
                 for j, rng in enumerate(plan.chunks):
                     chunks.append(rng)
                     chunk_cells.append(index)
@@ -284,8 +353,10 @@ __all__ = [
     "NOMINAL_XCG",
     "Cell",
     "LeaguePlan",
+    "cell_feasibility",
     "cell_setup",
     "file_trim_alpha",
     "nominal_xcg",
     "prepare",
+    "task_limits",
 ]

@@ -15,7 +15,10 @@ completed (the same sampled uncertainty flown by each).
 Over the league, per controller: cells won, cells failed, the mean rank (by value within each
 flown cell; a controller that fails a cell, or has no value in it, ranks last there) and the
 median of its values. ``failed_cells`` lists every (cell, controller) that failed and every
-cell that could not be flown, with the reasons.
+cell that could not be flown, with the reasons; ``infeasible_cells`` every cell whose task no
+aircraft could fly (``flightctl.sim.feasibility``: not flown, counted against no controller).
+Each cell that was judged carries its ``feasibility`` (what its task demands: alpha, Nz, roll
+acceleration, speed and altitude of the ideal flight).
 
 With a failures axis, ``by_failure`` sums, per failure case and controller, the runs and the
 failed runs over the case's flown cells: which controllers survive which failures.
@@ -131,6 +134,9 @@ def _cell_controller(d, statistic: str, metric: str, max_rate: float) -> dict:
         "failed": k,
         "diverged": int(diverged.sum()),
         "left_envelope": int((~d["envelope_ok"].astype(bool)).sum()),
+        "speed_lost_to_autothrottle": int(d["speed_lost_to_autothrottle"].astype(bool).sum())
+        if "speed_lost_to_autothrottle" in d
+        else 0,
         "failure_rate": rate,
         "failure_rate_wilson95": [lo, hi],
         "fails_cell": bool(rate > max_rate) if n else True,
@@ -157,7 +163,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
     metric, statistic = spec.report_metric, spec.report_statistic
     controllers = list(spec.controllers)
     paired_metrics = tuple(dict.fromkeys((metric, *PAIRED_METRICS)))
-    cells, failed_cells = [], []
+    cells, failed_cells, infeasible_cells = [], [], []
     for cell in plan.cells:
         c = cell.condition
         entry = {
@@ -171,8 +177,19 @@ def compute_results(df, plan: LeaguePlan) -> dict:
             "xcg": c.xcg,
             "case": c.case,
         }
+        if cell.feasibility is not None:
+            entry["feasibility"] = cell.feasibility.to_dict()
+        if cell.infeasible:
+            # no aircraft could fly it: reported, counted against no controller
+            entry.update(flown=False, infeasible=True, reason=cell.reason)
+            cells.append(entry)
+            infeasible_cells.append(
+                {"scenario": cell.scenario, "condition": c.key,
+                 "reasons": list(cell.feasibility.reasons)}
+            )  # fmt: skip
+            continue
         if not cell.ok:
-            entry.update(flown=False, reason=cell.reason)
+            entry.update(flown=False, infeasible=False, reason=cell.reason)
             cells.append(entry)
             failed_cells.append(
                 {"scenario": cell.label, "condition": c.key, "controller": "all",
@@ -209,6 +226,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
                 )
         entry.update(
             flown=True,
+            infeasible=False,
             alpha_trim_deg=finite_or_none(cell.alpha_trim_deg),
             best=ranked[0] if ranked else None,
             controllers=per,
@@ -267,6 +285,7 @@ def compute_results(df, plan: LeaguePlan) -> dict:
         "by_failure": by_failure,
         "cells": cells,
         "failed_cells": failed_cells,
+        "infeasible_cells": infeasible_cells,
     }
 
 
@@ -368,7 +387,8 @@ def league_markdown(results: dict) -> str:
     for e in results["cells"]:
         head = f"| {e['scenario']} | {e['condition_label']} |"
         if not e["flown"]:
-            lines.append(head + " not flown |" * len(ctrls) + " - |")
+            what = " infeasible task |" if e.get("infeasible") else " not flown |"
+            lines.append(head + what * len(ctrls) + " - |")
             continue
         cells = []
         for c in ctrls:
@@ -380,6 +400,19 @@ def league_markdown(results: dict) -> str:
                 text = f"**{text}**"
             cells.append(text)
         lines.append(head + " " + " | ".join(cells) + f" | {e['best'] or '-'} |")
+    infeasible = results.get("infeasible_cells", [])
+    if infeasible:
+        lines += [
+            "",
+            "## Infeasible tasks",
+            "",
+            "Cells whose commands no aircraft could fly inside the envelope (an ideal inner loop "
+            "and throttle flying the filtered commands: `flightctl.sim.feasibility`); not flown "
+            "and counted against no controller.",
+            "",
+        ]
+        for f in infeasible:
+            lines.append(f"- {f['scenario']} at {f['condition']}: " + "; ".join(f["reasons"]))
     lines += ["", "## Failed cells", ""]
     if not results["failed_cells"]:
         lines.append("None: every controller passed every cell.")

@@ -133,6 +133,7 @@ class LeagueResult:
             "notes": list(self.notes),
             "overall": self.results["overall"],
             "failed_cells": self.results["failed_cells"],
+            "infeasible_cells": self.results.get("infeasible_cells", []),
         }
 
     def _repr_html_(self) -> str:

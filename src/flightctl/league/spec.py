@@ -62,6 +62,8 @@ from flightctl.campaigns.environment_spec import parse_tables, table_value
 from flightctl.campaigns.spec import CampaignSpec, loop_config
 from flightctl.control import registry
 from flightctl.control.gain_file import read_gains
+from flightctl.control.guidance import EVERY_LOOP
+from flightctl.control.guidance import GAIN_PREFIX as GUIDANCE_PREFIX
 from flightctl.io import parse_toml, read_text
 from flightctl.league.cases import NOMINAL, Case, parse_cases
 from flightctl.metrics.tracking import CHANNELS
@@ -292,6 +294,10 @@ class LeagueSpec:
         template = case.template(self.template if template is None else template)
         for e in self.entries:
             cfg = loop_config(template, registry.make(e.type, **dict(e.options)))
+            if any(g.startswith(GUIDANCE_PREFIX) for g in e.all_gains()):
+                # the entry's outer-loop gains, kept by every scenario that flies loops
+                # (flightctl.sim.simulate.for_scenario)
+                cfg = replace(cfg, guidance=EVERY_LOOP)
             out[e.label] = cfg.with_gains(e.all_gains()) if e.all_gains() else cfg
         return out
 
@@ -427,8 +433,9 @@ def _entry(label: str, table, base_dir: Path | None) -> Entry:
     if entry.all_gains():
         try:
             # With actuators: a loop's gains do not depend on them, and INDI refuses a loop
-            # without (whether the league has them is [plant]'s check, below).
-            loop = ClosedLoopConfig(controller=ctrl, actuators=Actuators())
+            # without (whether the league has them is [plant]'s check, below); with every
+            # outer loop, so that the guidance's gains are known names.
+            loop = ClosedLoopConfig(controller=ctrl, actuators=Actuators(), guidance=EVERY_LOOP)
             loop.with_gains(entry.all_gains())
         except ValueError as exc:
             fail(f"{where}.gains", f"gains of {ctype}", str(exc))

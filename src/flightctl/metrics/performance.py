@@ -16,6 +16,10 @@ that channel's command (or the end of the run). Steps smaller than ``MIN_STEP_DE
 overshoot or settling time (a 5 % band of a tiny step is below what the loops resolve), but they
 still end the window of the step before them.
 
+A channel whose command an outer loop sets (``flightctl.control.guidance``; the trajectory's
+``meta["guided_channels"]``) changes at every step and has no command steps: its overshoot and
+settling time are NaN, its tracking error is measured as any other's.
+
 **Overshoot** of step j (``step_response``): how far the plant's angle y (not the filtered
 reference) goes past the target, relative to the step size,
 ``max(0, max_{k in window} sign(d_j) (y_k - r1)) / |d_j|``; reported in percent. The reference
@@ -48,6 +52,14 @@ beta, airspeed and the roll acceleration), from the trajectory's states and surf
 with the truth plant of the run (its aerodynamics, atmosphere, mass and surface effectiveness).
 ``nz_min_g`` and ``nz_max_g`` are on that scale (zero in 1-g flight; 15 ft ahead of the c.g.),
 ``max_abs_roll_accel_dps2`` the largest |ps_dot|.
+
+**Speed lost to a shared autothrottle** (``speed_lost_to_autothrottle``): when the loop's speed
+is held by the shared autothrottle (``SpeedMode.AUTOTHROTTLE``, the same for every controller)
+and the run's first violation is the airspeed falling below the envelope's floor (before any
+divergence), the run is not charged to the attitude controller: ``failed`` is false and
+``failure`` says what happened. (A league flies only tasks whose ideal flight, with an ideal
+throttle law, keeps the speed above the floor: ``flightctl.sim.feasibility``.) A controller
+that owns its throttle is charged with its speed as with everything else.
 """
 
 from __future__ import annotations
@@ -62,6 +74,7 @@ from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import ClosedLoopConfig, RunParams
+from flightctl.sim.modes import SpeedMode
 from flightctl.sim.trajectory import Trajectory
 from flightctl.units import DEG_PER_RAD as DEG
 
@@ -181,6 +194,7 @@ PERFORMANCE_COLUMNS = (
     "envelope_limits_violated",
     "failed",
     "failure",
+    "speed_lost_to_autothrottle",
 )
 """the columns ``performance`` returns, in order"""
 
@@ -188,17 +202,21 @@ PERFORMANCE_COLUMNS = (
 def performance(
     traj: Trajectory, nz: np.ndarray, actuators: Actuators | None = None,
     envelope: Envelope = AEROBENCH, roll_accel: np.ndarray | None = None,
+    shared_throttle: bool = False,
 ) -> dict:  # fmt: skip
     """The ``PERFORMANCE_COLUMNS`` of one run, given its load factor ``nz`` (AeroBench's scale)
     and roll acceleration ``roll_accel`` [rad/s^2] (None: not checked) at every sample.
 
     ``failed``: the run diverged (``traj.reason``) or left the envelope; ``failure`` says why
-    (whichever happened first when both)."""
+    (whichever happened first when both). ``shared_throttle``: the speed was held by the
+    shared autothrottle, so a run whose first violation is the speed floor is not charged to
+    the controller (module docstring)."""
     out: dict = dict(tracking_norms(traj))
     t = traj.time_s
     x1 = traj.x1
+    guided = set(traj.meta.get("guided_channels", ()))  # an outer loop's: no steps
     responses = {
-        c: step_response(t, x1[:, j], traj.commands[:, j], c) if len(t) else []
+        c: step_response(t, x1[:, j], traj.commands[:, j], c) if len(t) and c not in guided else []
         for j, c in enumerate(CHANNELS)
     }
     for c, steps in responses.items():
@@ -227,6 +245,18 @@ def performance(
         out["failure"] = traj.reason
     else:
         out["failure"] = left or (traj.reason if traj.diverged else "")
+    slow = np.flatnonzero(traj.states[:, X.VT] < envelope.speed_min_fps) if good else []
+    lost = bool(
+        shared_throttle
+        and not env.passed
+        and len(slow)
+        and float(t[slow[0]]) == env.violation_s
+        and not (traj.diverged and (traj.diverged_at_s or 0.0) < env.violation_s)
+    )
+    out["speed_lost_to_autothrottle"] = lost
+    if lost:
+        out["failed"] = False
+        out["failure"] = f"speed lost to the shared autothrottle: {out['failure']}"
     return {k: out[k] for k in PERFORMANCE_COLUMNS}
 
 
@@ -242,7 +272,10 @@ def run_performance(cfg: ClosedLoopConfig, traj: Trajectory, params: RunParams) 
         params.plant_params,
         params.effectiveness,
     )
-    return performance(traj, nz, cfg.actuators, roll_accel=roll)
+    return performance(
+        traj, nz, cfg.actuators, roll_accel=roll,
+        shared_throttle=cfg.speed_mode is SpeedMode.AUTOTHROTTLE,
+    )  # fmt: skip
 
 
 __all__ = [

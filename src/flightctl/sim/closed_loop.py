@@ -49,7 +49,11 @@ from flightctl.control.autothrottle import Autothrottle, autothrottle_law
 from flightctl.control.backstepping import Backstepping
 from flightctl.control.base import ControlContext, Controller, ControlOutput, Reference
 from flightctl.control.command_filter import CommandFilter
+from flightctl.control.gains import check_gain
+from flightctl.control.guidance import GAIN_PREFIX as GUIDANCE_PREFIX
+from flightctl.control.guidance import Guidance, guidance_commands
 from flightctl.control.registry import make as make_controller
+from flightctl.control.schedule import GainSchedule, from_flat, is_schedule_name, scheduled_gains
 from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.aero.base import AeroModel
 from flightctl.model.aero.morelli import MorelliAero
@@ -149,6 +153,12 @@ class ClosedLoopConfig:
     """discrete 1-cosine gusts (per-step inputs, added to the turbulence)"""
     failures: Failures | None = None
     """failures at a time (which and of what kind is structure, the numbers run inputs)"""
+    guidance: Guidance | None = None
+    """outer loops between the mission commands and the command filter
+    (``flightctl.control.guidance``); None: the scenario's angle commands go to the filter"""
+    schedule: GainSchedule | None = None
+    """controller gains scheduled over the measured dynamic pressure (and Mach)
+    (``flightctl.control.schedule``); None: fixed gains"""
 
     def __post_init__(self) -> None:
         if isinstance(self.controller, str):
@@ -235,6 +245,24 @@ class ClosedLoopConfig:
                     f"failure {slow[0]!r} slows an actuator: turn actuators on "
                     "(--actuators, plant.actuators = true)"
                 )
+        if self.guidance is not None and not isinstance(self.guidance, Guidance):
+            raise ValueError(f"guidance must be a Guidance or None, got {self.guidance!r}")
+        if self.schedule is not None:
+            self._check_schedule()
+
+    def _check_schedule(self) -> None:
+        """Every scheduled gain is one of the controller's, every value admissible for it."""
+        if not isinstance(self.schedule, GainSchedule):
+            raise ValueError(f"schedule must be a GainSchedule or None, got {self.schedule!r}")
+        specs = self.controller.gains.specs()
+        for g in self.schedule.gains:
+            if g not in specs:
+                raise ValueError(
+                    f"schedule gain {g} is not a gain of controller {self.controller.name!r} "
+                    f"(only the controller's gains can be scheduled: {', '.join(specs)})"
+                )
+            for name, v in zip(self.schedule.value_names(g), self.schedule.table(g).ravel()):
+                check_gain(f"gains.{name}", specs[g], float(v))
 
     @property
     def control_period_s(self) -> float:
@@ -243,8 +271,16 @@ class ClosedLoopConfig:
 
     # -- gains -------------------------------------------------------------------------------
     def gain_names(self) -> tuple[str, ...]:
-        """Every gain of the loop, in the order of the run's gain vector."""
-        return (*self.controller.gains.names(), *FILTER_GAINS, *AUTOTHROTTLE_GAINS)
+        """Every gain of the loop, in the order of the run's gain vector: the controller's, the
+        filter's, the autothrottle's, then the guidance's and the schedule's when the loop has
+        them (a scheduled gain's own entry stays, unread)."""
+        return (
+            *self.controller.gains.names(),
+            *FILTER_GAINS,
+            *AUTOTHROTTLE_GAINS,
+            *(self.guidance.gain_names() if self.guidance is not None else ()),
+            *(self.schedule.names() if self.schedule is not None else ()),
+        )
 
     def gain_vector(self) -> np.ndarray:
         """The loop's gains as the compiled run takes them (``gain_names`` order)."""
@@ -253,6 +289,8 @@ class ClosedLoopConfig:
                 self.controller.gains.vector(),
                 self.command_filter.vector(),
                 self.autothrottle.vector(),
+                self.guidance.gains.vector() if self.guidance is not None else [],
+                self.schedule.vector() if self.schedule is not None else [],
             ]
         )
 
@@ -264,6 +302,8 @@ class ClosedLoopConfig:
         """A copy with some gains replaced ({name: value}); unknown names are an error that
         lists the loop's gains, out-of-range values an error naming the gain."""
         values = dict(values)
+        sched = {k: v for k, v in values.items() if is_schedule_name(k)}
+        values = {k: v for k, v in values.items() if k not in sched}
         unknown = [k for k in values if k not in self.gain_names()]
         if unknown:
             raise ValueError(
@@ -273,11 +313,25 @@ class ClosedLoopConfig:
         ctrl = {k: v for k, v in values.items() if k in self.controller.gains.names()}
         filt = {k[len("filter_") :]: v for k, v in values.items() if k in FILTER_GAINS}
         thr = {k[len("autothrottle_") :]: v for k, v in values.items() if k in AUTOTHROTTLE_GAINS}
+        guid = {
+            k[len(GUIDANCE_PREFIX) :]: v
+            for k, v in values.items()
+            if self.guidance is not None and k in self.guidance.gain_names()
+        }
+        schedule = self.schedule
+        if sched:
+            # a partial change of this schedule's numbers, or a whole (new) schedule
+            if schedule is not None and set(sched) <= set(schedule.names()):
+                schedule = schedule.updated(sched)
+            else:
+                schedule = from_flat(sched)
         return replace(
             self,
             controller=self.controller.with_gains(**ctrl),
             command_filter=self.command_filter.updated(filt, prefix="filter_"),
             autothrottle=self.autothrottle.updated(thr, prefix="autothrottle_"),
+            guidance=self.guidance.with_gains(guid) if self.guidance is not None else None,
+            schedule=schedule,
         )
 
     def with_gain_vector(self, vector) -> ClosedLoopConfig:
@@ -299,6 +353,8 @@ class ClosedLoopConfig:
             turbulence=Turbulence() if self.gusting else None,
             gusts=(),
             failures=None if self.failures is None else self.failures.structure(),
+            guidance=self.guidance.structure() if self.guidance is not None else None,
+            schedule=self.schedule.structure() if self.schedule is not None else None,
         )
 
     @property
@@ -313,7 +369,8 @@ class ClosedLoopConfig:
 
     def step_input_rows(self) -> dict[str, slice]:
         """The rows of the per-step input: ``commands`` (3), ``controller_commands`` (the
-        controller's own, its ``command_names``), ``noise`` (the sensors' standard normals),
+        controller's own, its ``command_names``), ``mission`` (the outer loops' mission
+        commands, ``Guidance.mission_names``), ``noise`` (the sensors' standard normals),
         ``gusts`` (u, v, w [ft/s] in body axes, p, q, r [rad/s], held over the step),
         ``clock`` (the step's start time [s], read by the failures only) and ``residual``
         (surface-command residual [rad], ``surface_residual``, last); a loop without them has
@@ -322,6 +379,7 @@ class ClosedLoopConfig:
             (
                 ("commands", N_CHANNELS),
                 ("controller_commands", self.n_commands),
+                ("mission", self.guidance.n_mission if self.guidance is not None else 0),
                 ("noise", N_MEASURED if self.sensors is not None else 0),
                 ("gusts", N_GUST_ROWS if self.gusting else 0),
                 ("clock", 1 if self.failures is not None else 0),
@@ -353,7 +411,8 @@ class ClosedLoopConfig:
         """Per-step outputs of the compiled step, in order."""
         air = AIR_OUTPUTS if self.air_moving else ()
         failed = SURFACE_OUTPUTS if self.failures is not None and self.actuators is None else ()
-        return (*LOOP_OUTPUTS, *self.controller.diagnostic_names, *air, *failed)
+        guided = GUIDANCE_OUTPUTS if self.guidance is not None else ()
+        return (*LOOP_OUTPUTS, *self.controller.diagnostic_names, *air, *failed, *guided)
 
 
 PLANT_PARAM_NAMES = (
@@ -555,6 +614,9 @@ SURFACE_OUTPUTS = ("elevator_position", "aileron_position", "rudder_position")
 plant sees at the start of the step [rad] (a stuck or floating surface's, not the command)"""
 N_GUST_ROWS = 6
 """gust inputs per step: u, v, w [ft/s] (body axes) and p, q, r [rad/s]"""
+GUIDANCE_OUTPUTS = ("alpha_command", "beta_command", "phi_command")
+"""outputs of a loop with guidance, after the diagnostics: the commands the outer loops gave
+the command filter over the step [rad]"""
 
 
 def _hadamard_ratio(m):
@@ -597,6 +659,23 @@ class _Model:
         n_ctrl = len(cfg.controller.gains.names())
         self.ctrl_gains = type(cfg.controller.gains).symbolic(gains[:n_ctrl])
         self.throttle_gains = Autothrottle.symbolic(gains[n_ctrl + len(FILTER_GAINS) :])
+        rest = n_ctrl + len(FILTER_GAINS) + len(AUTOTHROTTLE_GAINS)
+        self.guidance_gains = None
+        if cfg.guidance is not None:
+            self.guidance_gains = type(cfg.guidance.gains).symbolic(gains[rest:])
+            rest += len(cfg.guidance.gain_names())
+        self.schedule_vector = gains[rest:] if cfg.schedule is not None else None
+
+    def controller_gains(self, x):
+        """The controller's gains at measured state ``x``: the run's, with the scheduled ones
+        interpolated at the measured dynamic pressure and Mach."""
+        cfg = self.cfg
+        if cfg.schedule is None:
+            return self.ctrl_gains
+        air = self.model.air_data(x[X.VT], x[X.ALT])
+        at = scheduled_gains(cfg.schedule, self.schedule_vector, air.qbar, air.mach)
+        values = [at.get(n, getattr(self.ctrl_gains, n)) for n in cfg.controller.gains.names()]
+        return type(cfg.controller.gains).symbolic(values)
 
 
 def _context(m: _Model, x, ref, u_last, surfaces, commands=None, nav=None) -> ControlContext:
@@ -623,7 +702,7 @@ def _discrete(m: _Model, x, ref, cstate, u_last, surfaces, commands=None, nav=No
     """The controller's state after its discrete update at the start of a step (None: the
     controller has none)."""
     ctx = _context(m, x, ref, u_last, surfaces, commands, nav)
-    new = m.cfg.controller.discrete_update(ctx, cstate, m.ctrl_gains, m.cfg.dt_s)
+    new = m.cfg.controller.discrete_update(ctx, cstate, m.controller_gains(x), m.cfg.dt_s)
     if new is None:
         return None
     if new.numel() != cstate.numel():
@@ -643,7 +722,7 @@ def _control(
     cfg = m.cfg
     ctx = _context(m, x, ref, u_last, surfaces, commands, nav)
     thrust = ctx.thrust
-    out = cfg.controller.law(ctx, cstate, m.ctrl_gains)
+    out = cfg.controller.law(ctx, cstate, m.controller_gains(x))
     out = _checked(cfg.controller, out)
     u = out.u if residual is None else out.u + residual
     if cfg.clip_surfaces:
@@ -810,6 +889,34 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
             cfg.actuators is not None,
         )
 
+    # What the loop measures at the start of the step: the state (or the sensors' reading of
+    # it) and the surfaces' positions; the guidance and a sampled controller read it.
+    u_last = z[lay.u_last]
+    cmd_in = r_in[rows["controller_commands"]]
+    noise_in = r_in[rows["noise"]]
+    # the 13-state vector (air-relative where the air moves)
+    x_seen = _sensed(m, m.plant.measured(z[lay.plant], z[lay.throttle_held]), gust)
+    surfaces_seen = z[lay.actuators] if cfg.actuators is not None else u_last
+    if cfg.sensors is not None:
+        y, memory_next = measure(
+            cfg.sensors,
+            params[param_slices(cfg)["sensors"]],
+            dt,
+            ca.vertcat(x_seen, surfaces_seen),
+            noise_in,
+            z[lay.sensors],
+        )
+        x_seen, surfaces_seen = y[:NX], y[NX:]
+    if fs is not None and cfg.failures.sensors:
+        y = faults.faulty_measurement(fs, ca.vertcat(x_seen, surfaces_seen))
+        x_seen, surfaces_seen = y[:NX], y[NX:]
+    if cfg.guidance is not None:
+        # the outer loops turn the mission into the filter's commands, held over the step
+        r = guidance_commands(
+            cfg.guidance, m.guidance_gains, m.model, x_seen, surfaces_seen,
+            r_in[rows["mission"]], r, z[lay.filter.start],
+        )  # fmt: skip
+
     k = N_FILTER // N_CHANNELS
     phi_h, gam_h = ca.reshape(coeffs[: k * k], k, k), coeffs[k * k : k * k + k]
     off = k * k + k
@@ -824,8 +931,6 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     def ref_of(f):
         return (f[0, :].T, f[1, :].T, f[2, :].T)
 
-    u_last = z[lay.u_last]
-
     def discrete(x_seen, surfaces, nav):
         # The controller's discrete update (a hybrid automaton's mode) from the state at the
         # start of the step, before anything else of the step reads the controller's state.
@@ -839,9 +944,6 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     no_filter_rate = ca.SX.zeros(N_FILTER)
     no_hold_rate = ca.SX.zeros(lay.sensors.start - lay.u_last.start)
     no_sensor_rate = ca.SX.zeros(lay.failures.stop - lay.sensors.start)
-
-    cmd_in = r_in[rows["controller_commands"]]
-    noise_in = r_in[rows["noise"]]
 
     def seen(x_raw, zz):
         """the 13-state vector of the plant's raw state (the state itself on the flat Earth)"""
@@ -899,22 +1001,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         else:
             sample = ca.SX(1.0 if sample else 0.0)
         cstate = z[lay.controller]
-        surfaces = z[lay.actuators] if cfg.actuators is not None else u_last
-        x_seen = _sensed(m, seen(z[lay.plant], z), gust)
-        if cfg.sensors is not None:
-            y, memory_next = measure(
-                cfg.sensors,
-                params[param_slices(cfg)["sensors"]],
-                dt,
-                ca.vertcat(x_seen, surfaces),
-                noise_in,
-                z[lay.sensors],
-            )
-            x_seen, surfaces = y[:NX], y[NX:]
-        if fs is not None and cfg.failures.sensors:
-            y = faults.faulty_measurement(fs, ca.vertcat(x_seen, surfaces))
-            x_seen, surfaces = y[:NX], y[NX:]
-        z = discrete(x_seen, surfaces, m.plant.navigation(z[lay.plant]))
+        z = discrete(x_seen, surfaces_seen, m.plant.navigation(z[lay.plant]))
         cstate = z[lay.controller]
         u_new, thr_new, out_h, int_dot_h, diag_h = _control(
             m,
@@ -923,7 +1010,7 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
             cstate,
             z[lay.integral],
             u_last,
-            surfaces,
+            surfaces_seen,
             cmd_in,
             m.plant.navigation(z[lay.plant]),
             residual=residual,
@@ -969,6 +1056,8 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
         x0 = z[lay.plant]
         surf, _ = _surfaces(m, x0, z[lay.actuators], u, _air_motion(m, x0, gust), fs)
         outputs = ca.vertcat(outputs, surf)
+    if cfg.guidance is not None:
+        outputs = ca.vertcat(outputs, r)
     # Common-subexpression elimination across the controller, the plant and the RK4 stages
     # (the affine split and the plant share the aero polynomials).
     both = ca.cse(ca.vertcat(z_next, outputs))

@@ -57,6 +57,17 @@ A scenario may also carry the air it is flown in and its failures: the ``[wind]`
 ``[turbulence]``, ``[gusts.NAME]`` and ``[failures.NAME]`` tables of
 ``flightctl.sim.environment``, with numbers (a campaign or league spec may sample them; its
 tables replace the scenario's).
+
+A scenario may fly outer loops (``flightctl.control.guidance``), shared by every controller:
+``loops = ["altitude"]`` (or ``"flight_path"``, ``"load_factor"``: the alpha command comes from
+the loop) and/or ``"heading"`` (the bank command comes from the loop). A channel a loop owns is
+not commanded in the steps (no ``alpha_deg`` with a vertical loop, no ``phi_deg`` with the
+heading loop); the steps give the loop's mission command instead, each optional::
+
+    altitude_change_ft = 0.0    # altitude loop: altitude above the start's [ft] (default 0)
+    flight_path_deg = 0.0       # flight_path loop: flight-path angle [deg] (default 0)
+    load_factor_g = 1.0         # load_factor loop: load factor [g] (default 1)
+    heading_change_deg = 0.0    # heading loop: heading from the start's [deg] (default 0)
 """
 
 from __future__ import annotations
@@ -69,6 +80,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightctl.control.guidance import Guidance, LateralLoop, VerticalLoop
 from flightctl.control.registry import names as controller_names
 from flightctl.io import parse_toml, read_toml
 from flightctl.model.aero import AERO_MODELS
@@ -90,6 +102,13 @@ from flightctl.validation import (
 
 _TOP_KEYS = {"name": str, "speed_fps": float, "altitude_ft": float, "duration_s": float}
 _CMD_KEYS = ("time_s", "alpha_deg", "beta_deg", "phi_deg")
+MISSION_KEYS = {
+    VerticalLoop.ALTITUDE: ("altitude_change_ft", 0.0),
+    VerticalLoop.FLIGHT_PATH: ("flight_path_deg", 0.0),
+    VerticalLoop.LOAD_FACTOR: ("load_factor_g", 1.0),
+    LateralLoop.HEADING: ("heading_change_deg", 0.0),
+}
+"""loop -> (the command-step key of its mission command, its default)"""
 
 MAX_SPEED_FPS = 3000.0
 """fastest trim airspeed accepted [ft/s] (about Mach 2.7 at sea level): far beyond the
@@ -101,10 +120,13 @@ class CommandStep:
     """Commands that hold from ``time_s`` until the next step."""
 
     time_s: float
-    alpha_deg: float | str
-    """alpha command [deg], or "trim" """
+    alpha_deg: float | str | None
+    """alpha command [deg], or "trim"; None when a vertical loop sets it"""
     beta_deg: float
-    phi_deg: float
+    phi_deg: float | None
+    """bank command [deg]; None when the heading loop sets it"""
+    mission: tuple[tuple[str, float], ...] = ()
+    """the loops' mission commands of this step (``MISSION_KEYS`` key -> value)"""
 
 
 INITIAL_STATE_KEYS = (
@@ -254,6 +276,8 @@ class Scenario:
     altitude_ft: float
     duration_s: float
     commands: tuple[CommandStep, ...] = (CommandStep(0.0, "trim", 0.0, 0.0),)
+    loops: tuple[str, ...] = ()
+    """the outer loops it flies (``flightctl.control.guidance.LOOP_NAMES``)"""
     initial_state: InitialState | None = None
     """the plant at t = 0 (None: the trim at speed_fps, altitude_ft)"""
     loop: LoopSpec | None = None
@@ -264,6 +288,16 @@ class Scenario:
     """its [wind], [turbulence], [gusts.NAME] and [failures.NAME] tables (numbers only)"""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "loops", tuple(self.loops))
+        guidance = Guidance.of_loops(self.loops)  # ValueError for unknown or clashing loops
+        owns_alpha = guidance is not None and guidance.vertical is not None
+        owns_phi = guidance is not None and guidance.lateral is not None
+        for c in self.commands:
+            if (c.alpha_deg is None) != owns_alpha or (c.phi_deg is None) != owns_phi:
+                raise ValueError(
+                    f"scenario command at time_s = {c.time_s:g}: alpha_deg is given unless a "
+                    "vertical loop sets it, phi_deg unless the heading loop sets it"
+                )
         if not (self.speed_fps > 0 and math.isfinite(self.speed_fps)):
             raise ValueError(f"scenario speed_fps = {self.speed_fps} must be positive")
         if self.speed_fps > MAX_SPEED_FPS:
@@ -285,15 +319,48 @@ class Scenario:
                 f"scenario (duration_s = {self.duration_s:g}): it would never be flown"
             )
 
-    def command_history(self, dt: float, steps: int, alpha_trim_rad: float) -> np.ndarray:
-        """Commands [alpha, beta, phi] in rad at t_k = k dt, k = 0..steps-1 (3 x steps)."""
+    def guidance(self) -> Guidance | None:
+        """The outer loops of the scenario with default gains (None: it flies none)."""
+        return Guidance.of_loops(self.loops)
+
+    def _on(self, dt: float, steps: int):
         t = np.arange(steps) * dt
-        out = np.zeros((3, steps))
         for c in self.commands:
             # Round to the step grid so a step at 1 s falls exactly on a sample instant.
-            on = t >= c.time_s - 1e-9 * max(1.0, c.time_s)
-            alpha = alpha_trim_rad if c.alpha_deg == "trim" else math.radians(c.alpha_deg)
-            out[:, on] = np.array([[alpha], [math.radians(c.beta_deg)], [math.radians(c.phi_deg)]])
+            yield c, t >= c.time_s - 1e-9 * max(1.0, c.time_s)
+
+    def command_history(self, dt: float, steps: int, alpha_trim_rad: float) -> np.ndarray:
+        """Commands [alpha, beta, phi] in rad at t_k = k dt, k = 0..steps-1 (3 x steps). A
+        channel a loop sets holds its trim value (alpha) or zero (phi): the loop's output
+        replaces it in the run."""
+        out = np.zeros((3, steps))
+        for c, on in self._on(dt, steps):
+            alpha = alpha_trim_rad if c.alpha_deg in ("trim", None) else math.radians(c.alpha_deg)
+            phi = 0.0 if c.phi_deg is None else math.radians(c.phi_deg)
+            out[:, on] = np.array([[alpha], [math.radians(c.beta_deg)], [phi]])
+        return out
+
+    def mission_history(
+        self, dt: float, steps: int, altitude0_ft: float, heading0_rad: float
+    ) -> np.ndarray:
+        """The loops' mission commands at t_k (``Guidance.mission_names`` rows x steps): the
+        altitude [ft] and heading [rad] relative to the start's ``altitude0_ft`` and
+        ``heading0_rad``, the flight-path angle [rad], the load factor [g]."""
+        guidance = self.guidance()
+        loops = () if guidance is None else [v for v in (guidance.vertical, guidance.lateral) if v]
+        out = np.zeros((len(loops), steps))
+        for c, on in self._on(dt, steps):
+            given = dict(c.mission)
+            for row, loop in enumerate(loops):
+                key, default = MISSION_KEYS[loop]
+                v = float(given.get(key, default))
+                if loop is VerticalLoop.ALTITUDE:
+                    v += altitude0_ft
+                elif loop is VerticalLoop.FLIGHT_PATH:
+                    v = math.radians(v)
+                elif loop is LateralLoop.HEADING:
+                    v = heading0_rad + math.radians(v)
+                out[row, on] = v
         return out
 
 
@@ -357,7 +424,7 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
             f"{source}: scenario must be a table ([scenario] with name, speed_fps, ...), "
             f"got {show(sc)}"
         )
-    allowed = set(_TOP_KEYS) | {"command", "initial_state", "loop", "requirement"}
+    allowed = set(_TOP_KEYS) | {"command", "loops", "initial_state", "loop", "requirement"}
     unknown = set(sc) - allowed
     if unknown:
         raise ValueError(
@@ -389,33 +456,53 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
     }
     if not isinstance(sc["command"], list) or not sc["command"]:
         raise ValueError(f"{source}: give at least one [[scenario.command]] table")
+    loops = sc.get("loops", [])
+    if not isinstance(loops, list) or not all(isinstance(n, str) for n in loops):
+        raise ValueError(
+            f"{source}: scenario.loops must be a list of loop names, got {show(loops)}"
+        )
+    try:
+        guidance = Guidance.of_loops(loops)
+    except ValueError as exc:
+        raise ValueError(f"{source}: scenario.loops: {exc}") from None
+    owned = [] if guidance is None else [v for v in (guidance.vertical, guidance.lateral) if v]
+    keys = [k for k in _CMD_KEYS if not (
+        (k == "alpha_deg" and guidance is not None and guidance.vertical is not None)
+        or (k == "phi_deg" and guidance is not None and guidance.lateral is not None)
+    )]  # fmt: skip
+    mission_keys = [MISSION_KEYS[v][0] for v in owned]
     steps = []
     for i, c in enumerate(sc["command"]):
         where = f"{source}: scenario.command[{i}]"
         if not isinstance(c, dict):
             raise ValueError(f"{where} must be a table")
-        unknown = set(c) - set(_CMD_KEYS)
-        missing = [k for k in _CMD_KEYS if k not in c]
+        for k, loop in (("alpha_deg", "a vertical loop"), ("phi_deg", "the heading loop")):
+            if k in c and k not in keys:
+                raise ValueError(f"{where}: {k} is set by {loop} of scenario.loops: remove it")
+        unknown = set(c) - set(keys) - set(mission_keys)
+        missing = [k for k in keys if k not in c]
         if unknown:
             raise ValueError(
                 f"{where}: unknown key(s) {names_text(sorted(unknown))}; "
-                f"allowed: {', '.join(_CMD_KEYS)}"
+                f"allowed: {', '.join([*keys, *mission_keys])}"
             )
         if missing:
             raise ValueError(f"{where}: missing key(s) {', '.join(missing)}")
-        alpha = c["alpha_deg"]
-        if alpha != "trim":
+        alpha = c.get("alpha_deg")
+        if alpha is not None and alpha != "trim":
             alpha = _check_number(alpha, f'{where}.alpha_deg (a number or "trim")')
+        mission = tuple((k, _check_number(c[k], f"{where}.{k}")) for k in mission_keys if k in c)
         steps.append(
             CommandStep(
                 time_s=_check_number(c["time_s"], f"{where}.time_s"),
                 alpha_deg=alpha,
                 beta_deg=_check_number(c["beta_deg"], f"{where}.beta_deg"),
-                phi_deg=_check_number(c["phi_deg"], f"{where}.phi_deg"),
+                phi_deg=_check_number(c["phi_deg"], f"{where}.phi_deg") if "phi_deg" in c else None,
+                mission=mission,
             )
         )
     try:
-        return Scenario(commands=tuple(steps), environment=env, **top, **extra)
+        return Scenario(commands=tuple(steps), loops=tuple(loops), environment=env, **top, **extra)
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
 
@@ -435,12 +522,18 @@ def scenario_to_dict(sc: Scenario) -> dict:
         out["loop"] = sc.loop.to_dict()
     if sc.requirement is not None:
         out["requirement"] = sc.requirement.to_dict()
-    out["command"] = [
-        {"time_s": c.time_s, "alpha_deg": c.alpha_deg, "beta_deg": c.beta_deg,
-         "phi_deg": c.phi_deg}
-        for c in sc.commands
-    ]  # fmt: skip
+    if sc.loops:
+        out["loops"] = list(sc.loops)
+    out["command"] = [_command_dict(c) for c in sc.commands]
     return {"scenario": out, **sc.environment.to_dict()}
+
+
+def _command_dict(c: CommandStep) -> dict:
+    """A command step's TOML table: a channel an outer loop owns (None) is left out, the
+    loops' mission commands follow."""
+    out = {"time_s": c.time_s, "alpha_deg": c.alpha_deg, "beta_deg": c.beta_deg,
+           "phi_deg": c.phi_deg}  # fmt: skip
+    return {**{k: v for k, v in out.items() if v is not None}, **dict(c.mission)}
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -104,6 +104,9 @@ class RunSetup:
     """the sensors' standard normals, N_MEASURED x steps (loops with sensors only)"""
     controller_commands: np.ndarray | None = None
     """the controller's own commands (its ``command_names``) x steps; None when it has none"""
+    mission: np.ndarray | None = None
+    """the guidance's mission commands, ``Guidance.mission_names`` x steps (loops with
+    guidance only)"""
     trim_raw: np.ndarray | None = None
     """the trimmed raw state of a round-Earth plant (None on the flat Earth)"""
     gusts: np.ndarray | None = None
@@ -114,9 +117,12 @@ class RunSetup:
 
     def step_inputs(self) -> np.ndarray:
         """The per-step input of the compiled run: the reference commands, the controller's
-        own commands, then the sensors' noise, the gusts and the clock (those the loop has;
-        ``ClosedLoopConfig.step_input_rows``)."""
-        parts = (self.commands, self.controller_commands, self.noise, self.gusts, self.clock)
+        own commands, the outer loops' mission commands, then the sensors' noise, the gusts and
+        the clock (those the loop has; ``ClosedLoopConfig.step_input_rows``)."""
+        parts = (
+            self.commands, self.controller_commands, self.mission, self.noise, self.gusts,
+            self.clock,
+        )  # fmt: skip
         rows = [a for a in parts if a is not None]
         if len(rows) == 1:
             return self.commands
@@ -235,6 +241,19 @@ def _factors(modeling_error) -> tuple[float, ...]:
     return modeling_error.e
 
 
+def for_scenario(cfg: ClosedLoopConfig, scenario: Scenario) -> ClosedLoopConfig:
+    """``cfg`` with the outer loops the scenario flies (``Scenario.loops``): the guidance's
+    gains are ``cfg``'s when it has the same loops, else the defaults; no loops, no guidance."""
+    want = scenario.guidance()
+    have = cfg.guidance
+    if want is None:
+        return replace(cfg, guidance=None) if have is not None else cfg
+    if have is not None and have.structure() == want:
+        return cfg
+    gains = have.gains if have is not None else want.gains
+    return replace(cfg, guidance=replace(want, gains=gains))
+
+
 def setup_run(
     cfg: ClosedLoopConfig,
     scenario: Scenario,
@@ -278,10 +297,22 @@ def setup_run(
             f"{cfg.atmosphere.name} atmosphere ({lo:g} to {hi:.0f} ft)"
         )
     _check_scenario_environment(cfg, scenario)
+    want = scenario.guidance()
+    have = cfg.guidance.structure() if cfg.guidance is not None else None
+    if want != have:
+        raise ValueError(
+            f"scenario {scenario.name} flies the loops {list(scenario.loops)}, the closed loop "
+            f"{list(cfg.guidance.loops()) if cfg.guidance else []}: give the loop the "
+            "scenario's (flightctl.sim.simulate.for_scenario)"
+        )
     res = _trim_cached(_trim_key(cfg), scenario.speed_fps, scenario.altitude_ft)
     cmds = scenario.command_history(cfg.dt_s, steps, float(res.state[X.ALPHA]))
     check_commands(cfg, cmds)
     x0 = res.state if scenario.initial_state is None else scenario.initial_state.state()
+    mission = None
+    if cfg.guidance is not None:
+        # the mission is stated relative to where the flight starts
+        mission = scenario.mission_history(cfg.dt_s, steps, float(x0[X.ALT]), float(x0[X.PSI]))
     z0 = initial_state(cfg, x0, res.input[1:], float(res.input[0]), raw=res.raw)
     tau = (cfg.actuators or Actuators()).time_constant_s
     params = RunParams(
@@ -306,6 +337,7 @@ def setup_run(
         noise=draw_noise(noise_seed, steps) if cfg.sensors is not None else None,
         gusts=gust_inputs(cfg, scenario.speed_fps, scenario.altitude_ft, steps, turbulence_seed),
         clock=failure_clock(cfg, steps),
+        mission=mission,
         z0=z0,
         commands=cmds,
         params=params,
@@ -736,7 +768,12 @@ def _trajectory(
         surfaces = np.column_stack([o[n] for n in SURFACE_OUTPUTS])
     else:
         surfaces = np.column_stack([o["de_cmd"], o["da_cmd"], o["dr_cmd"]])
-    cmds = np.column_stack([setup.commands, setup.commands[:, -1:]]).T
+    if cfg.guidance is not None:
+        # the commands the filter got: the outer loops' output, not the scenario's rows
+        given = np.vstack([o["alpha_command"], o["beta_command"], o["phi_command"]])
+        cmds = given.T
+    else:
+        cmds = np.column_stack([setup.commands, setup.commands[:, -1:]]).T
     time_s = np.arange(n + 1) * cfg.dt_s
     bad_k, reason = _first_failure(cfg, states, out, o)
     # A failure at sample 0 (e.g. a NaN control at t = 0) leaves no sample worth keeping.
@@ -771,8 +808,21 @@ def _trajectory(
         diverged=bad_k is not None,
         diverged_at_s=None if bad_k is None else float(time_s[bad_k]),
         reason=reason,
-        meta=dict(setup.meta),
+        meta={**setup.meta, **_guided(cfg)},
     )
+
+
+def _guided(cfg: ClosedLoopConfig) -> dict:
+    """``guided_channels``: the channels whose commands the outer loops set (they vary at every
+    step, so they have no command steps)."""
+    g = cfg.guidance
+    if g is None:
+        return {}
+    return {
+        "guided_channels": [
+            c for c, owned in (("alpha", g.vertical), ("phi", g.lateral)) if owned is not None
+        ]
+    }
 
 
 def _first_failure(cfg: ClosedLoopConfig, states, out, o) -> tuple[int | None, str]:
@@ -850,7 +900,7 @@ def simulate(
     scenario = scenario or paper_scenario()
     if cfg is None:
         cfg = loop_config(scenario.loop) if scenario.loop is not None else ClosedLoopConfig()
-    cfg = with_scenario_environment(cfg, scenario)
+    cfg = for_scenario(with_scenario_environment(cfg, scenario), scenario)
     setup = setup_run(cfg, scenario, modeling_error, duration_s, noise_seed, turbulence_seed)
     check_memory(cfg, setup.steps, 1, max_memory_gb)
     samples, outs, wall = _execute(cfg, setup, compiled)

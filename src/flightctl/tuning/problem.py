@@ -166,7 +166,23 @@ def _specs(cfg: ClosedLoopConfig) -> dict:
     out = dict(cfg.controller.gains.specs())
     out.update({f"filter_{k}": v for k, v in cfg.command_filter.specs().items()})
     out.update({f"autothrottle_{k}": v for k, v in cfg.autothrottle.specs().items()})
+    if cfg.guidance is not None:
+        out.update({f"guidance_{k}": v for k, v in cfg.guidance.gains.specs().items()})
+    if cfg.schedule is not None:
+        # a scheduled value has its gain's interval
+        for g in cfg.schedule.gains:
+            out.update(dict.fromkeys(cfg.schedule.value_names(g), out[g]))
     return out
+
+
+def default_tuned(cfg: ClosedLoopConfig) -> tuple[str, ...]:
+    """The gains a tuning tunes when none are named: the controller's, or, with a schedule,
+    the schedule's values (not its breakpoints) and the controller gains it does not
+    schedule."""
+    if cfg.schedule is None:
+        return tuple(cfg.controller.gains.names())
+    own = [g for g in cfg.controller.gains.names() if g not in cfg.schedule.gains]
+    return (*own, *cfg.schedule.value_names())
 
 
 @dataclass(frozen=True)
@@ -278,7 +294,7 @@ def make_problem(
         lower = tuple(tf.bounds[n][0] for n in tuned)
         upper = tuple(tf.bounds[n][1] for n in tuned)
     else:
-        tuned = tuple(cfg.controller.gains.names())
+        tuned = default_tuned(cfg)
         lower, upper = default_bounds(cfg, tuned)
     if weights is None:
         weights = CostWeights(**tf.cost) if tf.cost else CostWeights()
@@ -305,6 +321,7 @@ __all__ = [
     "TuningFile",
     "TuningProblem",
     "default_bounds",
+    "default_tuned",
     "make_problem",
     "read_tuning_file",
 ]

@@ -4,6 +4,13 @@ Sample ``i`` of seed ``s`` is the campaign's sample ``i`` of seed ``s``
 (``flightctl.campaigns.sampling.draw``: the same numbers as ``flightctl campaign run``), turned
 into the inputs of one structure's compiled run by ``flightctl.campaigns.batch.run_inputs``. The
 training set and the validation set differ by their seed only.
+
+``draw_grid_samples`` flies the same samples at every point of a flight-condition grid (the
+scenario trimmed afresh at each, as a league cell is: ``flightctl.league.plan.cell_setup``) and
+puts them side by side in one set, so that one tuning problem covers the whole grid: a gain
+schedule (``flightctl.control.schedule``) fitted over it, or fixed gains that must serve every
+condition. ``schedule_at_conditions`` makes the start schedule: the loop's gains at each
+condition's trim dynamic pressure.
 """
 
 from __future__ import annotations
@@ -17,11 +24,19 @@ from flightctl.campaigns.environment_spec import effective
 from flightctl.campaigns.plan import Plan, check_command_envelope, loop_config
 from flightctl.campaigns.sampling import draw, varying_columns
 from flightctl.campaigns.spec import CampaignSpec, from_text, load_spec
+from flightctl.control.schedule import GainSchedule
+from flightctl.league.plan import cell_setup, file_trim_alpha
 from flightctl.memory import MemoryEstimate
-from flightctl.sim.closed_loop import ClosedLoopConfig, nominal_plant_params, param_slices
+from flightctl.model.state import X
+from flightctl.sim.closed_loop import (
+    PLANT_PARAM_NAMES,
+    ClosedLoopConfig,
+    nominal_plant_params,
+    param_slices,
+)
 from flightctl.sim.scenario import scenario as load_scenario
 from flightctl.sim.sensitivity import sensitivity_memory_bytes
-from flightctl.sim.simulate import RunSetup, setup_run
+from flightctl.sim.simulate import RunSetup, setup_run, trim_point
 from flightctl.validation import fail
 
 TABLE1_SPEC = """\
@@ -83,18 +98,21 @@ class SampleSet:
     """the nominal run (trim, commands, steps) the samples perturb"""
     columns: dict
     """the sampled parameters (``flightctl.campaigns.sampling.draw``)"""
+    conditions: tuple[str, ...] = ()
+    """per sample, the key of the flight condition it flies (``Condition.key``; empty: the
+    scenario's own condition for all)"""
 
     @property
     def size(self) -> int:
         return len(self.indices)
 
     def params_with(self, cfg: ClosedLoopConfig, gain_vector) -> np.ndarray:
-        """``params`` with every run's gains replaced by ``gain_vector`` (``gain_names``
-        order)."""
-        p = np.array(self.params, dtype=float, copy=True)
-        sl = param_slices(cfg)["gains"]
-        p[sl, :] = np.asarray(gain_vector, dtype=float)[:, None]
-        return p
+        """``params`` with every run's gains replaced by ``gain_vector`` (``cfg.gain_names``
+        order): the gains are the last rows, so a loop with more gains than the samples were
+        drawn for (a schedule) flies the same samples."""
+        start = param_slices(cfg)["gains"].start
+        g = np.asarray(gain_vector, dtype=float)
+        return np.vstack([self.params[:start], np.repeat(g[:, None], self.size, axis=1)])
 
     def run_inputs(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(z0, per-step inputs (commands, then any noise rows) x steps, params) of run ``i``."""
@@ -196,12 +214,95 @@ def tuning_memory(
     )
 
 
+def draw_grid_samples(
+    spec: CampaignSpec,
+    cfg: ClosedLoopConfig,
+    n: int,
+    conditions,
+    seed: int | None = None,
+    alpha_relative_to_trim: bool = False,
+) -> SampleSet:
+    """Samples ``0 .. n-1`` (of ``seed``) flown at every condition of ``conditions``
+    (``flightctl.league.spec.Condition``), side by side: condition-major, the same samples at
+    each (module docstring). ``alpha_relative_to_trim``: the scenario's alpha commands re-based
+    at each condition's trim, as a league's ``alpha_relative_to_trim``."""
+    if int(n) < 1:
+        raise ValueError(f"need at least one sample, got {n}")
+    conditions = tuple(conditions)
+    if not conditions:
+        raise ValueError("a grid of conditions needs at least one condition")
+    seed = spec.seed if seed is None else int(seed)
+    spec = replace(spec, seed=seed)
+    scen = load_scenario(spec.scenario_source)
+    shift = file_trim_alpha(cfg, scen) if alpha_relative_to_trim else None
+    indices = tuple(range(int(n)))
+    name = cfg.controller.name
+    parts = []
+    for cond in conditions:
+        setup = cell_setup(cfg, scen, cond, spec.duration_s, shift)
+        check_command_envelope(spec, cfg, setup)
+        nominal = list(nominal_plant_params())
+        nominal[PLANT_PARAM_NAMES.index("xcg")] = cond.xcg
+        plan = Plan(
+            spec=spec,
+            scenario=replace(scen, speed_fps=cond.speed_fps, altitude_ft=cond.altitude_ft),
+            configs={name: cfg},
+            setups={name: setup},
+            nominal_plant=tuple(nominal),
+            fingerprint="tuning",
+        )
+        cols = draw(spec, indices, plan.nominal_plant)
+        z0s, rs, ps, _ = run_inputs(plan, name, cols)
+        parts.append((setup, cols, z0s, rs, ps))
+    steps = {p[0].steps for p in parts}
+    if len(steps) != 1:
+        raise ValueError("every condition of a grid must fly the same number of steps")
+    columns = {k: np.concatenate([np.asarray(p[1][k]) for p in parts]) for k in parts[0][1]}
+    sample_set = SampleSet(
+        seed=seed,
+        indices=indices * len(conditions),
+        z0s=np.hstack([p[2] for p in parts]),
+        commands=np.hstack([p[3] for p in parts]),
+        params=np.hstack([p[4] for p in parts]),
+        steps=steps.pop(),
+        base=parts[0][0],
+        columns=columns,
+        conditions=tuple(c.key for c in conditions for _ in indices),
+    )
+    return replace(sample_set, params=sample_set.params_with(cfg, cfg.gain_vector()))
+
+
+def schedule_at_conditions(cfg: ClosedLoopConfig, conditions, gains=None) -> GainSchedule:
+    """A schedule over the trim dynamic pressures of ``conditions`` (one breakpoint each,
+    sorted) holding the loop's own values of ``gains`` (default: every controller gain) at
+    every breakpoint: the start of a schedule tuning. ``ValueError`` when two conditions have
+    the same dynamic pressure (a Mach axis is then needed: give the schedule in a gain file)."""
+    gains = tuple(cfg.controller.gains.names() if gains is None else gains)
+    qbars = []
+    for cond in conditions:
+        tp = trim_point(cfg, cond.speed_fps, cond.altitude_ft)
+        rho = float(cfg.atmosphere.density(float(tp.state[X.ALT])))
+        qbars.append(0.5 * rho * float(tp.state[X.VT]) ** 2)
+    qbars = sorted(qbars)
+    if any(b <= a * (1 + 1e-9) for a, b in zip(qbars, qbars[1:])):
+        raise ValueError(
+            "two conditions of the grid have the same dynamic pressure: schedule over qbar and "
+            "Mach with a [schedule] table in a --gains file"
+        )
+    own = cfg.gains()
+    return GainSchedule(
+        qbar_psf=tuple(qbars), values=tuple((g, (own[g],) * len(qbars)) for g in gains)
+    )
+
+
 __all__ = [
     "TABLE1_SPEC",
     "SampleSet",
     "check_spec_for_tuning",
+    "draw_grid_samples",
     "draw_samples",
     "loop_config",
+    "schedule_at_conditions",
     "tuning_memory",
     "tuning_spec",
 ]

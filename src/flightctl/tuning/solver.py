@@ -10,6 +10,12 @@ smooth problems with the same exact gradients. IPOPT would need the Hessian (or 
 quasi-Newton) of a cost that lives outside CasADi's graph (a mean over threaded runs), for no
 gain at this size.
 
+Effort: one bound on the RMS surface-command rate over the training samples; over a grid of
+flight conditions (``SampleSet.conditions``), one bound per condition (each condition's start
+effort, or ``max_rms_surface_rate_dps`` for all), so that gains tuned over a grid (a schedule's
+values in particular) cannot buy accuracy at one condition with effort spent there and saved at
+another.
+
 Variables: x = log(g / g_start) of the tuned gains, divided by a scale chosen so that SLSQP's
 first (steepest-descent) step changes the gains by about ``FIRST_STEP`` in log; the objective is
 divided by its start value. Every evaluation flies all training samples with their cost, effort
@@ -173,6 +179,9 @@ class TuningResult:
     """the lowest RMS surface rate any iterate reached over the training set [deg/s]"""
     reason: str = ""
     """why there are no gains ("" when ``feasible``): how close the iterates came"""
+    effort_limits_dps: dict = field(default_factory=dict)
+    """flight condition -> its RMS surface-rate bound [deg/s] (a tuning over a grid: one bound
+    per condition; empty without a grid)"""
 
     def _repr_html_(self) -> str:
         """A notebook's view: feasible or why not, objective and effort before and after, and
@@ -227,6 +236,7 @@ class TuningResult:
             "feasible": self.feasible,
             "effort_best_dps": self.effort_best_dps,
             "reason": self.reason,
+            "effort_limits_dps": self.effort_limits_dps,
         }
 
 
@@ -253,8 +263,16 @@ def tune(
     f0 = obj.value(e0.cost)
     if not f0 > 0:
         raise RuntimeError(f"the start's objective is {f0:g}; nothing to tune")
-    limit = problem.max_rms_surface_rate_dps or e0.rms_rate_dps
-    e_lim2 = limit**2
+    # One effort bound per flight condition of the training set (one bound over all samples
+    # without a grid): a gain set tuned over a grid may not buy accuracy at one condition with
+    # the effort another does not use (a schedule could, its values being per condition).
+    groups = effort_groups(train)
+    limits = np.array(
+        [problem.max_rms_surface_rate_dps or math.sqrt(np.mean(e0.effort[idx])) for idx in groups]
+    )
+    e_lim2 = limits**2
+    # the overall RMS rate with every condition at its bound (the one bound without a grid)
+    limit = float(math.sqrt(sum(len(i) * b for i, b in zip(groups, e_lim2)) / n))
     d_lim2 = problem.max_deflection_frac**2
     g0 = obj.weights(e0.cost) @ e0.d_cost / f0
     scale = float(np.clip(math.sqrt(FIRST_STEP / max(np.linalg.norm(g0), 1e-12)), 1e-3, 10.0))
@@ -291,12 +309,15 @@ def tune(
             out[m + 1 :] = 1.0 / obj.tail_size(n)
         return out
 
+    k_e = len(groups)
+
     def cons(y):
         e = point(y)
-        rows = 1 + n + (0 if obj.kind == "mean" else n)
+        rows = k_e + n + (0 if obj.kind == "mean" else n)
         if not e.finite:
             return -np.ones(rows)
-        c = [np.array([1.0 - np.mean(e.effort) / e_lim2]), 1.0 - e.deflection / d_lim2]
+        effort = [1.0 - np.mean(e.effort[idx]) / b for idx, b in zip(groups, e_lim2)]
+        c = [np.array(effort), 1.0 - e.deflection / d_lim2]
         if obj.kind == "max":
             c.append(y[m] - e.cost / f0)
         elif obj.kind == "cvar":
@@ -305,19 +326,21 @@ def tune(
 
     def cons_jac(y):
         e = point(y)
-        rows = 1 + n + (0 if obj.kind == "mean" else n)
+        rows = k_e + n + (0 if obj.kind == "mean" else n)
         out = np.zeros((rows, m + extra))
         if not e.finite:
             return out
-        out[0, :m] = -np.mean(e.d_effort, axis=0) * scale / e_lim2
-        out[1 : 1 + n, :m] = -e.d_deflection * scale / d_lim2
+        for j, (idx, b) in enumerate(zip(groups, e_lim2)):
+            out[j, :m] = -np.mean(e.d_effort[idx], axis=0) * scale / b
+        out[k_e : k_e + n, :m] = -e.d_deflection * scale / d_lim2
+        tail = k_e + n
         if obj.kind == "max":
-            out[1 + n :, :m] = -e.d_cost * scale / f0
-            out[1 + n :, m] = 1.0
+            out[tail:, :m] = -e.d_cost * scale / f0
+            out[tail:, m] = 1.0
         elif obj.kind == "cvar":
-            out[1 + n :, :m] = -e.d_cost * scale / f0
-            out[1 + n :, m] = 1.0
-            out[1 + n :, m + 1 :] = np.eye(n)
+            out[tail:, :m] = -e.d_cost * scale / f0
+            out[tail:, m] = 1.0
+            out[tail:, m + 1 :] = np.eye(n)
         return out
 
     y0 = np.zeros(m + extra)
@@ -338,7 +361,10 @@ def tune(
 
     def record(y) -> dict:
         e = point(y)
-        rec = _record(len(history), e, obj, f0, limit, d_lim2, ev, time.perf_counter() - t_start)
+        rec = _record(
+            len(history), e, obj, f0, limit, d_lim2, ev, time.perf_counter() - t_start,
+            groups, limits,
+        )  # fmt: skip
         rec["projected_grad_norm"] = _projected_norm(e, obj, limit, lo * scale, hi * scale)
         rec["gains"] = dict(zip(problem.tuned, e.gains.tolist()))
         history.append(rec)
@@ -416,7 +442,17 @@ def tune(
         feasible=bool(feasible),
         effort_best_dps=float(effort_best),
         reason=reason,
+        effort_limits_dps=(
+            {train.conditions[int(i[0])]: float(b) for i, b in zip(groups, limits)}
+            if train.conditions
+            else {}
+        ),
     )
+
+
+def _over(h: dict) -> float:
+    """an iterate's largest effort relative to its condition's bound (<= 1: within)"""
+    return max(r / b for r, b in zip(h["rms_rate_by_condition_dps"], h["effort_limits_dps"]))
 
 
 def _infeasible_reason(history: list[dict], limit: float, max_frac: float) -> str:
@@ -424,13 +460,18 @@ def _infeasible_reason(history: list[dict], limit: float, max_frac: float) -> st
     finite = [h for h in history if math.isfinite(h["objective"])]
     if not finite:
         return "every iterate gave a non-finite cost (a run blew up)"
-    low = min(finite, key=lambda h: h["rms_rate_dps"])
-    if low["rms_rate_dps"] > limit * (1 + FEASIBILITY_TOL):
+    low = min(finite, key=_over)
+    if _over(low) > 1 + FEASIBILITY_TOL:
+        if len(low["effort_limits_dps"]) > 1:
+            return (
+                f"the iterate nearest the effort bounds (iteration {low['iteration']}) is "
+                f"{100 * (_over(low) - 1):.3g} % above a flight condition's bound"
+            )
         return (
             f"the lowest RMS surface rate reached is {low['rms_rate_dps']:.4g} deg/s "
             f"(iteration {low['iteration']}), above the bound {limit:.4g} deg/s"
         )
-    inside = [h for h in finite if h["rms_rate_dps"] <= limit * (1 + FEASIBILITY_TOL)]
+    inside = [h for h in finite if _over(h) <= 1 + FEASIBILITY_TOL]
     least = min(inside, key=lambda h: h["max_deflection_frac"])
     return (
         f"the iterates within the effort bound {limit:.4g} deg/s deflect the surfaces to "
@@ -464,14 +505,28 @@ def _projected_norm(e: Evaluation, obj, limit: float, lo, hi) -> float:
     return float(np.linalg.norm(g))
 
 
-def _record(k, e: Evaluation, obj, f0, limit, d_lim2, ev: Evaluator, wall) -> dict:
+def effort_groups(train: SampleSet) -> list[np.ndarray]:
+    """The samples of each flight condition of a training set (``SampleSet.conditions``, in
+    order of appearance), each with its own effort bound; one group of all without a grid."""
+    if not train.conditions:
+        return [np.arange(train.size)]
+    keys = list(dict.fromkeys(train.conditions))
+    labels = np.asarray(train.conditions)
+    return [np.flatnonzero(labels == k) for k in keys]
+
+
+def _record(k, e: Evaluation, obj, f0, limit, d_lim2, ev: Evaluator, wall, groups=None,
+            limits=None) -> dict:  # fmt: skip
     finite = e.finite
     value = obj.value(e.cost) if finite else math.inf
     grad = obj.weights(e.cost) @ e.d_cost if finite else np.full(e.x.size, math.nan)
     rms = e.rms_rate_dps
+    if groups is None:
+        groups, limits = [np.arange(e.effort.size)], [limit]
+    by_group = [math.sqrt(np.mean(e.effort[i])) if finite else math.inf for i in groups]
     feasible = (
         finite
-        and rms <= limit * (1 + FEASIBILITY_TOL)
+        and all(r <= b * (1 + FEASIBILITY_TOL) for r, b in zip(by_group, limits))
         and bool(np.all(e.deflection <= d_lim2 * (1 + FEASIBILITY_TOL)))
     )
     return {
@@ -483,6 +538,8 @@ def _record(k, e: Evaluation, obj, f0, limit, d_lim2, ev: Evaluator, wall) -> di
         "grad_norm": float(np.linalg.norm(grad)),
         "rms_rate_dps": float(rms),
         "effort_limit_dps": float(limit),
+        "rms_rate_by_condition_dps": [float(r) for r in by_group],
+        "effort_limits_dps": [float(b) for b in limits],
         "max_deflection_frac": float(np.max(e.values["max_deflection_frac"]))
         if finite
         else math.nan,
@@ -491,4 +548,4 @@ def _record(k, e: Evaluation, obj, f0, limit, d_lim2, ev: Evaluator, wall) -> di
     }
 
 
-__all__ = ["Evaluation", "Evaluator", "TuningResult", "tune"]
+__all__ = ["Evaluation", "Evaluator", "TuningResult", "effort_groups", "tune"]

@@ -17,7 +17,7 @@ from flightctl.campaigns.batch import build_batched, call_numpy
 from flightctl.metrics.effort import rms_surface_rate_dps
 from flightctl.metrics.tracking import CHANNELS, SURFACES, summary
 from flightctl.model.actuators import surface_limits_rad
-from flightctl.sim.closed_loop import N_CHANNELS, ClosedLoopConfig, Layout
+from flightctl.sim.closed_loop import ClosedLoopConfig, Layout
 from flightctl.sim.sensitivity import CostWeights, trajectory_values
 from flightctl.sim.simulate import to_trajectory
 from flightctl.tuning.samples import SampleSet
@@ -87,6 +87,7 @@ def validate(
     steps = samples.steps
     params_all = samples.params_with(cfg, cfg.gain_vector())
     keep = Layout.of(cfg).filter.stop
+    inputs = cfg.step_input_rows()
     lim = np.asarray(surface_limits_rad())
     rows: dict[str, list] = {m: [] for m in METRICS}
     diverged, reasons = [], []
@@ -104,12 +105,13 @@ def validate(
         zs, outs = call_numpy(fun, (z0s, cmds, ps))
         for i in range(k):
             sl = slice(i * steps, (i + 1) * steps)
-            # the per-step input is the commands, then (with sensors) the noise rows
+            # the per-step input: the commands, the mission rows (outer loops), the noise rows
             setup = replace(
                 samples.base,
                 z0=z0s[:keep, i],
-                commands=cmds[:N_CHANNELS, sl],
-                noise=cmds[N_CHANNELS:, sl] if cmds.shape[0] > N_CHANNELS else None,
+                commands=cmds[inputs["commands"], sl],
+                mission=cmds[inputs["mission"], sl] if cfg.guidance is not None else None,
+                noise=cmds[inputs["noise"], sl] if cfg.sensors is not None else None,
             )
             traj = to_trajectory(cfg, setup, zs[:, sl], outs[:, sl])
             s = summary(traj)

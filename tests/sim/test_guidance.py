@@ -1,0 +1,261 @@
+"""The outer loops shared by every controller (issue 18 item 4): altitude, flight path, load
+factor and heading loops before the command filter, and the scenarios that fly them."""
+
+import math
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from flightctl.control.command_filter import CommandFilter
+from flightctl.control.guidance import (
+    Guidance,
+    GuidanceGains,
+    alpha_for_load_factor,
+    bank_command,
+    flight_path_angle,
+    lift_coefficient,
+    load_factor_command,
+)
+from flightctl.control.registry import controller_class
+from flightctl.control.registry import names as controller_names
+from flightctl.io import parse_toml
+from flightctl.model.actuators import Actuators
+from flightctl.model.state import NX, X
+from flightctl.sim.closed_loop import ClosedLoopConfig
+from flightctl.sim.feasibility import check_task
+from flightctl.sim.scenario import scenario, scenario_from_dict
+from flightctl.sim.simulate import for_scenario, setup_run, simulate, trim_point, truth_plant
+
+G = 32.174
+OMEGA = CommandFilter().omega_rps
+
+
+def _num(expr, *syms_values):
+    syms = [s for s, _ in syms_values]
+    vals = [v for _, v in syms_values]
+    return np.asarray(ca.Function("f", syms, [expr])(*vals)).ravel()
+
+
+# ----------------------------------------------------------------------------- the laws
+def test_flight_path_angle_is_the_climb_rate_over_the_speed():
+    """gamma of a general state against the plant's own altitude rate (asin(hdot / V))."""
+    x = np.zeros(NX)
+    x[[X.VT, X.ALPHA, X.BETA, X.PHI, X.THETA, X.PSI, X.ALT, X.POWER]] = [
+        500.0, 0.12, 0.05, 0.6, 0.3, 1.0, 10000.0, 40.0,
+    ]  # fmt: skip
+    xdot = truth_plant(ClosedLoopConfig()).derivative(x, np.array([0.5, 0.0, 0.0, 0.0]))
+    xs = ca.SX.sym("x", NX)
+    got = _num(flight_path_angle(xs), (xs, x))[0]
+    assert got == pytest.approx(math.asin(xdot[X.ALT] / x[X.VT]), abs=1e-14)
+
+
+def test_one_g_at_the_trim_asks_for_the_trim_alpha():
+    """In level trim the lift and the thrust's normal part carry the weight exactly: the load
+    factor 1 is the trim alpha to rounding (a physics identity, not a fit)."""
+    plant = truth_plant(ClosedLoopConfig())
+    tp = trim_point(ClosedLoopConfig(), 500.0, 10000.0)
+    xs = ca.SX.sym("x", NX)
+    alpha = alpha_for_load_factor(plant, xs, tp.input[1:], 1.0, xs[X.ALPHA])
+    assert _num(alpha, (xs, tp.state))[0] == pytest.approx(tp.state[X.ALPHA], abs=1e-9)
+
+
+def test_the_alpha_of_a_load_factor_is_near_the_root_of_the_lift():
+    """2 g at 500 ft/s: the Newton step from the trim alpha against an independent root of
+    the lift equation (brentq on the model's C_L)."""
+    plant = truth_plant(ClosedLoopConfig())
+    tp = trim_point(ClosedLoopConfig(), 500.0, 10000.0)
+    x0, surf = tp.state, tp.input[1:]
+    xs, a = ca.SX.sym("x", NX), ca.SX.sym("a")
+    cl = ca.Function("cl", [xs, a], [lift_coefficient(plant, xs, surf, a)])
+    p = plant.params
+    air = plant.air_data(x0[X.VT], x0[X.ALT])
+    thrust = float(plant.thrust(x0))
+
+    def residual(alpha):
+        req = (2.0 * p.mass_slug * p.g_ft_s2 - thrust * math.sin(alpha)) / (
+            float(air.qbar) * p.s_ft2
+        )
+        return float(cl(x0, alpha)) - req
+
+    root = brentq(residual, 0.0, 0.5)
+    got = _num(alpha_for_load_factor(plant, xs, surf, 2.0, xs[X.ALPHA]), (xs, x0))[0]
+    assert abs(got - root) < math.radians(0.3)
+    assert got > x0[X.ALPHA] + math.radians(2)  # it does pull
+
+
+def test_level_turn_load_factor_and_flight_path_feedback():
+    gains = GuidanceGains()
+    g = Guidance(vertical="flight_path")
+    xs, row, bank = ca.SX.sym("x", NX), ca.SX.sym("row"), ca.SX.sym("bank")
+    n = ca.Function("n", [xs, row, bank], [load_factor_command(g, gains, xs, row, bank, G)])
+    x = np.zeros(NX)
+    x[X.VT], x[X.ALT] = 500.0, 10000.0
+    # level, on the commanded path, banked 60 deg: 1 / cos 60 = 2 g
+    assert float(n(x, 0.0, math.radians(60))) == pytest.approx(2.0, rel=1e-12)
+    # below the commanded path: pull by (V / g) k_gamma (gamma_c - gamma)
+    extra = float(n(x, 0.01, 0.0)) - 1.0
+    assert extra == pytest.approx(500.0 / G * gains.flight_path_per_s * 0.01, rel=1e-9)
+    # limits
+    assert float(n(x, 1.0, 0.0)) == gains.max_load_factor_g
+    assert float(n(x, -1.0, 0.0)) == gains.min_load_factor_g
+
+
+def test_altitude_loop_climbs_towards_the_command():
+    gains = GuidanceGains()
+    g = Guidance(vertical="altitude")
+    xs, row = ca.SX.sym("x", NX), ca.SX.sym("row")
+    n = ca.Function("n", [xs, row], [load_factor_command(g, gains, xs, row, 0.0, G)])
+    x = np.zeros(NX)
+    x[X.VT], x[X.ALT] = 500.0, 10000.0
+    assert float(n(x, 10000.0)) == pytest.approx(1.0, rel=1e-12)
+    # 100 ft low: climb rate 0.2 * 100 = 20 ft/s, gamma_c = asin(20 / 500)
+    want = 1.0 + 500.0 / G * gains.flight_path_per_s * math.asin(20.0 / 500.0)
+    assert float(n(x, 10100.0)) == pytest.approx(want, rel=1e-9)
+    assert float(n(x, 9900.0)) < 1.0
+
+
+def test_heading_loop_banks_into_the_turn_and_wraps():
+    gains = GuidanceGains()
+    xs, row = ca.SX.sym("x", NX), ca.SX.sym("row")
+    f = ca.Function("bank", [xs, row], [bank_command(gains, xs, row, G)])
+    x = np.zeros(NX)
+    x[X.VT], x[X.PSI] = 500.0, math.radians(10)
+    assert float(f(x, math.radians(10))) == 0.0
+    small = float(f(x, math.radians(12)))  # 2 deg right: a coordinated turn at k_psi * 2 deg
+    assert small == pytest.approx(math.atan(500 * gains.heading_per_s * math.radians(2) / G))
+    assert float(f(x, math.radians(100))) == pytest.approx(gains.max_bank_rad)
+    # 350 deg ahead is 10 deg to the left
+    assert float(f(x, math.radians(360))) < 0
+    assert float(f(x, math.radians(360))) == pytest.approx(-float(f(x, math.radians(20))))
+
+
+# ----------------------------------------------------------------------------- scenarios
+LOOPED = """
+[scenario]
+name = "t"
+speed_fps = 500.0
+altitude_ft = 10000.0
+duration_s = 4.0
+loops = ["altitude", "heading"]
+[[scenario.command]]
+time_s = 0.0
+beta_deg = 0.0
+[[scenario.command]]
+time_s = 1.0
+beta_deg = 0.0
+altitude_change_ft = 200.0
+heading_change_deg = 30.0
+"""
+
+
+def test_scenario_loops_give_the_mission_rows():
+    sc = scenario_from_dict(parse_toml(LOOPED, "t"), "t")
+    assert sc.guidance() == Guidance(vertical="altitude", lateral="heading")
+    m = sc.mission_history(0.5, 8, 10000.0, 0.25)
+    assert m.shape == (2, 8)
+    assert list(m[0]) == [10000.0] * 2 + [10200.0] * 6
+    assert m[1, 0] == 0.25 and m[1, 2] == pytest.approx(0.25 + math.radians(30))
+    cfg = for_scenario(ClosedLoopConfig(), sc)
+    assert cfg.guidance.loops() == ("altitude", "heading")
+    assert cfg.n_step_inputs == 5
+    setup = setup_run(cfg, sc)
+    assert setup.step_inputs().shape == (5, setup.steps)
+    with pytest.raises(ValueError, match="for_scenario"):
+        setup_run(ClosedLoopConfig(), sc)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (("beta_deg = 0.0\n[[", "beta_deg = 0.0\nalpha_deg = 2.0\n[[", 1), "alpha_deg is set by"),
+        (('"heading"]', '"heading", "flight_path"]', 1), "at most one vertical loop"),
+        (('"heading"]', '"heading", "spin"]', 1), "unknown loop 'spin'"),
+        (("heading_change_deg = 30.0", "load_factor_g = 2.0", 1), "unknown key"),
+        (("altitude_change_ft = 200.0", 'altitude_change_ft = "high"', 1), "finite number"),
+    ],
+)
+def test_bad_loop_scenarios_are_one_line(change, message):
+    text = LOOPED.replace(*change)
+    with pytest.raises(ValueError, match=message) as exc:
+        scenario_from_dict(parse_toml(text, "t"), "t")
+    assert "\n" not in str(exc.value)
+
+
+# ----------------------------------------------------------------------------- flights
+def _open_loop_climb_ft(phi_from_deg: float, phi_to_deg: float, hold_s: float = 4.0) -> float:
+    """Altitude gained over ``hold_s`` when the bank follows the filter's closed-form step
+    response from ``phi_from`` to ``phi_to`` while the load factor is already the level turn's
+    1 / cos(phi_to) (the alpha and bank commands step together) and nothing corrects the
+    altitude: the vertical specific force g (n cos phi(t) - 1) integrated twice."""
+    t = np.linspace(0.0, hold_s, 40001)
+    phi = np.radians(CommandFilter().step_response(t, phi_from_deg, phi_to_deg, 0.0))
+    accel = G * (np.cos(phi) / math.cos(math.radians(phi_to_deg)) - 1.0)
+    rate = np.concatenate([[0.0], np.cumsum((accel[1:] + accel[:-1]) / 2 * np.diff(t))])
+    return float(np.trapezoid(rate, t))
+
+
+def test_the_bound_of_a_reversal_comes_from_the_filter():
+    # a 120-deg reversal at 2 g without altitude feedback climbs about 111 ft in 4 s
+    assert _open_loop_climb_ft(60.0, -60.0) == pytest.approx(111.0, abs=1.0)
+
+
+def _alt_excursion_ft(traj) -> float:
+    h = traj.states[:, X.ALT]
+    return float(np.max(np.abs(h - h[0])))
+
+
+def _check_holds(ctrl: str, scen_name: str, speed: float, altitude: float) -> None:
+    sc = replace(scenario(scen_name), speed_fps=speed, altitude_ft=altitude)
+    traj = simulate(ClosedLoopConfig(controller=ctrl, actuators=Actuators()), sc)
+    assert not traj.diverged, f"{ctrl} {scen_name}: {traj.reason}"
+    # The bound: one reversal's climb with no altitude feedback at all (the loop must do
+    # better than doing nothing over a single reversal, while the same rolls without the loop
+    # lose hundreds to thousands of feet, test_without_the_loop_the_rolls_lose_altitude).
+    bound = _open_loop_climb_ft(60.0, -60.0)
+    dh = _alt_excursion_ft(traj)
+    assert dh < bound, f"{ctrl} {scen_name} at {speed:g} ft/s: altitude off by {dh:.0f} ft"
+    phi = np.degrees(traj.states[:, X.PHI])
+    assert np.max(np.abs(phi)) > 25.0  # the manoeuvre was flown
+
+
+@pytest.mark.parametrize("ctrl", ["backstepping", "indi"])
+def test_the_altitude_loop_holds_altitude_through_bank_to_bank_rolls(ctrl):
+    _check_holds(ctrl, "bank-to-bank", 500.0, 10000.0)
+
+
+def test_without_the_loop_the_rolls_lose_altitude():
+    """The same rolls with the alpha held at the trim (no outer loop): the ideal flight of the
+    feasibility check (a perfect inner loop) loses far more than the loop's bound."""
+    looped = scenario("bank-to-bank")
+    steps = tuple(replace(c, alpha_deg="trim") for c in looped.commands)
+    free = replace(looped, loops=(), commands=steps)
+    cond = type("C", (), {"speed_fps": 500.0, "altitude_ft": 10000.0})()
+    f_free = check_task(ClosedLoopConfig(), free, cond)
+    f_loop = check_task(ClosedLoopConfig(), looped, cond)
+    bound = _open_loop_climb_ft(60.0, -60.0)
+    assert f_free.altitude_change_max_ft > 10 * bound
+    assert f_loop.altitude_change_max_ft < bound
+
+
+TRACKING = [n for n in controller_names() if controller_class(n).tracks_commands]
+"""every registered controller that flies attitude commands (an autopilot such as AeroBench's
+GCAS flies its own manoeuvre and has no commands to guide)"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ctrl", TRACKING)
+@pytest.mark.parametrize("scen_name", ["bank-to-bank", "coordinated-turn", "heading-change"])
+@pytest.mark.parametrize("speed, altitude", [(350.0, 5000.0), (800.0, 25000.0)])
+def test_every_controller_holds_altitude_through_the_rolls_and_turns(
+    ctrl, scen_name, speed, altitude
+):
+    if ctrl == "adaptive" and scen_name == "bank-to-bank" and speed == 350.0:
+        # the adaptive law's own failure (its weights lose beta in the 60-deg reversals at
+        # 350 ft/s; the other five controllers fly them): kept visible, not skipped
+        with pytest.raises(AssertionError, match="beta"):
+            _check_holds(ctrl, scen_name, speed, altitude)
+        return
+    _check_holds(ctrl, scen_name, speed, altitude)
