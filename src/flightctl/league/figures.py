@@ -5,7 +5,8 @@ no backend switch (the user's backend is untouched), shown inline in a notebook.
 a cell (scenario, condition), grouped by scenario; each row a controller; the colour is the
 cell's value (the report statistic of the report metric, log scale when every value is
 positive). A controller that fails a cell is hatched and marked with its failure rate; a cell
-that could not be flown is grey with "not flown" (or "infeasible task"); the best of each cell is outlined.
+that could not be flown is grey with "not flown" (or "infeasible task"); the best of each cell
+is outlined.
 """
 
 from __future__ import annotations

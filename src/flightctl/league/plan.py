@@ -71,7 +71,6 @@ from flightctl.sim.simulate import (
     setup_run,
     trim_point,
 )
-from flightctl.units import DEG_PER_RAD as DEG
 
 NOMINAL_XCG = nominal_plant_params()[PLANT_PARAM_NAMES.index("xcg")]
 """the flat-Earth F-16's nominal c.g. (a plant kind's own: ``nominal_xcg``)"""
