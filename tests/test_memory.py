@@ -115,7 +115,8 @@ def test_league_refuses_before_any_work(tmp_path, monkeypatch):
     from flightctl.league.spec import from_text
     from flightctl.memory import MemoryBudgetError
 
-    _forbid(monkeypatch, "flightctl.league.runner.warm", "a run function was built")
+    # the league flies on the experiment runner, as a campaign
+    _forbid(monkeypatch, "flightctl.campaigns.runner.warm", "a run function was built")
     spec = from_text(
         '[league]\nname = "x"\nsamples = 1000\nseed = 1\nchunk_runs = 1000\n'
         'controllers = ["backstepping"]\nscenarios = ["paper"]\nduration_s = 400.0\n'

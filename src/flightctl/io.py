@@ -165,6 +165,26 @@ def read_toml(path: str | Path, what: str) -> dict:
     return parse_toml(read_text(path, what), str(path))
 
 
+def spec_from_text(text: str, source: str, base_dir: Path | None, from_dict):
+    """A spec from TOML text: parsed, then validated by ``from_dict(doc, base_dir)``; every
+    error one line starting with ``source``."""
+    doc = parse_toml(text, source)
+    try:
+        return from_dict(doc, base_dir)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+
+
+def load_spec_file(path: str | Path, what: str, from_text):
+    """A spec file read by ``from_text(text, source, base_dir)``, the files it names relative
+    to its folder; a missing file or a folder is one line naming ``what``."""
+    path = Path(path)
+    if not path.exists() or path.is_dir():  # a special file: read_text names what it is
+        why = "a folder" if path.is_dir() else "no such file"
+        raise ValueError(f"cannot read {what} {path}: {why}")
+    return from_text(read_text(path, what), str(path), path.resolve().parent)
+
+
 def is_empty_folder(path: str | Path) -> bool:
     """``path`` is a folder that holds nothing but a (stale) lock file or leftover temporary
     files of flightctl."""

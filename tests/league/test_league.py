@@ -16,10 +16,10 @@ import pytest
 from flightctl.campaigns import batch as campaign_batch
 from flightctl.campaigns import plan as campaign_plan
 from flightctl.campaigns.columns import LYAPUNOV_COLUMNS, METRIC_COLUMNS
+from flightctl.campaigns.grid import CELL_COLUMNS
 from flightctl.campaigns.sampling import PARAM_COLUMNS
 from flightctl.campaigns.spec import from_text as campaign_from_text
 from flightctl.league import plan as league_plan
-from flightctl.league.batch import CELL_COLUMNS
 from flightctl.league.runner import MANIFEST, run_league
 from flightctl.league.spec import example_spec, from_text, load_spec
 from flightctl.metrics.performance import PERFORMANCE_COLUMNS
@@ -50,6 +50,7 @@ chunk_runs = 2
 controllers = ["backstepping", "indi"]
 scenarios = ["paper", "bank-to-bank"]
 duration_s = 2.0
+points = [1.0]
 
 [conditions]
 speed_fps = [500.0]
@@ -57,8 +58,8 @@ altitude_ft = [10000.0, 25000.0]
 """
     + UNCERTAINTY
 )
-"""2 controllers x 2 scenarios x 2 conditions x 5 samples, 2-s flights (the 1-s steps of both
-scenarios inside them), chunks of 2 samples: 12 chunks"""
+"""2 controllers x 2 scenarios x 2 conditions x 5 samples at their own gains (one front point),
+2-s flights (the 1-s steps of both scenarios inside them), chunks of 2 samples: 12 chunks"""
 
 
 def _metrics(out) -> pd.DataFrame:
@@ -110,19 +111,24 @@ def test_results_of_a_small_league(ref):
         for c, s in cell["controllers"].items():
             runs = d[d["controller"] == c]
             assert s["runs"] == 5 and s["failed"] == int(runs["failed"].sum())
+            (point,) = s["points"]
             good = runs[~runs["diverged"]]["rms_norm_error_deg"]
             if len(good):
-                assert s["value"] == pytest.approx(float(np.median(good)))
-        values = {c: s["value"] for c, s in cell["controllers"].items() if not s["fails_cell"]}
+                assert point["metric"] == pytest.approx(float(np.median(good)))
+        own = cell["own_gains"]
+        values = {c: o["value"] for c, o in own["controllers"].items() if not o["fails"]}
         if values:
-            assert cell["best"] == min(values, key=values.get)
-        assert cell["paired"]["samples_all_completed"] <= 5
+            assert own["best"] == min(values, key=values.get)
+        # One point per front: the reference's effort is the only level, and no other
+        # controller's front reaches it (no extrapolation), so nothing is compared.
+        assert [lv["kind"] for lv in cell["levels"]] == ["reference"]
+        assert cell["comparisons"] == [] and cell["verdict"] == "no comparison"
     overall = r["overall"]
-    assert sum(o["cells_won"] for o in overall.values()) == sum(
-        c["best"] is not None for c in r["cells"]
+    assert sum(o["own_gains"]["cells_best"] for o in overall.values()) == sum(
+        c["own_gains"]["best"] is not None for c in r["cells"]
     )
     md = (out / "league.md").read_text()
-    assert "## Ranking" in md and "## Failed cells" in md and "bank-to-bank" in md
+    assert "## Verdicts" in md and "## Failures" in md and "bank-to-bank" in md
 
 
 def test_resumed_league_equals_uninterrupted(ref, tmp_path):
@@ -196,7 +202,7 @@ def test_every_library_scenario_trims_on_the_default_grid():
     plan = league_plan.prepare(spec)
     bad = [f"{c.scenario} at {c.condition.label}: {c.reason}" for c in plan.cells if not c.ok]
     assert not bad, "\n".join(bad)
-    assert len(plan.cells) == 5 * 6 and len(plan.chunks) == 30
+    assert len(plan.cells) == 5 * 4 and len(plan.chunks) == 20
 
 
 def test_cells_that_cannot_be_flown_are_reported(tmp_path):
@@ -227,9 +233,9 @@ def test_alpha_relative_to_the_trim():
     cfg = spec.configs()["backstepping"]
     sc = scenario("alpha-doublets")
     cond = spec.conditions()[2]  # 800 ft/s, 5000 ft
-    absolute = league_plan.cell_setup(cfg, sc, cond)
-    shift = league_plan.file_trim_alpha(cfg, sc)
-    rel = league_plan.cell_setup(cfg, sc, cond, alpha_shift_rad=shift)
+    absolute = campaign_plan.cell_setup(cfg, sc, cond)
+    shift = campaign_plan.file_trim_alpha(cfg, sc)
+    rel = campaign_plan.cell_setup(cfg, sc, cond, alpha_shift_rad=shift)
     trim_here = float(absolute.trim_state[X.ALPHA])
     numeric = np.array([c.alpha_deg != "trim" for c in sc.commands])
     for c, on in zip(sc.commands, numeric, strict=True):

@@ -34,17 +34,21 @@ def test_the_example_runs_at_reduced_size(tmp_path, capsys):
     cap = capsys.readouterr()
     assert cap.err == ""  # no progress bar when stderr is not a terminal
     res = json.loads(cap.out)
-    assert res["samples"] == 2 and res["cells"] == 30 and res["runs_computed"] == 2 * 6 * 30
+    # 6 controllers x 5 points of their families x 20 cells x 2 samples
+    assert res["samples"] == 2 and res["cells"] == 20 and res["runs_computed"] == 2 * 6 * 5 * 20
     r = json.loads((out / "league.json").read_text())
     assert r["league"]["controllers"] == [
         "backstepping",
         "adaptive",
         "two-timescale",
         "command-filtered",
-        "command-filtered-adaptive",
         "indi",
+        "command-filtered-adaptive",
     ]
-    assert len(r["cells"]) == 30 and (out / "figures" / "heatmap.png").exists()
+    assert len(r["cells"]) == 20 and (out / "figures" / "heatmap.png").exists()
+    fronts = sorted((out / "figures" / "fronts").glob("*.png"))
+    assert len(fronts) == sum(c["flown"] for c in r["cells"])
+    assert (out / "report.html").read_text().count("fronts-") >= len(fronts)
     # The same folder again: refused (resume it or use another folder), nothing changed.
     before = (out / "metrics.parquet").read_bytes()
     assert main(args) == 2
@@ -53,7 +57,7 @@ def test_the_example_runs_at_reduced_size(tmp_path, capsys):
     assert (out / "metrics.parquet").read_bytes() == before
     # Resumed when complete: nothing to fly, the same table.
     assert main([*args, "--resume"]) == 0
-    assert "0 chunks computed, 30 reused" in capsys.readouterr().out
+    assert "0 chunks computed, 20 reused" in capsys.readouterr().out
     assert (out / "metrics.parquet").read_bytes() == before
 
 

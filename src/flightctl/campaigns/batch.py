@@ -17,6 +17,7 @@ import math
 import threading
 import time
 from dataclasses import replace
+from functools import partial
 
 import casadi as ca
 import numpy as np
@@ -25,9 +26,10 @@ from flightctl.campaigns.columns import (
     CONTRACTION_COLUMN,
     LYAPUNOV_EVERY,
     METRIC_COLUMNS,
+    POINT_COLUMN,
     metric_row,
 )
-from flightctl.campaigns.plan import Plan
+from flightctl.campaigns.plan import OWN_GAINS, Plan
 from flightctl.campaigns.sampling import (
     EFFECTIVENESS_COLUMNS,
     GAIN_PREFIX,
@@ -43,6 +45,7 @@ from flightctl.campaigns.sensor_spec import LEVELS as SENSOR_LEVELS
 from flightctl.campaigns.sensor_spec import sensor_levels
 from flightctl.memory import MemoryEstimate
 from flightctl.metrics.lyapunov import lyapunov_report
+from flightctl.metrics.performance import run_performance
 from flightctl.metrics.tracking import summary
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import ClosedLoopConfig, Layout, RunParams, initial_state
@@ -191,17 +194,26 @@ def machine_memory(
     return batch_memory(what, cells, sizes, fix, 1 if processes else concurrent, processes)
 
 
-def plan_memory(
-    plan: Plan,
+def plans_memory(
+    what: str,
+    plans,
     fix: str,
+    workers: int = 1,
     backend: str = "local",
     dask_local: int | None = None,
     scheduler: str | None = None,
 ) -> MemoryEstimate:
-    """``machine_memory`` of a campaign's plan: its chunks flown by every controller."""
-    runs = [(cfg, plan.setups[c].steps) for c, cfg in plan.configs.items()]
-    sizes = {stop - start for start, stop in plan.chunks}
-    return machine_memory("this campaign", [runs], sizes, fix, backend, dask_local, scheduler)
+    """``machine_memory`` of the cells ``plans`` (a campaign's one, a league's flown ones): a
+    chunk of each flown by every loop at every front point in one batched call, ``workers``
+    chunks at once (``local_fix``: fewer --workers when more than one)."""
+    cells = [[(cfg, p.setups[c].steps) for c, cfg in p.configs.items()] for p in plans]
+    sizes = {(stop - start) * len(p.points) for p in plans for start, stop in p.chunks}
+    chunks = sum(len(p.chunks) for p in plans)
+    concurrent = max(1, min(int(workers), chunks))
+    more = ", or fewer --workers" if concurrent > 1 else ""
+    return machine_memory(
+        what, cells, sizes, fix, backend, dask_local, scheduler, concurrent, local_fix=more
+    )
 
 
 def build_batched(cfg: ClosedLoopConfig, steps: int, n: int, workers: int) -> ca.Function:
@@ -240,7 +252,7 @@ class BatchCache:
 def warm(plan: Plan, workers: int, cache: BatchCache) -> float:
     """Build (or load) every batched function the plan needs; returns the time taken [s]."""
     t0 = time.perf_counter()
-    sizes = sorted({stop - start for start, stop in plan.chunks})
+    sizes = sorted({(stop - start) * len(plan.points) for start, stop in plan.chunks})
     for c, cfg in plan.configs.items():
         for n in sizes:
             cache.get(cfg, plan.setups[c].steps, n, workers)
@@ -300,17 +312,51 @@ def _sample_gains(cfg: ClosedLoopConfig, cols: dict, i: int) -> tuple:
     return tuple(cfg.with_gains(values).gain_vector()) if values else tuple(cfg.gain_vector())
 
 
+def family_gains(cfg: ClosedLoopConfig, gains: tuple, s: float) -> tuple:
+    """The loop's gain vector ``gains`` (``gain_names`` order) at aggressiveness ``s`` of its
+    controller's bandwidth family (``Controller.family_gains``; s = 1: ``gains`` itself)."""
+    if s == 1:
+        return tuple(gains)
+    named = dict(zip(cfg.gain_names(), gains, strict=True))
+    return tuple(cfg.controller.family_gains(named, s).values())
+
+
+def at_points(plan: Plan, controller: str, inputs: tuple) -> tuple:
+    """``run_inputs`` of ``controller`` repeated at every front point of ``plan``: (Z0, R, P,
+    per-run (z0, commands, RunParams)), runs sample-major then point, each point's gains those
+    of the family at that aggressiveness."""
+    z0s, rs, ps, per = inputs
+    points = plan.points
+    if points == OWN_GAINS:
+        return inputs
+    cfg, steps = plan.configs[controller], plan.setups[controller].steps
+    n, k = z0s.shape[1], len(points)
+    z0s = np.repeat(z0s, k, axis=1)
+    rs = np.repeat(rs.reshape(rs.shape[0], n, steps), k, axis=1).reshape(rs.shape[0], -1)
+    runs = [
+        (z0, cmds, replace(params, gains=family_gains(cfg, params.gains, s)))
+        for z0, cmds, params in per
+        for s in points
+    ]
+    return z0s, rs, np.column_stack([p.vector() for _, _, p in runs]), runs
+
+
 def compute_chunk(
     plan: Plan, k: int, workers: int, cache: BatchCache, run_metrics=None, lyapunov: bool = True
 ) -> dict:
-    """Fly chunk ``k`` with every controller: columns (lists), rows sample-major.
+    """Fly chunk ``k`` with every controller at every front point: columns (lists), rows
+    sample-major, then controller, then point (``point``: the aggressiveness s).
 
-    ``run_metrics(cfg, traj, params) -> dict``, if given, adds the columns it returns (the same
-    names for every run) after ``METRIC_COLUMNS``: the league's performance metrics.
-    ``lyapunov=False`` leaves the Lyapunov monitors out (NaN; they cost more than the flight)."""
+    ``run_metrics(cfg, traj, params) -> dict`` adds the columns it returns (the same names for
+    every run) after ``METRIC_COLUMNS``; by default the performance metrics and the failure
+    classification (``flightctl.metrics.performance.run_performance`` with the spec's tracking
+    bounds). ``lyapunov=False`` leaves the Lyapunov monitors out (NaN; they cost more than the
+    flight)."""
+    if run_metrics is None:
+        run_metrics = partial(run_performance, tracking=plan.spec.tracking)
     samples = plan.chunk_samples(k)
     cols = draw(plan.spec, samples, plan.nominal_plant)
-    n = len(samples)
+    n, points = len(samples), plan.points
     per_ctrl, per_gains = {}, {}
     # Every controller flies a sample on the same noise: drawn once per run length.
     noises: dict[int, list] = {}
@@ -322,34 +368,33 @@ def compute_chunk(
             if steps not in noises:
                 noises[steps] = sample_noise(cols, steps)
             noise = noises[steps]
-        z0s, rs, ps, per = run_inputs(plan, c, cols, noise)
-        per_gains[c] = [(i, p.gains) for i, (_, _, p) in enumerate(per)]
-        zs, outs = call_numpy(cache.get(cfg, steps, n, workers), (z0s, rs, ps))
+        z0s, rs, ps, per = at_points(plan, c, run_inputs(plan, c, cols, noise))
+        per_gains[c] = [p.gains for _, _, p in per]
+        zs, outs = call_numpy(cache.get(cfg, steps, len(per), workers), (z0s, rs, ps))
         keep = Layout.of(cfg).filter.stop
         rows = []
-        for i, (z0, cmds, params) in enumerate(per):
-            sl = slice(i * steps, (i + 1) * steps)
+        for r, (z0, cmds, params) in enumerate(per):
+            sl = slice(r * steps, (r + 1) * steps)
             setup = replace(
                 base,
                 z0=z0[:keep],
                 commands=cmds,
                 params=params,
-                noise=None if noise is None else noise[i],
+                noise=None if noise is None else noise[r // len(points)],
             )
             traj = to_trajectory(cfg, setup, zs[:, sl], outs[:, sl])
             error = ModelingError(params.moment_factors)
             ly = lyapunov_report(cfg, traj, error, LYAPUNOV_EVERY) if lyapunov else None
             row = metric_row(summary(traj), ly)
-            if run_metrics is not None:
-                row.update(run_metrics(cfg, traj, params))
+            row.update(run_metrics(cfg, traj, params))
             rows.append(row)
         per_ctrl[c] = rows
-    out: dict = {"sample": [], "controller": []}
+    out: dict = {"sample": [], "controller": [], POINT_COLUMN: []}
     names = [k_ for k_ in cols if k_ != "sample" and not k_.startswith(GAIN_PREFIX)]
     # Every run records the gains it flew with (NaN for a gain its controller does not have).
     all_gains = sorted({g for cfg in plan.configs.values() for g in cfg.gain_names()})
     flown = {
-        c: [dict(zip(cfg.gain_names(), per[1], strict=True)) for per in per_gains[c]]
+        c: [dict(zip(cfg.gain_names(), g, strict=True)) for g in per_gains[c]]
         for c, cfg in plan.configs.items()
     }
     for name in names:
@@ -366,16 +411,19 @@ def compute_chunk(
     ]
     for i in range(n):
         for c in plan.configs:
-            out["sample"].append(int(cols["sample"][i]))
-            out["controller"].append(c)
-            for name in names:
-                v = cols[name][i]
-                out[name].append(int(v) if name == NOISE_SEED_COLUMN else float(v))
-            for name in metric_names:
-                out[name].append(per_ctrl[c][i][name])
-            out[CONTRACTION_COLUMN].append(rho[i])
-            for g in all_gains:
-                out[f"{GAIN_PREFIX}{g}"].append(flown[c][i].get(g, math.nan))
+            for j, s in enumerate(points):
+                r = i * len(points) + j
+                out["sample"].append(int(cols["sample"][i]))
+                out["controller"].append(c)
+                out[POINT_COLUMN].append(float(s))
+                for name in names:
+                    v = cols[name][i]
+                    out[name].append(int(v) if name == NOISE_SEED_COLUMN else float(v))
+                for name in metric_names:
+                    out[name].append(per_ctrl[c][r][name])
+                out[CONTRACTION_COLUMN].append(rho[i])
+                for g in all_gains:
+                    out[f"{GAIN_PREFIX}{g}"].append(flown[c][r].get(g, math.nan))
     return out
 
 
@@ -386,10 +434,12 @@ __all__ = [
     "chunk_memory_bytes",
     "compile_memory_bytes",
     "machine_memory",
-    "plan_memory",
+    "plans_memory",
     "build_batched",
     "call_numpy",
+    "at_points",
     "compute_chunk",
+    "family_gains",
     "run_inputs",
     "warm",
 ]

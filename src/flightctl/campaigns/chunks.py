@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from flightctl.campaigns.columns import CONTRACTION_COLUMN, METRIC_COLUMNS
+from flightctl.campaigns.columns import CONTRACTION_COLUMN, METRIC_COLUMNS, POINT_COLUMN
 from flightctl.campaigns.manifest import CHUNK_DIR, METRICS_FILE
 from flightctl.campaigns.plan import Plan
 from flightctl.campaigns.sampling import GAIN_PREFIX, PARAM_COLUMNS
@@ -40,6 +40,8 @@ def _table(columns: dict, fingerprint: str):
     import pyarrow as pa
 
     fields = [pa.field("sample", pa.int64()), pa.field("controller", pa.string())]
+    if POINT_COLUMN in columns:
+        fields.append(pa.field(POINT_COLUMN, pa.float64()))
     fields += [pa.field(c, pa.float64()) for c in PARAM_COLUMNS]
     types = {"diverged": pa.bool_(), "reason": pa.string(), "steps": pa.int64()}
     fields += [pa.field(c, types.get(c, pa.float64())) for c in METRIC_COLUMNS]
@@ -82,13 +84,14 @@ def _relative(out: Path, path: Path) -> str:
     return str(Path(path).relative_to(out)) if Path(path).is_relative_to(out) else str(path)
 
 
-def _rows(samples: range, controllers) -> tuple[list[int], list[str]]:
-    """The (sample, controller) columns of a chunk of ``samples``: sample-major, each sample
-    flown by every controller in order."""
-    controllers = list(controllers)
+def _rows(samples: range, controllers, points=(1.0,)) -> tuple[list, list, list]:
+    """The (sample, controller, point) columns of a chunk of ``samples``: sample-major, each
+    sample flown by every controller in order, each at every point in order."""
+    controllers, points = list(controllers), [float(p) for p in points]
     return (
-        [i for i in samples for _ in controllers],
-        [c for _ in samples for c in controllers],
+        [i for i in samples for _ in controllers for _ in points],
+        [c for _ in samples for c in controllers for _ in points],
+        [p for _ in samples for _ in controllers for p in points],
     )
 
 
@@ -97,18 +100,22 @@ def _span(samples: list) -> str:
 
 
 def _read_keys(path: Path, cell: bool = False):
-    """(fingerprint, sample column, controller column, cell column or None) of a Parquet file
-    of a campaign; pyarrow's exceptions for a file that does not read."""
+    """(fingerprint, sample column, controller column, cell column or None, point column or
+    None) of a Parquet file of a campaign; pyarrow's exceptions for a file that does not
+    read."""
     import pyarrow.parquet as pq
 
-    meta = pq.read_schema(path).metadata or {}
-    cols = ["sample", "controller", *(["cell"] if cell else [])]
+    schema = pq.read_schema(path)
+    meta = schema.metadata or {}
+    pointed = POINT_COLUMN in schema.names
+    cols = ["sample", "controller", *(["cell"] if cell else []), *([POINT_COLUMN] * pointed)]
     table = pq.read_table(path, columns=cols)
     return (
         meta.get(FINGERPRINT_KEY, b"").decode("utf-8", "replace"),
         table.column("sample").to_pylist(),
         table.column("controller").to_pylist(),
         table.column("cell").to_pylist() if cell else None,
+        table.column(POINT_COLUMN).to_pylist() if pointed else None,
     )
 
 
@@ -130,7 +137,8 @@ def finished_chunks(out: Path, plan: Plan, notice: Callable[[str], None] | None 
         why = verify_checked(path)
         if why is None:
             try:
-                fingerprint, samples, controllers, cell = _read_keys(path, cells is not None)
+                keys = _read_keys(path, cells is not None)
+                fingerprint, samples, controllers, cell, points = keys
             except Exception as exc:  # pyarrow raises several types
                 why = f"unreadable ({type(exc).__name__})"
         if why is None and fingerprint != plan.fingerprint:
@@ -139,13 +147,17 @@ def finished_chunks(out: Path, plan: Plan, notice: Callable[[str], None] | None 
                 "the spec and code it was made with, or use a fresh output folder"
             )
         if why is None:
-            want_samples, want_controllers = _rows(range(start, stop), plan.configs)
+            want_samples, want_controllers, want_points = _rows(
+                range(start, stop), plan.configs, plan.points
+            )
             if len(samples) != len(want_samples):
                 why = f"{len(samples)} rows instead of {len(want_samples)}"
             elif samples != want_samples:
                 why = f"its samples are {_span(samples)}, not chunk {k}'s {start}..{stop - 1}"
             elif controllers != want_controllers:
                 why = f"its controllers are not {', '.join(plan.configs)} in order"
+            elif points is None or points != want_points:
+                why = f"its front points are not {', '.join(f'{p:g}' for p in plan.points)}"
             elif cell is not None and set(cell) != {cells[k]}:
                 why = f"its rows are not of cell {cells[k]}"
         if why is not None:
@@ -173,7 +185,7 @@ def foreign_files(
         path = chunk_path(out, k)
         name = _relative(out, path)
         try:
-            fp, samples, ctrls, _ = _read_keys(path)
+            fp, samples, ctrls, _, _ = _read_keys(path)
         except Exception as exc:  # pyarrow raises several types
             bad.append(f"{name}: unreadable ({type(exc).__name__})")
             continue
@@ -182,7 +194,7 @@ def foreign_files(
                        f"this campaign's {fingerprint})")  # fmt: skip
             continue
         n = len(samples) // max(len(controllers), 1)
-        want_s, want_c = _rows(range(following, following + n), controllers)
+        want_s, want_c, _ = _rows(range(following, following + n), controllers)
         if n < 1 or (samples, ctrls) != (want_s, want_c):
             bad.append(
                 f"{name}: its samples ({_span(samples)}) are not chunk {k}'s (the {n} samples "
@@ -197,7 +209,7 @@ def foreign_files(
         bad.append(f"{CHUNK_DIR}: the chunks hold {following} samples, the campaign {runs}")
     path = out / METRICS_FILE
     try:
-        fp, samples, ctrls, _ = _read_keys(path)
+        fp, samples, ctrls, _, _ = _read_keys(path)
     except Exception as exc:  # pyarrow raises several types
         bad.append(f"{METRICS_FILE}: unreadable ({type(exc).__name__})")
         return bad

@@ -44,6 +44,9 @@ LYAPUNOV_COLUMNS = METRIC_COLUMNS[-3:]
 """the Lyapunov monitors among the metrics"""
 LYAPUNOV_EVERY = 40
 """campaigns monitor the Lyapunov quantities at every 40th sample (0.2 s at 5 ms)"""
+POINT_COLUMN = "point"
+"""the column of a run's front point: the aggressiveness s of its loop's bandwidth family at
+which it flew (1: the loop's own gains; ``flightctl.control.base.Controller.family_gains``)"""
 CONTRACTION_COLUMN = "contraction_rho_trim"
 """rho(I - ghat2^-1 g2) of the sample's moment factors at the paper's trim (theory note
 Sec. 3.2 (a): below 1 the u-dependent part of the modeling error is a contraction)"""
@@ -82,6 +85,7 @@ __all__ = [
     "LYAPUNOV_COLUMNS",
     "LYAPUNOV_EVERY",
     "METRIC_COLUMNS",
+    "POINT_COLUMN",
     "SUMMARY_METRICS",
     "metric_row",
 ]

@@ -1,13 +1,13 @@
 """Dask backend: chunks as tasks on a ``LocalCluster`` or an existing cluster.
 
-Every task computes one chunk with ``batch.compute_chunk``: the worker prepares the plan once
-per process (trim, structures; ``worker_state``) and builds or loads the same compiled run
+Every task computes one chunk with ``grid.grid_chunk``: the worker prepares the grid once per
+process (trims, structures; ``worker_state``) and builds or loads the same compiled run
 function (the disk cache of ``flightctl.sim.compile``; a worker on another machine compiles it
 once). Results come back to the client, which writes each chunk atomically as it arrives, so the
 numbers and the files are identical to the local backend; a lost worker's task is retried by
 Dask, and a lost client continues with a resume.
 
-The spec and scenario travel inside each task (they are small), not as scattered data: when
+The experiment travels inside each task (it is small), not as scattered data: when
 every worker is lost at once, the nannies of a ``LocalCluster`` restart them and the tasks are
 retried, with nothing the cluster could lose. A failure Dask does not recover from is one
 ``RuntimeError`` line that says to resume. The workers of a ``LocalCluster`` ignore SIGINT: a
@@ -30,11 +30,9 @@ from collections.abc import Iterable, Iterator
 from functools import lru_cache
 
 import flightctl.sim.compile as sim_compile
-from flightctl.campaigns.batch import BatchCache, compute_chunk
-from flightctl.campaigns.plan import Plan, prepare
-from flightctl.campaigns.spec import CampaignSpec
+from flightctl.campaigns.batch import BatchCache
+from flightctl.campaigns.grid import Experiment, Grid, grid_chunk, prepare
 from flightctl.optional import require
-from flightctl.sim.scenario import Scenario
 from flightctl.validation import Interval, String, check, fail
 
 
@@ -54,18 +52,16 @@ def check_dask_args(dask_local: int | None, scheduler: str | None) -> None:
 
 
 @lru_cache(maxsize=4)
-def worker_state(
-    spec: CampaignSpec, scenario: Scenario, fingerprint: str
-) -> tuple[Plan, BatchCache]:
-    """The plan and the batched functions of a campaign in this worker process: prepared on
-    the worker's first task of the campaign, reused by the next ones."""
-    return prepare(spec, scenario=scenario, fingerprint=fingerprint), BatchCache()
+def worker_state(experiment: Experiment, fingerprint: str) -> tuple[Grid, BatchCache]:
+    """The grid and the batched functions of an experiment in this worker process: prepared on
+    the worker's first task of the experiment, reused by the next ones."""
+    return prepare(experiment, fingerprint=fingerprint), BatchCache()
 
 
-def _task(spec, scenario, fingerprint, k, workers):
-    """A Dask task: chunk ``k``'s columns."""
-    plan, cache = worker_state(spec, scenario, fingerprint)
-    return k, compute_chunk(plan, k, workers, cache), sim_compile.source_digest()
+def grid_task(experiment: Experiment, fingerprint: str, k: int, workers: int):
+    """A Dask task: chunk ``k``'s columns and the worker's flightctl source digest."""
+    grid, cache = worker_state(experiment, fingerprint)
+    return k, grid_chunk(grid, k, workers, cache), sim_compile.source_digest()
 
 
 @contextlib.contextmanager
@@ -116,11 +112,10 @@ def open_cluster(
 
 
 def dask_chunks(
-    plan: Plan, pending: Iterable[int], workers: int, client, cluster=None, task=None
+    grid: Grid, pending: Iterable[int], workers: int, client, cluster=None
 ) -> Iterator[tuple[int, dict]]:
-    """Yield ``(k, columns)`` as the chunks finish on the cluster (any order); closes the
-    client (and the cluster) at the end. ``task(k, workers) -> (k, columns, source digest)``
-    (picklable; the league's) replaces the campaign's chunk task."""
+    """Yield ``(k, columns)`` as the chunks of ``grid`` finish on the cluster (any order);
+    closes the client (and the cluster) at the end."""
     from dask.distributed import as_completed
 
     pending = list(pending)
@@ -128,16 +123,16 @@ def dask_chunks(
     run_id = uuid.uuid4().hex[:8]  # two identical campaigns on one scheduler must not collide
     try:
         try:
-            # The spec and scenario go with each task (small), not scattered: a cluster that
-            # loses every worker at once restarts them and loses nothing (module docstring).
-            args = (plan.spec, plan.scenario, plan.fingerprint) if task is None else ()
+            # The experiment goes with each task (small), not scattered: a cluster that loses
+            # every worker at once restarts them and loses nothing (module docstring).
             futures = [
                 client.submit(
-                    task or _task,
-                    *args,
+                    grid_task,
+                    grid.experiment,
+                    grid.fingerprint,
                     k,
                     workers,
-                    key=f"flightctl-chunk-{plan.fingerprint}-{run_id}-{k}",
+                    key=f"flightctl-chunk-{grid.fingerprint}-{run_id}-{k}",
                     pure=False,
                 )
                 for k in pending
@@ -175,4 +170,4 @@ def dask_chunks(
             cluster.close()
 
 
-__all__ = ["check_dask_args", "dask_chunks", "open_cluster", "worker_state"]
+__all__ = ["check_dask_args", "dask_chunks", "grid_task", "open_cluster", "worker_state"]

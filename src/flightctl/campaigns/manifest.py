@@ -65,9 +65,10 @@ def spec_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
     return out
 
 
-def holds_campaign(out: Path) -> bool:
-    """Folder ``out`` holds (part of) a campaign."""
-    return any((Path(out) / n).exists() for n in (MANIFEST, SPEC_FILE, CHUNK_DIR, METRICS_FILE))
+def holds_campaign(out: Path, manifest: str = MANIFEST) -> bool:
+    """Folder ``out`` holds (part of) a campaign (or of another experiment whose manifest is
+    ``manifest``: the same files)."""
+    return any((Path(out) / n).exists() for n in (manifest, SPEC_FILE, CHUNK_DIR, METRICS_FILE))
 
 
 def check_out_dir(
@@ -84,8 +85,9 @@ def check_out_dir(
     """Refuse to write into a folder that holds another command's results, to overwrite a
     run, or to resume one from a different spec or code (one-line ``ValueError`` naming what
     differs). ``what`` (the command), ``manifest_name``, ``load`` (its spec file's reader) and
-    ``holds`` (does ``out`` hold one) say which kind of run: a campaign by default, the
-    league's runner passes its own."""
+    ``holds`` (does ``out`` hold one; default: its manifest, spec.toml, chunks or
+    metrics.parquet) say which kind of run: a campaign by default
+    (``flightctl.campaigns.runner.FolderKind``)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         fail("out", f"a folder (new, or holding the {what} to resume)", f"the file {out}")
@@ -100,7 +102,7 @@ def check_out_dir(
         raise ValueError(f"{exc}; use another output folder") from None
     if rec is not None and rec.command != what:
         raise ValueError(f"{out} holds {rec.describe()}: name another output folder")
-    held = (holds or holds_campaign)(out)
+    held = holds(out) if holds is not None else holds_campaign(out, manifest_name)
     if not resume:
         if held:
             raise ValueError(

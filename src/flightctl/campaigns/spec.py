@@ -2,15 +2,16 @@
 
 A spec names the scenario, the controllers to compare (every sample is flown by every
 controller), the plant options, the number of runs, the seed, the uncertainty to sample and,
-optionally, the sensors between plant and controllers (``[sensors]``).
+optionally, the sensors between plant and controllers (``[sensors]``) and the tracking bounds
+whose excess is a failure of the run (``[failure]``).
 Plain numbers carry their unit in their name (``dt_s``, ``alpha0_deg``, ``mass_rel``). Every
 uncertain quantity is a distribution (``flightctl.campaigns.distributions``), such as
 ``{ distribution = "normal", std = 0.05 }``. ``example_spec()`` is a commented spec that runs as
 it is (``flightctl campaign example``; the file ``flightctl/data/campaign_example.toml``).
 
 Every key is declared once, with its constraint (``TOP_KEYS``, ``CAMPAIGN_KEYS``,
-``SCENARIO_KEYS``, ``PLANT_KEYS``, ``UNCERTAINTY_KEYS``; the distributions' keys in
-``distributions``, the sensors' in ``sensor_spec.SENSOR_KEYS``), and validation
+``SCENARIO_KEYS``, ``PLANT_KEYS``, ``UNCERTAINTY_KEYS``, ``FAILURE_KEYS``; the distributions'
+keys in ``distributions``, the sensors' in ``sensor_spec.SENSOR_KEYS``), and validation
 (``flightctl.validation``) raises one line in one form, naming the key as ``table.key``, before
 anything is run or written::
 
@@ -45,7 +46,9 @@ from flightctl.campaigns.distributions import (
 )
 from flightctl.campaigns.sensor_spec import SensorSpec, parse_sensors
 from flightctl.control import registry
-from flightctl.io import parse_toml, read_text
+from flightctl.io import load_spec_file, spec_from_text
+from flightctl.metrics.failure import NO_BOUNDS, TrackingBounds
+from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators
 from flightctl.model.aero import AERO_MODELS, aero_model
 from flightctl.sim.closed_loop import ClosedLoopConfig
@@ -173,6 +176,13 @@ UNCERTAINTY_KEYS = {
 """[uncertainty]: a distribution per scalar given (the others stay nominal) and the moment
 factors (``moment_factors``: a distribution for all 13, and per-coefficient sub-tables)"""
 
+FAILURE_KEYS = {
+    f"max_error_{c}_deg": Key(Interval(float, 0, 180, closed="right"), None) for c in CHANNELS
+}
+"""[failure]: the tracking bound of each channel [deg]: a run whose |tracking error| (the plant's
+angle minus the filtered reference) exceeds it fails, a tracking failure, reported apart from
+divergence and envelope violations (``flightctl.metrics.failure``); absent: no bound"""
+
 TOP_KEYS = {
     "campaign": Key(Table()),
     "scenario": Key(Table(), {}),
@@ -180,6 +190,7 @@ TOP_KEYS = {
     "uncertainty": Key(Table(), {}),
     "gains": Key(Table(), {}),
     "sensors": Key(Table(), None),
+    "failure": Key(Table(), {}),
 }
 """the tables of a spec ([sensors]: ``flightctl.campaigns.sensor_spec``; absent: no sensors)"""
 
@@ -213,6 +224,8 @@ class CampaignSpec:
     controller that has that gain (``ClosedLoopConfig.gain_names``); the others keep theirs"""
     sensors: SensorSpec | None = None
     """the [sensors] table: every controller flies on measured states; None: exact states"""
+    tracking: TrackingBounds = NO_BOUNDS
+    """the [failure] table: the tracking bound of each channel (none by default)"""
 
     def scalar(self, name: str) -> Distribution:
         given = dict(self.scalars)
@@ -252,6 +265,7 @@ class CampaignSpec:
             },
             "uncertainty": unc,
             **({"sensors": self.sensors.to_dict()} if self.sensors is not None else {}),
+            **({"failure": self.tracking.to_dict()} if self.tracking.given() else {}),
         }
 
     def to_toml(self) -> str:
@@ -330,6 +344,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
             show(plant["aero"]),
         )
     unc = check_table("uncertainty", top["uncertainty"], UNCERTAINTY_KEYS)
+    bounds = check_table("failure", top["failure"], FAILURE_KEYS)
 
     source = scen["source"]
     if source not in library_scenarios():
@@ -370,6 +385,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
     return CampaignSpec(
         gains=gains,
         sensors=sensors,
+        tracking=TrackingBounds(**{f"{c}_deg": bounds[f"max_error_{c}_deg"] for c in CHANNELS}),
         name=camp["name"],
         runs=camp["runs"],
         seed=camp["seed"],
@@ -434,21 +450,12 @@ def _parse_gains(table: dict, controllers, dt_s: float) -> tuple[tuple[str, Dist
 
 def from_text(text: str, source: str = "spec", base_dir: Path | None = None) -> CampaignSpec:
     """Parse and validate TOML text; errors start with ``source``."""
-    doc = parse_toml(text, source)
-    try:
-        return from_dict(doc, base_dir)
-    except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from None
+    return spec_from_text(text, source, base_dir, from_dict)
 
 
 def load_spec(path: str | Path) -> CampaignSpec:
     """Read a spec file (a relative scenario path is taken relative to the spec's folder)."""
-    path = Path(path)
-    if not path.exists() or path.is_dir():  # a special file: read_text names what it is
-        why = "a folder" if path.is_dir() else "no such file"
-        raise ValueError(f"cannot read campaign spec {path}: {why}")
-    text = read_text(path, "campaign spec")  # one line for unreadable or non-UTF-8 files
-    return from_text(text, str(path), path.resolve().parent)
+    return load_spec_file(path, "campaign spec", from_text)
 
 
 def example_spec() -> str:
@@ -463,6 +470,7 @@ def example_spec() -> str:
 
 __all__ = [
     "CAMPAIGN_KEYS",
+    "FAILURE_KEYS",
     "PLANT_KEYS",
     "SCALARS",
     "SCENARIO_KEYS",

@@ -38,6 +38,37 @@ def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Clopper-Pearson ("exact") interval of a binomial proportion k/n (n > 0): the p at which
+    seeing k or more failures (the lower bound), or k or fewer (the upper bound), has
+    probability (1 - confidence) / 2; 0 and 1 at k = 0 and k = n. From the beta quantiles
+    (scipy.stats.beta)."""
+    from scipy.stats import beta
+
+    if n <= 0:
+        return (math.nan, math.nan)
+    tail = (1.0 - confidence) / 2.0
+    lo = 0.0 if k == 0 else float(beta.ppf(tail, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1.0 - tail, k + 1, n - k))
+    return (lo, hi)
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjusted p-values (family-wise error control over all of them): the
+    i-th smallest p times (m - i + 1), made non-decreasing in that order, capped at 1. NaN
+    entries (no test) stay NaN and do not count in m."""
+    p = np.asarray(p_values, dtype=float)
+    out = np.full(p.shape, np.nan)
+    ok = np.flatnonzero(np.isfinite(p))
+    m = len(ok)
+    if not m:
+        return out
+    order = ok[np.argsort(p[ok], kind="stable")]
+    scaled = np.minimum(1.0, p[order] * (m - np.arange(m)))
+    out[order] = np.maximum.accumulate(scaled)
+    return out
+
+
 def varying_parameters(df) -> list[str]:
     """Sampled parameter columns that take more than one value in the table: the uncertainty,
     then the sampled sensor levels (a noise seed is an identity, not a level; gain columns are
@@ -109,6 +140,8 @@ def paired_summary(df, controllers: list, metrics: tuple[str, ...]) -> dict:
 
 __all__ = [
     "Z95",
+    "clopper_pearson",
+    "holm",
     "most_influential",
     "pooled_most_influential",
     "paired_summary",

@@ -20,24 +20,14 @@ from flightctl.commands import (
     UsageError,
     check_out_folder,
     emit_json,
-    flag_error,
-    interrupt_for,
     load_spec_arg,
     positive_int,
     print_example,
-    stop_requested,
-    stopped,
 )
+from flightctl.commands.experiment import RUN_FLAGS, add_run_flags, fly
 from flightctl.io import json_safe
-from flightctl.progress import ChunkProgress
 
-FLAGS = {
-    "campaign.runs": "--runs",
-    "workers": "--workers",
-    "dask_local": "--dask-local",
-    "scheduler": "--scheduler",
-    "out": "--out",
-}
+FLAGS = {"campaign.runs": "--runs", **RUN_FLAGS}
 """library field -> the flag of ``campaign run`` that sets it"""
 
 
@@ -93,30 +83,7 @@ def build(name: str, p) -> None:
     run.add_argument(
         "--runs", type=positive_int, help="number of samples (overrides campaign.runs)"
     )
-    run.add_argument(
-        "--workers",
-        type=positive_int,
-        default=1,
-        help="CasADi threads per batch (default 1; with Dask: per task)",
-    )
-    backend = run.add_mutually_exclusive_group()
-    backend.add_argument(
-        "--dask-local",
-        type=positive_int,
-        metavar="K",
-        help="run on a Dask LocalCluster of K worker processes",
-    )
-    backend.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786)",
-    )
-    run.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue an interrupted campaign in --out (same spec)",
-    )
-    run.add_argument("--json", action="store_true", help="machine-readable result on stdout")
+    add_run_flags(run, "campaign")
     run.add_argument(
         "--no-figures",
         action="store_true",
@@ -170,13 +137,14 @@ def _load(args):
 
 def _check(args) -> int:
     from flightctl.campaigns.plan import prepare
-    from flightctl.campaigns.runner import campaign_memory
+    from flightctl.campaigns.runner import available_cores, campaign_memory
     from flightctl.campaigns.sampling import varying_columns
     from flightctl.memory import check_memory, gb
 
     spec = _load(args)
     plan = prepare(spec)
-    memory = campaign_memory(plan)  # flown here, one chunk at a time ('campaign run')
+    at_once = min(available_cores(), len(plan.chunks))  # 'campaign run' flies them so
+    memory = campaign_memory(plan, workers=at_once)
     check_memory(memory)
     steps = {c: s.steps for c, s in plan.setups.items()}
     report = {
@@ -203,13 +171,13 @@ def _check(args) -> int:
     )
     varying = report["varying_parameters"]
     print(f"  varying: {', '.join(varying) if varying else 'nothing (every sample is nominal)'}")
-    print(f"  memory: about {gb(memory.total)} at the peak (local run, one chunk at a time)")
+    at = "one chunk at a time" if at_once == 1 else f"{at_once} chunks at a time"
+    print(f"  memory: about {gb(memory.total)} at the peak (local run, {at})")
     return 0
 
 
 def _run(args) -> int:
     from flightctl.optional import require
-    from flightctl.validation import ParameterError
 
     spec = _load(args)
     total_runs = spec.runs * len(spec.controllers)
@@ -218,8 +186,6 @@ def _run(args) -> int:
             f"--acmi-samples must be 0..{total_runs} (the campaign's {spec.runs} samples x "
             f"{len(spec.controllers)} controllers), got {args.acmi_samples}"
         )
-    if args.scheduler is not None and not args.scheduler.strip():
-        raise UsageError("--scheduler must be an address such as tcp://10.0.0.5:8786; got ''")
     # The folder: writable; new or empty, or (--resume) the campaign's: the library's check
     # (``campaigns.manifest.check_out_dir``) refuses it before any work, naming what it holds.
     check_out_folder(args.out, "--out")
@@ -229,39 +195,17 @@ def _run(args) -> int:
     from flightctl.campaigns.runner import run_campaign
     from flightctl.report.campaign import write_figures
 
-    backend = "dask" if (args.dask_local is not None or args.scheduler is not None) else "local"
-    progress = ChunkProgress("campaign", active=not args.json)
+    resume = f"flightctl campaign run {args.spec} --out {args.out} --resume" + (
+        f" --runs {args.runs}" if args.runs else ""
+    )
 
-    def note(text: str) -> None:
-        progress.erase()
-        print(f"flightctl campaign run: note: {text}", file=sys.stderr, flush=True)
+    def run(**backend):
+        figures = None if args.no_figures else write_figures
+        return run_campaign(spec, args.out, figures=figures, **backend)
 
-    try:
-        res = run_campaign(
-            spec,
-            args.out,
-            workers=args.workers,
-            resume=args.resume,
-            backend=backend,
-            dask_local=args.dask_local,
-            scheduler=args.scheduler,
-            progress=progress,
-            figures=None if args.no_figures else write_figures,
-            notice=note,
-            stop_requested=stop_requested,
-        )
-    except BaseException as exc:
-        progress.erase()
-        signum = interrupt_for(exc)  # Ctrl-C or SIGTERM, however it surfaced
-        if signum is None:
-            if isinstance(exc, ParameterError):
-                raise flag_error(exc, FLAGS) from None
-            raise
-        resume = f"flightctl campaign run {args.spec} --out {args.out} --resume" + (
-            f" --runs {args.runs}" if args.runs else ""
-        )
-        return stopped(signum, "campaign", args.out, resume)
-    progress.close()
+    res, code = fly(args, "campaign run", "campaign", run, FLAGS, resume)
+    if res is None:
+        return code
     replays = _write_replays(spec, res.out, args.acmi_samples) if args.acmi_samples else []
     if args.json:
         emit_json(json_safe({**res.to_dict(), "acmi": replays}))

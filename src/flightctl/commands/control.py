@@ -200,8 +200,9 @@ def _build_reproduce(r) -> None:
 def _build_controllers(c) -> None:
     c.description = (
         "The controllers flightctl knows (the registry), each with its gains (default, unit, "
-        "admissible interval) and structural options; the loop's own gains (command filter, "
-        "autothrottle) follow."
+        "admissible interval), structural options and bandwidth family (the gains that scale "
+        "with the aggressiveness s of the league's equal-effort fronts); the loop's own gains "
+        "(command filter, autothrottle) follow."
     )
     c.add_argument("--json", action="store_true", help="print the list as JSON")
     c.set_defaults(handler=_controllers)
@@ -613,6 +614,14 @@ def _controllers(args) -> int:
             print(f"    {g:<10} = {d['default']:<8g} [{d['unit']}] in {d['interval']}: {d['doc']}")
         opts = ", ".join(f"{k} = {v}" for k, v in c["options"].items()) or "none"
         print(f"    options: {opts}")
+        fam = c["family"]
+        if fam["scaled"]:
+            scaled = ", ".join(fam["scaled"])
+            print(f"    bandwidth family (aggressiveness s): {scaled} times s; the others fixed")
+        else:
+            print("    bandwidth family: none declared")
+        if fam["why"]:
+            print(f"      {fam['why']}")
     print("loop gains (every controller):")
     for g, v in listing["loop_gains"].items():
         print(f"    {g} = {v:g}")

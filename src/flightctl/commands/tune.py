@@ -110,7 +110,10 @@ def build(name: str, p) -> None:
         help="a structural option of the controller (repeatable)",
     )
     p.add_argument(
-        "--workers", type=positive_int, default=2, help="CasADi threads over the samples (2)"
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="CasADi threads over the samples (default: every core this process may use)",
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(handler=_tune)
@@ -170,6 +173,10 @@ def prepare(args):
         raise UsageError(
             f"--max-rms-rate-dps must be a positive number of deg/s, got {args.max_rms_rate_dps}"
         )
+    if args.workers is None:
+        from flightctl.campaigns.runner import available_cores
+
+        args.workers = available_cores()
     spec = tuning_spec(args.spec)
     check_spec_for_tuning(spec)
     cfg = loop_config(spec, make(args.controller, **_options(args)))

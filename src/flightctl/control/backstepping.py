@@ -145,6 +145,11 @@ class Backstepping(Controller):
     name = "backstepping"
     description = "backstepping of Theorem 1 (Eqs. 27-29)"
     diagnostic_names = ("lyapunov_v1",)
+    bandwidth_gains = ("k1", "k2")
+    family_doc = (
+        "k1 and k2 set the rates of the z1 and z2 error dynamics (V1_dot = -k1 |z1|^2 - k2 "
+        "|z2|^2 for the exact model): s scales both, their ratio fixed"
+    )
 
     gains: BacksteppingGains = field(default_factory=BacksteppingGains)
     include_vdot_term: bool = False

@@ -15,7 +15,9 @@ A controller is a frozen dataclass deriving from ``Controller``. It owns
 * optionally, a discrete update of its state at the start of every RK4 step
   (``discrete_update``: the mode of a hybrid automaton, sample-and-hold logic), which the loop
   applies before the step's stages, and the throttle (``commands_throttle``: the law returns
-  ``ControlOutput.throttle``, which the loop applies under ``SpeedMode.CONTROLLER``).
+  ``ControlOutput.throttle``, which the loop applies under ``SpeedMode.CONTROLLER``);
+* its bandwidth family (``bandwidth_gains``): the gains that scale with an aggressiveness s, so
+  that a comparison at equal control effort can fly it anywhere between sluggish and hot.
 
 The closed loop, the runner, the campaigns and the reports know no controller by name: they use
 only this interface and the registry (``flightctl.control.registry``).
@@ -23,7 +25,9 @@ only this interface and the registry (``flightctl.control.registry``).
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any, ClassVar, NamedTuple
 
@@ -133,12 +137,32 @@ class Controller(ABC):
     """names (with units) of the controller's own per-step inputs besides the filtered alpha,
     beta, phi commands (an autopilot's altitude or airspeed command): rows of the run's
     per-step input after the three alpha, beta, phi commands"""
+    bandwidth_gains: ClassVar[tuple[str, ...]] = ()
+    """its one-parameter bandwidth family: at aggressiveness s each of these gains (bandwidths
+    of its error dynamics, in 1/s or rad/s) is s times its value, every other gain keeps its
+    own (``family_gains``); empty: the controller declares no family"""
+    family_doc: ClassVar[str] = ""
+    """why its family scales those gains and keeps the others (``flightctl controllers``)"""
     gains: GainSet
 
     def protects_adaptation(self) -> bool:
         """True when the law adapts and its adaptation is protected from the surfaces'
         saturation and lag (``saturation_protection``) with these options."""
         return self.adapts and bool(self.saturation_protection)
+
+    @classmethod
+    def family_gains(cls, gains: Mapping[str, float], s: float) -> dict[str, float]:
+        """``gains`` (by name; any other names pass through) at aggressiveness ``s`` > 0:
+        each of ``bandwidth_gains`` times s. s = 1 returns them unchanged, bit for bit."""
+        if not (isinstance(s, (int, float)) and math.isfinite(s) and s > 0):
+            raise ValueError(f"aggressiveness must be a positive number, got {s!r}")
+        if s == 1:
+            return dict(gains)
+        return {n: (v * s if n in cls.bandwidth_gains else v) for n, v in gains.items()}
+
+    def at_aggressiveness(self, s: float) -> Controller:
+        """This controller with its gains at aggressiveness ``s`` of its family."""
+        return replace(self, gains=type(self.gains)(**self.family_gains(self.gains.as_dict(), s)))
 
     def state_size(self) -> int:
         """Number of internal states (0: a static law)."""

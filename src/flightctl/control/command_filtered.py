@@ -138,6 +138,12 @@ class CommandFilteredBackstepping(Controller):
     name = "command-filtered"
     description = "command-filtered backstepping (Farrell et al. 2009; Sonneveldt et al. 2007)"
     diagnostic_names = ("lyapunov_compensated", "xi_norm")
+    bandwidth_gains = ("k1", "k2", "omega_x2")
+    family_doc = (
+        "K1 and K2 (the compensated errors' rates) and the body-rate command filter, which must "
+        "stay well above the loop's bandwidth and so follows it; the surface filter keeps its "
+        "frequency (it is tied to the actuators, not to the loop)"
+    )
 
     gains: CommandFilteredGains = field(default_factory=CommandFilteredGains)
     rate_filter_input: RateFilterInput = RateFilterInput.ALPHA1_MINUS_FILTER_XI2

@@ -116,6 +116,11 @@ class CommandFilteredAdaptive(CommandFilteredBackstepping):
     saturation_protection = (
         "command-filter compensation: trained by the compensated error v2 (Farrell et al. 2009)"
     )
+    bandwidth_gains = CommandFilteredBackstepping.bandwidth_gains
+    family_doc = (
+        "command-filtered backstepping's family; the network's gains keep theirs (as the "
+        "adaptive controller's)"
+    )
 
     gains: CommandFilteredAdaptiveGains = field(default_factory=CommandFilteredAdaptiveGains)
     inputs: NetworkInputs = NetworkInputs.STATES_SURFACES

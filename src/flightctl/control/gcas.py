@@ -221,6 +221,10 @@ class Gcas(Controller):
     tracks_commands: ClassVar[bool] = False
     mode_diagnostic: ClassVar[str] = "gcas_mode"
     mode_names: ClassVar[tuple[str, ...]] = tuple(m.value for m in GcasMode)
+    family_doc: ClassVar[str] = (
+        "none: an autopilot that makes its own references, not a tracking law compared at "
+        "equal effort (a league refuses it at any point but s = 1)"
+    )
 
     inner: str = "lqr"
     """the inner loop: "lqr" (AeroBench's) or a registered attitude controller's name"""

@@ -105,6 +105,12 @@ class INDI(Controller):
     )
     diagnostic_names = ("angular_accel_error_norm",)
     requires_actuators = True
+    bandwidth_gains = ("k1", "k2", "omega_x2")
+    family_doc = (
+        "the outer loop's k1, the rate loop's k2 and the rate-command filter that follows them; "
+        "the measurement filter omega_f keeps its bandwidth (it is tied to the sensors' noise "
+        "and delay, not to the loop)"
+    )
 
     gains: INDIGains = field(default_factory=INDIGains)
     acceleration: AccelerationEstimate = AccelerationEstimate.SYNCHRONISED

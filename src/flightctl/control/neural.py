@@ -194,6 +194,13 @@ class Adaptive(Controller):
     diagnostic_names = ("lyapunov_v1", "lyapunov_v2", "weight_norm")
     adapts = True
     saturation_protection = 'pseudo-control hedging, as an option (protection = "hedged")'
+    bandwidth_gains = ("k1", "k2")
+    family_doc = (
+        "the backstepping part's error rates, as backstepping's; the adaptation gains, the "
+        "sigma-modification and the robust term keep theirs (they are not bandwidths of the "
+        "error dynamics: scaling them would change what the network learns, not how fast errors "
+        "decay)"
+    )
 
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
     form: AdaptiveForm = AdaptiveForm.R1

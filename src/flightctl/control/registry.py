@@ -148,8 +148,8 @@ def make(name: str, gains=None, **options):
 
 def describe() -> list[dict]:
     """name, description, whether it adapts and how its adaptation is protected from the
-    surfaces' saturation, gains (with unit, default, interval) and options of every
-    controller."""
+    surfaces' saturation, gains (with unit, default, interval), options and bandwidth family
+    (the gains that scale with the aggressiveness s, and why) of every controller."""
     out = []
     for name in names():
         cls = controller_class(name)
@@ -168,6 +168,12 @@ def describe() -> list[dict]:
                 },
                 "options": {
                     f.name: str(getattr(default, f.name)) for f in fields(cls) if f.name != "gains"
+                },
+                "family": {
+                    "scaled": list(cls.bandwidth_gains),
+                    "rule": "at aggressiveness s each scaled gain is s times its value; the "
+                    "others keep theirs",
+                    "why": cls.family_doc,
                 },
             }
         )

@@ -38,6 +38,8 @@ class TwoTimescale(Controller):
     name = "two-timescale"
     description = "two-timescale dynamic inversion of the paper's Fig. 1 (a baseline)"
     diagnostic_names = ("lyapunov_v1",)
+    bandwidth_gains = ("k1", "k2")
+    family_doc = "the rates of the outer (x1) and inner (x2) inversions, as backstepping's"
 
     gains: BacksteppingGains = field(default_factory=BacksteppingGains)
 

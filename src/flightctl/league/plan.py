@@ -1,218 +1,30 @@
-"""Planning a league: a fresh trim and a campaign plan per cell, and the chunks.
+"""Planning a league: its grid of cells, each a campaign plan trimmed at its condition.
 
-A cell is one scenario at one point of the flight-condition grid. ``prepare(spec)`` builds each
-cell's campaign ``Plan`` (``flightctl.campaigns.plan.Plan``): the scenario with the condition's
-airspeed and altitude, every controller's nominal run trimmed there (``setup_run``; at a c.g.
-other than the nominal the truth is trimmed at that c.g.), the nominal truth of the cell (its
-c.g.) and the cell's chunks, so that ``flightctl.campaigns.batch.compute_chunk`` flies a cell's
-chunk exactly as it flies a campaign's. Every cell shares the spec's closed loops, so the
-[sensors] structure is every cell's, and the template campaign spec draws a sample's sensor
-levels and noise seed from the league's seed and the sample's index alone: the same in every
-cell (common random numbers, like the model errors). A cell that cannot be flown (the condition
-does not trim, the commands leave the aerodynamic model's envelope there, or the sampled command
-scales would) is kept as a failed cell with the reason; it has no chunks. In a robustness case
-(``flightctl.league.cases``) a cell's campaign spec is the template with the case's fixed ghat2
+``prepare(spec)`` is ``flightctl.campaigns.grid.prepare`` of the league's experiment
+(``LeagueSpec.experiment``): every scenario at every point of the flight-condition grid, each
+cell trimmed afresh (``flightctl.campaigns.plan.cell_plan``), every entry at every front point,
+the chunks numbered across the cells (scenario-major, then condition). Every cell shares the
+league's closed loops, so the [sensors] structure is every cell's, and a sample's model errors,
+sensor levels and noise seed come from the league's seed and the sample's index alone: the same
+in every cell (common random numbers). In a robustness case (``flightctl.league.cases``,
+``Experiment.cases``) a cell's campaign spec is the template with the case's fixed ghat2
 factors and actuator time constant, its loops have the case's sensor delay, and its nominal runs
-the case's force-model errors, which every sample's parameters keep.
-
-The chunks of the league are numbered across the cells (scenario-major, then condition):
-chunk k holds samples ``chunks[k]`` of cell ``chunk_cells[k]``. ``LeaguePlan`` has the
-attributes ``flightctl.campaigns.chunks`` reads of a plan (``chunks``, ``configs``,
-``fingerprint``), so the chunk files, their checksums, the resume and ``metrics.parquet`` are
-the campaign's own.
+the case's force-model errors, which every sample's parameters keep. A cell that cannot be
+flown is kept with the reason
+(status "not flown"), one whose task no aircraft could fly as an "infeasible task"; neither has
+chunks.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, replace
-
-import numpy as np
-
-from flightctl.campaigns.plan import Plan, check_command_envelope
-from flightctl.league.spec import Condition, LeagueSpec
-from flightctl.model.state import X
-from flightctl.sim.closed_loop import (
-    PLANT_PARAM_NAMES,
-    ClosedLoopConfig,
-    initial_state,
-    nominal_plant_params,
-)
-from flightctl.sim.scenario import Scenario
-from flightctl.sim.simulate import RunSetup, check_commands, setup_run, trim_point
-from flightctl.units import DEG_PER_RAD as DEG
-
-NOMINAL_XCG = nominal_plant_params()[PLANT_PARAM_NAMES.index("xcg")]
-"""the flat-Earth F-16's nominal c.g. (a plant kind's own: ``nominal_xcg``)"""
+from flightctl.campaigns.grid import Grid
+from flightctl.campaigns.grid import prepare as prepare_grid
+from flightctl.league.spec import LeagueSpec
 
 
-def nominal_xcg(cfg: ClosedLoopConfig) -> float:
-    """The nominal c.g. of a config's truth [fraction of cbar]."""
-    return nominal_plant_params(cfg.plant)[PLANT_PARAM_NAMES.index("xcg")]
+def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> Grid:
+    """The league's grid (see the module docstring)."""
+    return prepare_grid(spec.experiment(), fingerprint=fingerprint)
 
 
-"""the nominal c.g. (the controllers' model keeps it at every condition)"""
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One scenario at one flight condition."""
-
-    index: int
-    scenario: str
-    """the scenario's name"""
-    source: str
-    """its entry in ``league.scenarios`` (a library name or a file)"""
-    condition: Condition
-    plan: Plan | None
-    """the cell's campaign plan; None when the cell cannot be flown"""
-    reason: str = ""
-    """why the cell cannot be flown ("" when it can)"""
-    alpha_trim_deg: float = math.nan
-
-    @property
-    def ok(self) -> bool:
-        return self.plan is not None
-
-
-@dataclass(frozen=True)
-class LeaguePlan:
-    """Everything a process needs to compute any chunk of a league."""
-
-    spec: LeagueSpec
-    cells: tuple[Cell, ...]
-    configs: dict[str, ClosedLoopConfig]
-    """label -> closed loop (one structure each; a robustness case's delay gives its cells'
-    plans loops of their own)"""
-    fingerprint: str
-    chunks: tuple[tuple[int, int], ...]
-    """[start, stop) sample range of each chunk"""
-    chunk_cells: tuple[int, ...]
-    """the cell of each chunk"""
-    chunk_local: tuple[int, ...]
-    """the index of each chunk among its cell's chunks"""
-
-    def chunk_samples(self, k: int) -> range:
-        start, stop = self.chunks[k]
-        return range(start, stop)
-
-
-def cell_setup(
-    cfg: ClosedLoopConfig,
-    scen: Scenario,
-    condition: Condition,
-    duration_s: float | None = None,
-    alpha_shift_rad: float | None = None,
-) -> RunSetup:
-    """The nominal run of ``cfg`` flying ``scen`` at ``condition``: trimmed there (the truth at
-    the condition's c.g.). ``alpha_shift_rad`` given: the scenario's alpha commands re-based,
-    ``alpha_trim(condition) + (command - alpha_trim(file))`` with ``alpha_shift_rad`` the
-    file's trim alpha. ``ValueError`` (one line) when the cell cannot be flown."""
-    at = replace(scen, speed_fps=condition.speed_fps, altitude_ft=condition.altitude_ft)
-    setup = setup_run(cfg, at, duration_s=duration_s)  # validates; trims the nominal truth
-    if condition.xcg != nominal_xcg(cfg):
-        try:
-            res = trim_point(cfg, at.speed_fps, at.altitude_ft, condition.xcg)
-        except ValueError as exc:
-            raise ValueError(f"does not trim at xcg {condition.xcg:g}: {exc}") from None
-        z0 = initial_state(cfg, res.state, res.input[1:], float(res.input[0]), raw=res.raw)
-        alpha = float(res.state[X.ALPHA])
-        setup = replace(
-            setup,
-            z0=z0,
-            commands=at.command_history(cfg.dt_s, setup.steps, alpha),
-            params=replace(setup.params, throttle_trim=float(res.input[0])),
-            trim_state=res.state,
-            trim_input=res.input,
-            trim_raw=res.raw,
-            meta={**setup.meta, "alpha_trim_deg": alpha * DEG},
-        )
-    if alpha_shift_rad is not None:
-        alpha = float(setup.trim_state[X.ALPHA])
-        cmds = np.array(at.command_history(cfg.dt_s, setup.steps, alpha_shift_rad), copy=True)
-        cmds[0] += alpha - alpha_shift_rad
-        setup = replace(setup, commands=cmds)
-    check_commands(cfg, setup.commands)
-    return setup
-
-
-def file_trim_alpha(cfg: ClosedLoopConfig, scen: Scenario) -> float:
-    """The trim alpha [rad] of the nominal truth at the scenario file's own condition."""
-    try:  # the nominal c.g.: the disk-cached trim every nominal run uses
-        res = trim_point(cfg, scen.speed_fps, scen.altitude_ft)
-    except ValueError:
-        raise ValueError(
-            f"scenario {scen.name} does not trim at its own condition ({scen.speed_fps:g} ft/s, "
-            f"{scen.altitude_ft:g} ft): its alpha commands cannot be taken relative to the trim"
-        ) from None
-    return float(res.state[X.ALPHA])
-
-
-def _cell_plan(spec: LeagueSpec, configs, scen: Scenario, source: str, cond: Condition,
-               fingerprint: str, shift) -> Plan:  # fmt: skip
-    case = spec.case(cond.case)
-    template = case.template(spec.template)
-    setups = {}
-    for c, cfg in configs.items():
-        setup = cell_setup(cfg, scen, cond, spec.duration_s, shift)
-        setups[c] = replace(setup, params=replace(setup.params, force_factors=case.force_factors))
-    first = next(iter(configs))
-    check_command_envelope(template, configs[first], setups[first])
-    nominal = list(nominal_plant_params(configs[first].plant))
-    nominal[PLANT_PARAM_NAMES.index("xcg")] = cond.xcg
-    n, m = spec.samples, spec.chunk_runs
-    return Plan(
-        spec=template,
-        scenario=replace(scen, speed_fps=cond.speed_fps, altitude_ft=cond.altitude_ft),
-        configs=configs,
-        setups=setups,
-        nominal_plant=tuple(nominal),
-        fingerprint=fingerprint,
-        chunks=tuple((s, min(s + m, n)) for s in range(0, n, m)),
-    )
-
-
-def prepare(spec: LeagueSpec, fingerprint: str | None = None) -> LeaguePlan:
-    """Trim every cell, lay out its nominal runs and number the chunks (see the module
-    docstring); cells that cannot be flown are kept with the reason."""
-    fingerprint = fingerprint or spec.fingerprint()
-    configs = spec.configs()
-    by_case = {case.label: spec.configs(case) for case in spec.cases}
-    first_cfg = next(iter(configs.values()))
-    cells, chunks, chunk_cells, chunk_local = [], [], [], []
-    for source in spec.scenarios:
-        scen = spec.scenario(source)
-        shift = file_trim_alpha(first_cfg, scen) if source in spec.alpha_relative_to_trim else None
-        for cond in spec.conditions():
-            index = len(cells)
-            try:
-                plan = _cell_plan(spec, by_case[cond.case], scen, source, cond, fingerprint, shift)
-            except ValueError as exc:  # includes ParameterError (sampled command scales)
-                cells.append(Cell(index, scen.name, source, cond, None, str(exc)))
-                continue
-            alpha = next(iter(plan.setups.values())).meta.get("alpha_trim_deg", math.nan)
-            cells.append(Cell(index, scen.name, source, cond, plan, "", float(alpha)))
-            for j, rng in enumerate(plan.chunks):
-                chunks.append(rng)
-                chunk_cells.append(index)
-                chunk_local.append(j)
-    return LeaguePlan(
-        spec=spec,
-        cells=tuple(cells),
-        configs=configs,
-        fingerprint=fingerprint,
-        chunks=tuple(chunks),
-        chunk_cells=tuple(chunk_cells),
-        chunk_local=tuple(chunk_local),
-    )
-
-
-__all__ = [
-    "NOMINAL_XCG",
-    "Cell",
-    "LeaguePlan",
-    "cell_setup",
-    "file_trim_alpha",
-    "nominal_xcg",
-    "prepare",
-]
+__all__ = ["prepare"]

@@ -1,114 +1,278 @@
-"""League results: per-cell statistics, paired comparisons, rankings and the failed cells.
+"""League results: per cell the fronts, the equal-effort comparisons and the verdicts.
 
-For every cell (scenario x condition) and controller: the number of runs; how many failed (a
-run fails when it diverged or left the flight envelope, ``flightctl.metrics.performance``) and
-the failure rate with its 95 % Wilson interval; the controller **fails the cell** when its
-failure rate exceeds ``league.max_failure_rate``; the failure reasons (counted, numbers
-replaced by ``#``); and the median, mean and 95th percentile (numpy's linear interpolation) of
-the metrics over the runs that did **not diverge** (a diverged run's metrics stop at the
-divergence; a run that left the envelope was flown to the end and keeps its numbers). The
-cell's **value** for a controller is the report statistic of the report metric; the **best**
-controller of a cell has the lowest value among those that do not fail it. ``paired``:
-``flightctl.campaigns.stats.paired_summary`` on the cell's samples that every controller
-completed (the same sampled uncertainty flown by each).
+Per cell (scenario x condition) and entry (``flightctl.league.fronts``): the front (one point
+per aggressiveness s: failures with their Clopper-Pearson interval, effort, metric and
+limit-time share), its values at the cell's effort levels with their bootstrap intervals, and
+the failures over all its runs there (by kind and first reason; the entry **fails the cell**
+when every point of its family fails). The paired comparisons of every pair of entries at every
+level are the league's family of tests: their p-values are adjusted by **Holm's** step-down
+method over all of them (the family-wise error rate is 1 - confidence, 5 % by default), and a
+comparison is **decided** (a win of the lower value) when its adjusted p-value is below that
+rate and its interval excludes zero; otherwise it is a **tie**, reported as a tie. A pair whose
+level lies at the edge of a front is not compared there.
 
-Over the league, per controller: cells won, cells failed, the mean rank (by value within each
-flown cell; a controller that fails a cell, or has no value in it, ranks last there) and the
-median of its values. ``failed_cells`` lists every (cell, controller) that failed and every
-cell that could not be flown, with the reasons.
+A cell's **primary level** is the reference entry's effort at its own gains (the middle common
+level when the reference has none there): its **winner** is the entry that wins every
+comparison there; the cell is "decided" (a winner), "partly decided" (some comparisons decided,
+no winner), "tied" (none decided) or "no comparison" (fewer than two entries with a value).
+The cell's sentences say what it supports ("indi better than backstepping at equal effort
+(12.3 deg/s): rms_norm_error_deg lower by 0.21 +- 0.05 deg").
 
-``write_results`` writes league.json and league.md; the heat map is ``league.figures``.
+The values at the entries' own gains (s = 1) are kept beside them (``own_gains``), so that
+league.md can say plainly where the equal-effort verdict contradicts the own-gains ranking.
+
+``write_results`` writes league.json and league.md; the figures are ``league.figures``'.
 """
 
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 
-from flightctl.campaigns.stats import finite_or_none, paired_summary, wilson_interval
+from flightctl.campaigns.grid import FLOWN, INFEASIBLE, Grid
+from flightctl.campaigns.stats import finite_or_none, holm
 from flightctl.io import json_safe, json_text, write_atomic
-from flightctl.league.plan import LeaguePlan
+from flightctl.league.fronts import EFFORT, FAIL, Judge, cell_fronts
 
-SUMMARY_METRICS = (
-    "rms_norm_error_deg",
-    "max_norm_error_deg",
-    "max_abs_error_alpha_deg",
-    "max_abs_error_beta_deg",
-    "max_abs_error_phi_deg",
-    "overshoot_alpha_pct",
-    "overshoot_phi_pct",
-    "settling_alpha_s",
-    "settling_phi_s",
-    "rms_surface_rate_dps",
-    "time_at_limit_s",
-    "nz_max_g",
-    "min_speed_fps",
-)
-"""the metrics summarised per cell and controller (and the report metric)"""
-PAIRED_METRICS = ("rms_norm_error_deg", "max_norm_error_deg", "rms_surface_rate_dps")
-"""compared sample by sample per cell (and the report metric)"""
+CELL_VERDICTS = ("decided", "partly decided", "tied", "no comparison")
+"""what a flown cell's primary level decides"""
 
 
-def _statistic(values: np.ndarray, statistic: str) -> float:
-    v = values[~np.isnan(values)]
-    if not v.size:
-        return math.nan
-    if statistic == "median":
-        return float(np.median(v))
-    if statistic == "mean":
-        return float(np.mean(v))
-    with np.errstate(invalid="ignore"):  # inf (a step that never settled) is a value here
-        q = float(np.percentile(v, 95))
-    return math.inf if math.isnan(q) else q
+def unit_of(metric: str) -> str:
+    """The unit a metric's name carries (``_deg`` -> deg, ``_s`` -> s, ``_pct`` -> %)."""
+    for suffix, unit in (("_deg", "deg"), ("_dps", "deg/s"), ("_pct", "%"), ("_s", "s")):
+        if metric.endswith(suffix):
+            return unit
+    return ""
 
 
-def _quantiles(values: np.ndarray) -> dict:
-    return {s: finite_or_none(_statistic(values, s)) for s in ("median", "mean", "p95")}
+def judge_of(spec) -> Judge:
+    """The verdict settings of a league spec."""
+    return Judge(
+        metric=spec.report_metric,
+        statistic=spec.report_statistic,
+        reference=spec.reference,
+        levels=spec.effort_levels,
+        bootstrap=spec.bootstrap,
+        confidence=spec.confidence,
+        max_failure_rate=spec.max_failure_rate,
+        seed=spec.seed,
+    )
 
 
-def failure_key(row) -> str:
-    """A failed run's reason with its measured values replaced by ``#`` (so that like reasons
-    count together): "diverged: ..." or "left the envelope (the limits broken)"."""
-    if row["diverged"]:
-        text = str(row["reason"]).split(": ", 1)[-1]
-        # The measured values vary from run to run; the limits they are compared with do not.
-        text = re.sub(r"[-+]?\d+\.\d+(e[-+]?\d+)?", "#", text)
-        return "diverged: " + re.sub(r"fell to \d+", "fell to #", text)
-    return f"left the envelope ({row['envelope_limits_violated']})"
+def verdict_of(cmp: dict, alpha: float) -> str:
+    """ "a", "b" (the entry with the lower value wins), "tie", or "edge" (not compared)."""
+    if cmp.get("edge"):
+        return "edge"
+    lo, hi = cmp["ci"]
+    if cmp["p_holm"] < alpha and (hi < 0 or lo > 0):
+        return "a" if cmp["difference"] < 0 else "b"
+    return "tie"
 
 
-def _cell_controller(d, statistic: str, metric: str, max_rate: float) -> dict:
-    n = int(len(d))
-    failed = d["failed"].astype(bool)
-    diverged = d["diverged"].astype(bool)
-    k = int(failed.sum())
-    lo, hi = wilson_interval(k, n)
-    good = d[~diverged]
-    metrics = {
-        m: _quantiles(good[m].to_numpy(dtype=float))
-        for m in dict.fromkeys((metric, *SUMMARY_METRICS))
-    }
-    reasons: dict[str, int] = {}
-    for _, row in d[failed].iterrows():
-        key = failure_key(row)
-        reasons[key] = reasons.get(key, 0) + 1
-    rate = k / n if n else math.nan
-    value = _statistic(good[metric].to_numpy(dtype=float), statistic)
+def _primary(levels: list[dict]) -> int | None:
+    if not levels:
+        return None
+    if levels[0]["kind"] == "reference":
+        return 0
+    return len(levels) // 2
+
+
+def _own_gains(fronts: dict, controllers: list[str]) -> dict:
+    """Each entry's point at s = 1 (its own gains) and the best of them (the old ranking)."""
+    out, values = {}, {}
+    for c in controllers:
+        own = [p for p in fronts[c]["points"] if p["s"] == 1.0]
+        if not own:
+            continue
+        p = own[0]
+        out[c] = {
+            "value": p["metric"],
+            "effort": p["effort"],
+            "failure_share": p["failure_share"],
+            "failure_share_cp": p["failure_share_cp"],
+            "fails": p["failures"] == FAIL,
+        }
+        if p["failures"] != FAIL and p["metric"] is not None:
+            values[c] = p["metric"]
+    return {"controllers": out, "best": min(values, key=values.get) if values else None}
+
+
+def _sentences(cell: dict, controllers: list[str], metric: str, confidence: float) -> list[str]:
+    """What the cell supports, in words: the decided comparisons at its primary level, then
+    its ties, then the entries that fail it."""
+    unit = unit_of(metric)
+    out, ties = [], []
+    p = cell["primary_level"]
+    if p is not None:
+        effort = cell["levels"][p]["effort"]
+        where = f"at equal effort ({effort:.3g} deg/s RMS surface rate)"
+        for cmp in cell["comparisons"]:
+            if cmp["level"] != p or cmp["verdict"] == "edge":
+                continue
+            lo, hi = cmp["ci"]
+            if cmp["verdict"] == "tie":
+                ties.append(
+                    f"{cmp['a']} and {cmp['b']} tie {where}: difference "
+                    f"{cmp['difference']:+.2g} {unit}, {100 * confidence:g} % interval "
+                    f"{lo:+.2g} to {hi:+.2g}"
+                )
+                continue
+            win, lose = (cmp["a"], cmp["b"]) if cmp["verdict"] == "a" else (cmp["b"], cmp["a"])
+            out.append(
+                f"{win} better than {lose} {where}: {metric} lower by "
+                f"{abs(cmp['difference']):.2g} +- {(hi - lo) / 2:.2g} {unit}"
+            )
+    for c in controllers:
+        f = cell["controllers"][c]
+        if f["fails_cell"]:
+            lo, hi = f["failure_share_cp"]
+            first = next(iter(f["failure_reasons"]), "")
+            out.append(
+                f"{c} fails the cell at every point of its family: {100 * f['failure_share']:.0f} "
+                f"% of its runs fail ({100 * lo:.0f} to {100 * hi:.0f} %), most often {first}"
+            )
+    return out + ties
+
+
+def compute_results(df, grid: Grid) -> dict:
+    """The results dict of a league's metrics table (see the module docstring)."""
+    spec = grid.spec
+    judge = judge_of(spec)
+    controllers = list(spec.controllers)
+    alpha = 1.0 - judge.confidence
+    cells, failed_cells, infeasible_cells = [], [], []
+    for cell in grid.cells:
+        c = cell.condition
+        entry = {
+            "cell": cell.index,
+            "scenario": cell.scenario,
+            "condition": c.key,
+            "condition_label": c.label,
+            "speed_fps": c.speed_fps,
+            "altitude_ft": c.altitude_ft,
+            "xcg": c.xcg,
+            "case": c.case,
+            "status": cell.status,
+            "flown": cell.status == FLOWN,
+            "infeasible": cell.status == INFEASIBLE,
+        }
+        if cell.status != FLOWN:
+            entry["reason"] = cell.reason
+            cells.append(entry)
+            record = {"scenario": cell.scenario, "condition": c.key, "reason": cell.reason}
+            if cell.status == INFEASIBLE:
+                infeasible_cells.append(record)
+            else:
+                failed_cells.append(
+                    {**record, "controller": "all", "failure_share": None,
+                     "reasons": [f"not flown: {cell.reason}"]}
+                )  # fmt: skip
+            continue
+        judged = cell_fronts(df[df["cell"] == cell.index], controllers, judge, cell.index)
+        entry.update(
+            alpha_trim_deg=finite_or_none(cell.alpha_trim_deg),
+            controllers=judged["fronts"],
+            levels=judged["levels"],
+            comparisons=judged["comparisons"],
+            primary_level=_primary(judged["levels"]),
+            own_gains=_own_gains(judged["fronts"], controllers),
+        )
+        for ctrl in controllers:
+            f = judged["fronts"][ctrl]
+            if f["fails_cell"]:
+                failed_cells.append(
+                    {
+                        "scenario": cell.scenario,
+                        "condition": c.key,
+                        "controller": ctrl,
+                        "failure_share": f["failure_share"],
+                        "failure_share_cp": f["failure_share_cp"],
+                        "reasons": [f"{r} ({k})" for r, k in f["failure_reasons"].items()],
+                    }
+                )
+        cells.append(entry)
+    flown = [e for e in cells if e["flown"]]
+    # Holm over every comparison of the league: one family.
+    every = [cmp for e in flown for cmp in e["comparisons"]]
+    tested = [cmp for cmp in every if not cmp.get("edge")]
+    adjusted = holm([cmp["p"] for cmp in tested])
+    for cmp, p in zip(tested, adjusted):
+        cmp["p_holm"] = float(p)
+    for cmp in every:
+        cmp["verdict"] = verdict_of(cmp, alpha)
+    for e in flown:
+        _decide(e, controllers)
+        e["sentences"] = _sentences(e, controllers, judge.metric, judge.confidence)
     return {
-        "runs": n,
-        "failed": k,
-        "diverged": int(diverged.sum()),
-        "left_envelope": int((~d["envelope_ok"].astype(bool)).sum()),
-        "failure_rate": rate,
-        "failure_rate_wilson95": [lo, hi],
-        "fails_cell": bool(rate > max_rate) if n else True,
-        "value": finite_or_none(value),
-        "metrics": metrics,
-        "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
+        "league": {
+            "name": spec.name,
+            "samples": spec.samples,
+            "seed": spec.seed,
+            "controllers": controllers,
+            "scenarios": [spec.scenario_name(s) for s in spec.scenarios],
+            "conditions": [c.key for c in spec.conditions()],
+            "points": list(spec.points),
+            "robustness": {c.label: c.to_dict() for c in spec.cases if c.label},
+            "fingerprint": grid.fingerprint,
+            "max_failure_rate": spec.max_failure_rate,
+        },
+        "report": {
+            "metric": judge.metric,
+            "statistic": judge.statistic,
+            "effort": EFFORT,
+            "reference": judge.reference,
+            "effort_levels": judge.levels,
+            "bootstrap": judge.bootstrap,
+            "confidence": judge.confidence,
+            "over": "samples that did not diverge; comparisons on the samples both entries "
+            "completed at every point of their fronts",
+            "interval": "percentile bootstrap, samples resampled jointly (paired)",
+            "p_value": "two-sided, normal approximation to the bootstrap distribution",
+            "failure_interval": "Clopper-Pearson",
+            "correction": f"Holm over all {len(tested)} comparisons of the league (family-wise "
+            f"error rate {100 * alpha:g} %)",
+            "comparisons": len(tested),
+        },
+        "overall": {
+            c: {**adaptation(grid.configs[c].controller), **rec}
+            for c, rec in _overall(cells, controllers).items()
+        },
+        "cells_summary": _cells_summary(cells),
+        "cells": cells,
+        "failed_cells": failed_cells,
+        "infeasible_cells": infeasible_cells,
     }
+
+
+def _decide(e: dict, controllers: list[str]) -> None:
+    """The cell's winner and verdict at its primary level (module docstring)."""
+    p = e["primary_level"]
+    e["winner"], e["verdict"] = None, "no comparison"
+    if p is None:
+        return
+    valued = [
+        c for c in controllers
+        if (lv := e["controllers"][c]["levels"][p]) is not None and not lv["edge"]
+    ]  # fmt: skip
+    here = [cmp for cmp in e["comparisons"] if cmp["level"] == p and cmp["verdict"] != "edge"]
+    if len(valued) < 2 or not here:
+        return
+    beats = {c: set() for c in controllers}
+    for cmp in here:
+        if cmp["verdict"] == "a":
+            beats[cmp["a"]].add(cmp["b"])
+        elif cmp["verdict"] == "b":
+            beats[cmp["b"]].add(cmp["a"])
+    winners = [c for c in valued if beats[c] >= set(valued) - {c}]
+    if winners:
+        e["winner"], e["verdict"] = winners[0], "decided"
+    elif any(cmp["verdict"] in ("a", "b") for cmp in here):
+        e["verdict"] = "partly decided"
+    else:
+        e["verdict"] = "tied"
 
 
 def adaptation(law) -> dict:
@@ -120,114 +284,6 @@ def adaptation(law) -> dict:
         "adapts": law.adapts,
         "saturation_protection": law.saturation_protection if protected else None,
     }
-
-
-def compute_results(df, plan: LeaguePlan) -> dict:
-    """The results dict of a league's metrics table (see the module docstring)."""
-    spec = plan.spec
-    metric, statistic = spec.report_metric, spec.report_statistic
-    controllers = list(spec.controllers)
-    paired_metrics = tuple(dict.fromkeys((metric, *PAIRED_METRICS)))
-    cells, failed_cells = [], []
-    for cell in plan.cells:
-        c = cell.condition
-        entry = {
-            "cell": cell.index,
-            "scenario": cell.scenario,
-            "condition": c.key,
-            "condition_label": c.label,
-            "speed_fps": c.speed_fps,
-            "altitude_ft": c.altitude_ft,
-            "xcg": c.xcg,
-            "case": c.case,
-        }
-        if not cell.ok:
-            entry.update(flown=False, reason=cell.reason)
-            cells.append(entry)
-            failed_cells.append(
-                {"scenario": cell.scenario, "condition": c.key, "controller": "all",
-                 "failure_rate": None, "reasons": [f"not flown: {cell.reason}"]}
-            )  # fmt: skip
-            continue
-        d = df[df["cell"] == cell.index]
-        per = {
-            ctrl: _cell_controller(
-                d[d["controller"] == ctrl], statistic, metric, spec.max_failure_rate
-            )
-            for ctrl in controllers
-        }
-        ranked = sorted(
-            (
-                ctrl
-                for ctrl in controllers
-                if not per[ctrl]["fails_cell"] and per[ctrl]["value"] is not None
-            ),
-            key=lambda ctrl: per[ctrl]["value"],
-        )
-        for ctrl in controllers:
-            per[ctrl]["rank"] = (ranked.index(ctrl) + 1) if ctrl in ranked else len(controllers)
-            if per[ctrl]["fails_cell"]:
-                s = per[ctrl]
-                failed_cells.append(
-                    {
-                        "scenario": cell.scenario,
-                        "condition": c.key,
-                        "controller": ctrl,
-                        "failure_rate": s["failure_rate"],
-                        "reasons": [f"{r} ({k})" for r, k in s["failure_reasons"].items()],
-                    }
-                )
-        entry.update(
-            flown=True,
-            alpha_trim_deg=finite_or_none(cell.alpha_trim_deg),
-            best=ranked[0] if ranked else None,
-            controllers=per,
-            paired=paired_summary(d, controllers, paired_metrics),
-        )
-        cells.append(entry)
-    flown = [e for e in cells if e["flown"]]
-    overall = {}
-    for ctrl in controllers:
-        values = [e["controllers"][ctrl]["value"] for e in flown]
-        values = np.array([math.nan if v is None else v for v in values], dtype=float)
-        overall[ctrl] = {
-            **adaptation(plan.configs[ctrl].controller),
-            "cells_flown": len(flown),
-            "cells_won": sum(e["best"] == ctrl for e in flown),
-            "cells_failed": sum(e["controllers"][ctrl]["fails_cell"] for e in flown),
-            "mean_rank": finite_or_none(np.mean([e["controllers"][ctrl]["rank"] for e in flown]))
-            if flown
-            else None,
-            "median_value": finite_or_none(_statistic(values, "median")),
-            "runs": int(sum(e["controllers"][ctrl]["runs"] for e in flown)),
-            "runs_failed": int(sum(e["controllers"][ctrl]["failed"] for e in flown)),
-        }
-    return {
-        "league": {
-            "name": spec.name,
-            "samples": spec.samples,
-            "seed": spec.seed,
-            "controllers": controllers,
-            "scenarios": [plan.spec.scenario_name(s) for s in spec.scenarios],
-            "conditions": [c.key for c in spec.conditions()],
-            "robustness": {c.label: c.to_dict() for c in spec.cases if c.label},
-            "fingerprint": plan.fingerprint,
-            "max_failure_rate": spec.max_failure_rate,
-        },
-        "report": {
-            "metric": metric,
-            "statistic": statistic,
-            "over": "runs that did not diverge",
-            "percentile_method": "numpy linear interpolation",
-        },
-        "overall": overall,
-        "cells": cells,
-        "failed_cells": failed_cells,
-    }
-
-
-def _fmt(v, digits: int = 3) -> str:
-    return "-" if v is None else f"{v:.{digits}g}"
 
 
 def _case_text(case: dict) -> str:
@@ -250,122 +306,231 @@ def _adapts(overall: dict) -> str:
     return f"yes, protected: {protection}" if protection else "yes, unprotected"
 
 
+def _overall(cells: list[dict], controllers: list[str]) -> dict:
+    """Per entry over the flown cells: cells won at the primary level, cells failed, and its
+    comparisons there won, lost and tied; beside them its record at its own gains."""
+    flown = [e for e in cells if e["flown"]]
+    out = {}
+    for c in controllers:
+        rec = {"wins": 0, "losses": 0, "ties": 0}
+        for e in flown:
+            for cmp in e["comparisons"]:
+                if cmp["level"] != e["primary_level"] or c not in (cmp["a"], cmp["b"]):
+                    continue
+                side = "a" if cmp["a"] == c else "b"
+                if cmp["verdict"] == "tie":
+                    rec["ties"] += 1
+                elif cmp["verdict"] == side:
+                    rec["wins"] += 1
+                elif cmp["verdict"] in ("a", "b"):
+                    rec["losses"] += 1
+        own = [e["own_gains"]["controllers"].get(c) for e in flown]
+        values = np.array([o["value"] if o and o["value"] is not None else math.nan for o in own])
+        out[c] = {
+            "cells_flown": len(flown),
+            "cells_won": sum(e["winner"] == c for e in flown),
+            "cells_failed": sum(e["controllers"][c]["fails_cell"] for e in flown),
+            **rec,
+            "runs": int(sum(e["controllers"][c]["runs"] for e in flown)),
+            "runs_failed": int(sum(e["controllers"][c]["failed"] for e in flown)),
+            "own_gains": {
+                "cells_best": sum(e["own_gains"]["best"] == c for e in flown),
+                "median_value": finite_or_none(np.nanmedian(values))
+                if np.isfinite(values).any()
+                else None,
+            },
+        }
+    return out
+
+
+def _cells_summary(cells: list[dict]) -> dict:
+    flown = [e for e in cells if e["flown"]]
+    return {
+        "cells": len(cells),
+        "flown": len(flown),
+        "infeasible": sum(e["infeasible"] for e in cells),
+        "not_flown": sum(not e["flown"] and not e["infeasible"] for e in cells),
+        **{v.replace(" ", "_"): sum(e["verdict"] == v for e in flown) for v in CELL_VERDICTS},
+        "own_gains_contradicted": sum(
+            e["verdict"] != "no comparison" and e["winner"] != e["own_gains"]["best"] for e in flown
+        ),
+    }
+
+
+# ----------------------------------------------------------------------------- Markdown
+def _fmt(v, digits: int = 3) -> str:
+    return "-" if v is None else f"{v:.{digits}g}"
+
+
+def _pct(share, cp) -> str:
+    if share is None:
+        return "-"
+    return f"{100 * share:.0f} % ({100 * cp[0]:.0f}-{100 * cp[1]:.0f})"
+
+
 def league_markdown(results: dict) -> str:
-    """league.md text: the ranking, the table of cells, the failed cells, the paired
-    comparisons."""
+    """league.md text: the verdicts, the ranking, every cell's fronts, values, comparisons and
+    failures, the infeasible tasks, and where equal effort contradicts the own-gains ranking."""
     lg, rep = results["league"], results["report"]
     ctrls = lg["controllers"]
+    unit = unit_of(rep["metric"])
+    summ = results["cells_summary"]
+    conf = 100 * rep["confidence"]
     lines = [f"# League {lg['name']}".rstrip(), ""]
     lines.append(
         f"{len(ctrls)} controllers x {len(lg['scenarios'])} scenarios x "
-        f"{len(lg['conditions'])} flight conditions x {lg['samples']} samples (seed "
-        f"{lg['seed']}); every sample is the same sampled uncertainty in every cell and for "
-        "every controller."
+        f"{len(lg['conditions'])} flight conditions x {len(lg['points'])} points of each "
+        f"controller's bandwidth family (s = {', '.join(f'{p:.3g}' for p in lg['points'])}) x "
+        f"{lg['samples']} samples (seed {lg['seed']}); every sample is the same sampled "
+        "uncertainty in every cell, for every controller and at every point (paired)."
     )
+    lines.append("")
     lines.append(
-        f"Value of a cell: the {rep['statistic']} of `{rep['metric']}` over the runs that did "
-        "not diverge (lower is better). A run fails when it diverges or leaves the AeroBench "
-        "flight envelope; a controller fails a cell when more than "
-        f"{100 * lg['max_failure_rate']:g} % of its runs there fail (marked FAIL with the "
-        "failure rate). **Bold**: the best of the cell among those that do not fail it."
+        f"Controllers are compared at equal effort ({rep['effort']}, the RMS surface rate), "
+        f"never only at their own gains: the {rep['statistic']} of `{rep['metric']}` "
+        "(lower is better) is read off each controller's front at the reference "
+        f"({rep['reference']})'s effort at its own gains and at {rep['effort_levels']} common "
+        "effort levels. A comparison is a win when its Holm-adjusted p-value is below "
+        f"{100 - conf:g} % and its {conf:g} % bootstrap interval excludes zero, else a tie. "
+        f"Correction: {rep['correction']}. A point of a front fails when its failure share's "
+        f"Clopper-Pearson interval lies above {100 * lg['max_failure_rate']:g} %; a controller "
+        "fails a cell when every point of its family fails."
     )
     lines += [
         "",
-        "## Ranking",
+        "## Verdicts",
         "",
-        "| controller | cells won | cells failed | mean rank | median value | runs failed | "
-        "adapts |",
-        "|---|---|---|---|---|---|---|",
+        f"{summ['flown']} of {summ['cells']} cells flown ({summ['infeasible']} infeasible "
+        f"tasks, {summ['not_flown']} not flown): {summ['decided']} decided, "
+        f"{summ['partly_decided']} partly decided, {summ['tied']} tied, "
+        f"{summ['no_comparison']} without a comparison.",
+        "",
+        "| controller | cells won | wins | losses | ties | cells failed | runs failed | "
+        "best at own gains | adapts |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    order = sorted(ctrls, key=lambda c: results["overall"][c]["mean_rank"] or math.inf)
-    for c in order:
-        o = results["overall"][c]
+    overall = results["overall"]
+    for c in sorted(ctrls, key=lambda c: (-overall[c]["cells_won"], -overall[c]["wins"])):
+        o = overall[c]
         lines.append(
-            f"| {c} | {o['cells_won']} / {o['cells_flown']} | {o['cells_failed']} | "
-            f"{_fmt(o['mean_rank'])} | {_fmt(o['median_value'])} | "
-            f"{o['runs_failed']} / {o['runs']} | {_adapts(o)} |"
+            f"| {c} | {o['cells_won']} / {o['cells_flown']} | {o['wins']} | {o['losses']} | "
+            f"{o['ties']} | {o['cells_failed']} | {o['runs_failed']} / {o['runs']} | "
+            f"{o['own_gains']['cells_best']} | {_adapts(o)} |"
         )
     lines += [
         "",
-        "Adapts: whether the law learns online, and whether its learning is protected from the "
-        "surfaces' saturation and lag (an unprotected network can learn a saturated surface as "
-        "model error and wind up).",
+        "(wins, losses, ties: pairwise at each cell's primary level; best at own gains: the "
+        "cells where it had the lowest value at s = 1, the old ranking; adapts: whether the "
+        "law learns online, and whether its learning is protected from the surfaces' "
+        "saturation and lag: an unprotected network can learn a saturated surface as model "
+        "error and wind up)",
+        "",
     ]
     if lg.get("robustness"):
         lines += ["", "Robustness cases (the end of a condition's label):", ""]
         lines += [f"- {label}: {_case_text(case)}" for label, case in lg["robustness"].items()]
-    lines += [
-        "",
-        f"## Cells: {rep['statistic']} `{rep['metric']}`",
-        "",
-        "| scenario | condition | " + " | ".join(ctrls) + " | best |",
-        "|---|---|" + "---|" * len(ctrls) + "---|",
-    ]
+    lines += ["", "## Cells"]
     for e in results["cells"]:
-        head = f"| {e['scenario']} | {e['condition_label']} |"
+        lines += ["", f"### {e['scenario']} at {e['condition_label']}", ""]
         if not e["flown"]:
-            lines.append(head + " not flown |" * len(ctrls) + " - |")
+            what = "Infeasible task" if e["infeasible"] else "Not flown"
+            lines.append(f"{what}: {e['reason']}. Counted against no controller.")
             continue
-        cells = []
-        for c in ctrls:
-            s = e["controllers"][c]
-            text = _fmt(s["value"])
-            if s["fails_cell"]:
-                text = f"FAIL {100 * s['failure_rate']:.0f} % ({text})"
-            elif c == e["best"]:
-                text = f"**{text}**"
-            cells.append(text)
-        lines.append(head + " " + " | ".join(cells) + f" | {e['best'] or '-'} |")
-    lines += ["", "## Failed cells", ""]
+        winner = f"winner **{e['winner']}**" if e["winner"] else "no winner"
+        lines.append(f"Verdict: {e['verdict']} ({winner}).")
+        lines += [""] + [f"- {s}" for s in e["sentences"]] if e["sentences"] else []
+        lines += [
+            "",
+            "| level | effort [deg/s] | " + " | ".join(ctrls) + " |",
+            "|---|---|" + "---|" * len(ctrls),
+        ]
+        for i, lv in enumerate(e["levels"]):
+            vals = []
+            for c in ctrls:
+                v = e["controllers"][c]["levels"][i]
+                if v is None:
+                    vals.append("-")
+                    continue
+                ci = v["ci"]
+                text = f"{v['value']:.3g} [{_fmt(ci[0])}, {_fmt(ci[1])}] (s {_fmt(v['s'], 2)})"
+                vals.append(text + (" edge" if v["edge"] else ""))
+            mark = " (primary)" if i == e["primary_level"] else ""
+            lines.append(f"| {lv['kind']}{mark} | {lv['effort']:.3g} | " + " | ".join(vals) + " |")
+        lines += [
+            "",
+            "| front point s | " + " | ".join(ctrls) + " |",
+            "|---|" + "---|" * len(ctrls),
+        ]
+        for j, s in enumerate(lg["points"]):
+            vals = []
+            for c in ctrls:
+                pts = e["controllers"][c]["points"]
+                p = pts[j] if j < len(pts) else None
+                if p is None:
+                    vals.append("-")
+                    continue
+                fail = " FAIL" if p["failures"] == FAIL else ""
+                failed = _pct(p["failure_share"], p["failure_share_cp"])
+                vals.append(
+                    f"{_fmt(p['metric'])} {unit} at {_fmt(p['effort'])} deg/s, limits "
+                    f"{_fmt(p['limit_share'], 2)}, failed {failed}{fail}"
+                )
+            lines.append(f"| {s:.3g} | " + " | ".join(vals) + " |")
+    lines += ["", "## Failures", ""]
     if not results["failed_cells"]:
-        lines.append("None: every controller passed every cell.")
+        lines.append("No controller fails a cell at every point of its family.")
     for f in results["failed_cells"]:
-        rate = "" if f["failure_rate"] is None else f", {100 * f['failure_rate']:.0f} % of runs"
+        if f["controller"] == "all":
+            lines.append(f"- {f['scenario']} at {f['condition']}: {f['reasons'][0]}")
+            continue
         lines.append(
-            f"- {f['scenario']} at {f['condition']}, {f['controller']}{rate}: "
+            f"- {f['scenario']} at {f['condition']}, {f['controller']}: "
+            f"{_pct(f['failure_share'], f['failure_share_cp'])} of its runs fail; "
             + "; ".join(f["reasons"][:3])
-            + (f"; and {len(f['reasons']) - 3} more" if len(f["reasons"]) > 3 else "")
+        )
+    lines += ["", "## Infeasible tasks", ""]
+    if not results["infeasible_cells"]:
+        lines.append("None judged infeasible.")
+    for f in results["infeasible_cells"]:
+        lines.append(f"- {f['scenario']} at {f['condition']}: {f['reason']}")
+    lines += ["", "## Equal effort against own gains", ""]
+    diff = [
+        e for e in results["cells"]
+        if e["flown"] and e["verdict"] != "no comparison" and e["winner"] != e["own_gains"]["best"]
+    ]  # fmt: skip
+    if not diff:
+        lines.append("Every cell's equal-effort verdict names its own-gains best.")
+    for e in diff:
+        verdict = f"{e['winner']} wins" if e["winner"] else f"the cell is {e['verdict']}"
+        lines.append(
+            f"- {e['scenario']} at {e['condition_label']}: at own gains "
+            f"{e['own_gains']['best'] or 'no controller'} was best; at equal effort {verdict}."
         )
     lines += [
         "",
-        f"## Paired: `{rep['metric']}`, on the samples every controller completed",
+        "Figures: figures/heatmap.png, figures/fronts/. Every number: league.json, "
+        "metrics.parquet.",
         "",
-        "P(a < b): the fraction of those samples on which a's value is below b's, for the best "
-        "of the cell against each other controller.",
-        "",
-        "| scenario | condition | samples | best | P(best < other) |",
-        "|---|---|---|---|---|",
     ]
-    for e in results["cells"]:
-        if not e["flown"] or e["best"] is None:
-            continue
-        lower = e["paired"]["fraction_lower"]
-        keys = {o: f"{e['best']} < {o}" for o in ctrls if o != e["best"]}
-        pairs = [f"{o} {lower[k][rep['metric']]:.2f}" for o, k in keys.items() if k in lower]
-        p = e["paired"]
-        lines.append(
-            f"| {e['scenario']} | {e['condition_label']} | {p['samples_all_completed']} | "
-            f"{e['best']} | {', '.join(pairs) or '-'} |"
-        )
-    lines += ["", "Figure: figures/heatmap.png. Every number: league.json, metrics.parquet.", ""]
     return "\n".join(lines)
 
 
-def write_results(out: str | Path, df, plan: LeaguePlan) -> dict:
+def write_results(out: str | Path, df, grid: Grid) -> dict:
     """Write league.json and league.md into ``out``; returns the results."""
     out = Path(out)
-    results = json_safe(compute_results(df, plan))
+    results = json_safe(compute_results(df, grid))
     write_atomic(out / "league.json", json_text(results))
     write_atomic(out / "league.md", league_markdown(results))
     return results
 
 
 __all__ = [
-    "PAIRED_METRICS",
-    "SUMMARY_METRICS",
     "adaptation",
+    "CELL_VERDICTS",
     "compute_results",
-    "failure_key",
+    "judge_of",
     "league_markdown",
+    "unit_of",
+    "verdict_of",
     "write_results",
 ]

@@ -47,10 +47,12 @@ import tomli_w
 
 from flightctl.campaigns import spec as campaign_spec
 from flightctl.campaigns.columns import DEFLECTION_METRICS, ERROR_METRICS, RMS_METRICS
-from flightctl.campaigns.spec import CampaignSpec, loop_config
+from flightctl.campaigns.grid import Entry, Experiment
+from flightctl.campaigns.plan import Condition
+from flightctl.campaigns.spec import CampaignSpec
 from flightctl.control import registry
 from flightctl.control.gain_file import read_gains
-from flightctl.io import parse_toml, read_text
+from flightctl.io import load_spec_file, spec_from_text
 from flightctl.league.cases import NOMINAL, Case, parse_cases
 from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators
@@ -71,6 +73,12 @@ from flightctl.validation import (
 )
 
 DEFAULT_CHUNK_RUNS = 25
+DEFAULT_POINTS = tuple(float(2.0 ** (k / 2)) for k in range(-2, 3))
+"""the front points of a league: the aggressiveness s = 0.5, 0.707, 1, 1.414, 2 of every
+entry's bandwidth family, equally spaced in log s (so that the s-grid of an entry entered at
+s = 2 of another's family shares three points with it)"""
+MAX_POINT = 10.0
+"""the largest aggressiveness a front point may have (gains ten times their own)"""
 MAX_ALTITUDE_FT = 100_000.0
 """highest condition altitude [ft] (the US-1976 model ends at 104,987 ft)"""
 STATISTICS = ("median", "mean", "p95")
@@ -103,9 +111,14 @@ LEAGUE_KEYS = {
     "scenarios": Key(ListOf(_NAMES)),
     "duration_s": Key(_POSITIVE, None),
     "alpha_relative_to_trim": Key(ListOf(_NAMES, min_len=0), []),
-    "max_failure_rate": Key(Interval(float, 0.0, 1.0, closed="left"), 0.0),
+    "max_failure_rate": Key(Interval(float, 0.0, 1.0, closed="left"), 0.05),
+    "points": Key(
+        ListOf(Interval(float, 0, MAX_POINT, closed="right"), unique=True), list(DEFAULT_POINTS)
+    ),
 }
-"""[league]: who flies what, how many samples per cell, and when a controller fails a cell"""
+"""[league]: who flies what, how many samples per cell, at which front points (the
+aggressiveness s of every entry's bandwidth family), and when a controller fails (the failure
+share whose Clopper-Pearson interval lies above ``max_failure_rate``)"""
 
 CONDITION_KEYS = {
     "speed_fps": Key(
@@ -127,9 +140,17 @@ CONTROLLER_KEYS = {
 
 REPORT_KEYS = {
     "metric": Key(Options(REPORT_METRICS), "rms_norm_error_deg"),
-    "statistic": Key(Options(STATISTICS), "median"),
+    "statistic": Key(Options(STATISTICS[:2]), "median"),
+    "reference": Key(_NAMES, None),
+    "effort_levels": Key(Interval(int, 0, 9), 3),
+    "bootstrap": Key(Interval(int, 200, 100_000), 2000),
+    "confidence": Key(Interval(float, 0.5, 1.0, closed="neither"), 0.95),
 }
-"""[report]: the metric and statistic of the heat map and of the ranking"""
+"""[report]: the metric and statistic (median or mean over a cell's samples) of the fronts and
+the verdicts, the reference entry whose effort at its own gains is every cell's first level of
+comparison (default: the first entry), the number of common effort levels besides it, the
+bootstrap replicates and the confidence of the intervals. None of them changes a flown number:
+a finished league is re-judged with other values by resuming it."""
 
 TOP_KEYS = {
     "league": Key(Table()),
@@ -138,65 +159,12 @@ TOP_KEYS = {
     "uncertainty": Key(Table(), {}),
     "gains": Key(Table(), {}),
     "sensors": Key(Table(), None),
+    "failure": Key(Table(), {}),
     "controller": Key(Table(), {}),
     "report": Key(Table(), {}),
     "robustness": Key(Table(), {}),
 }
 """the tables of a league spec"""
-
-
-@dataclass(frozen=True)
-class Condition:
-    """A point of the flight-condition grid: the trim of every scenario flown there."""
-
-    speed_fps: float
-    altitude_ft: float
-    xcg: float
-    """the truth's c.g. [fraction of cbar] (the controllers' model keeps the nominal 0.35)"""
-    case: str = ""
-    """the label of its robustness case ("" without [robustness] tables)"""
-
-    @property
-    def label(self) -> str:
-        """``"350 ft/s, 5000 ft, xcg 0.35"`` (then ``", CASE"`` in a robustness case)"""
-        text = f"{self.speed_fps:g} ft/s, {self.altitude_ft:g} ft, xcg {self.xcg:g}"
-        return f"{text}, {self.case}" if self.case else text
-
-    @property
-    def key(self) -> str:
-        """``"V350-h5000-cg0.35"`` (then ``"-CASE"``; the ``condition`` column)"""
-        text = f"V{self.speed_fps:g}-h{self.altitude_ft:g}-cg{self.xcg:g}"
-        return f"{text}-{self.case}" if self.case else text
-
-
-@dataclass(frozen=True)
-class Entry:
-    """One contestant: a label, its registered controller, options and gains."""
-
-    label: str
-    type: str
-    options: tuple[tuple[str, object], ...] = ()
-    gains: tuple[tuple[str, float], ...] = ()
-    """the inline [controller.LABEL] gains (over the file's)"""
-    gains_file: str | None = None
-    """absolute path of its gain file"""
-    file_gains: tuple[tuple[str, float], ...] = ()
-    """the gains read from ``gains_file``"""
-
-    def all_gains(self) -> dict[str, float]:
-        return {**dict(self.file_gains), **dict(self.gains)}
-
-    def to_dict(self) -> dict:
-        out: dict = {}
-        if self.type != self.label:
-            out["type"] = self.type
-        if self.options:
-            out["options"] = dict(self.options)
-        if self.gains_file:
-            out["gains_file"] = self.gains_file
-        if self.gains:
-            out["gains"] = dict(self.gains)
-        return out
 
 
 @dataclass(frozen=True)
@@ -218,9 +186,20 @@ class LeagueSpec:
     chunk_runs: int = DEFAULT_CHUNK_RUNS
     duration_s: float | None = None
     alpha_relative_to_trim: tuple[str, ...] = ()
-    max_failure_rate: float = 0.0
+    max_failure_rate: float = 0.05
+    """a controller fails at a front point when its failure share's interval lies above this"""
     report_metric: str = "rms_norm_error_deg"
     report_statistic: str = "median"
+    points: tuple[float, ...] = DEFAULT_POINTS
+    """the aggressiveness s at which every entry flies every sample"""
+    reference: str = ""
+    """the entry whose effort at its own gains is each cell's first comparison level"""
+    effort_levels: int = 3
+    """common effort levels compared besides the reference's"""
+    bootstrap: int = 2000
+    """bootstrap replicates of every interval"""
+    confidence: float = 0.95
+    """confidence of every interval, and 1 - the family-wise error rate of the verdicts"""
     cases: tuple[Case, ...] = (NOMINAL,)
     """the robustness axis ([robustness.LABEL] tables, in file order; one nominal case
     without)"""
@@ -256,11 +235,22 @@ class LeagueSpec:
         """label -> closed loop (plant options of [plant], the entry's options and gains; the
         sensors' delay of ``case``)."""
         template = case.template(self.template)
-        out = {}
-        for e in self.entries:
-            cfg = loop_config(template, registry.make(e.type, **dict(e.options)))
-            out[e.label] = cfg.with_gains(e.all_gains()) if e.all_gains() else cfg
-        return out
+        return {e.label: e.config(template) for e in self.entries}
+
+    def experiment(self) -> Experiment:
+        """The league as the engine's grid (``flightctl.campaigns.grid``), its robustness cases
+        among the conditions (``Experiment.cases``)."""
+        return Experiment(
+            spec=self,
+            template=self.template,
+            entries=self.entries,
+            scenarios=self.scenarios,
+            conditions=self.conditions(),
+            points=self.points,
+            duration_s=self.duration_s,
+            alpha_relative_to_trim=self.alpha_relative_to_trim,
+            cases=self.cases,
+        )
 
     def with_samples(self, samples: int) -> LeagueSpec:
         """The spec with ``league.samples`` replaced (checked like the TOML key)."""
@@ -280,6 +270,7 @@ class LeagueSpec:
             "scenarios": list(self.scenarios),
             "alpha_relative_to_trim": list(self.alpha_relative_to_trim),
             "max_failure_rate": self.max_failure_rate,
+            "points": list(self.points),
         }
         if self.duration_s is not None:
             league["duration_s"] = self.duration_s
@@ -295,8 +286,16 @@ class LeagueSpec:
             "uncertainty": camp["uncertainty"],
             **({"gains": camp["gains"]} if "gains" in camp else {}),
             **({"sensors": camp["sensors"]} if "sensors" in camp else {}),
+            **({"failure": camp["failure"]} if "failure" in camp else {}),
             **({"controller": controllers} if controllers else {}),
-            "report": {"metric": self.report_metric, "statistic": self.report_statistic},
+            "report": {
+                "metric": self.report_metric,
+                "statistic": self.report_statistic,
+                "reference": self.reference,
+                "effort_levels": self.effort_levels,
+                "bootstrap": self.bootstrap,
+                "confidence": self.confidence,
+            },
             **(
                 {"robustness": {c.label: c.to_dict() for c in self.cases}}
                 if self.cases != (NOMINAL,)
@@ -431,12 +430,26 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
         "uncertainty": top["uncertainty"],
         "gains": top["gains"],
         **({"sensors": top["sensors"]} if top["sensors"] is not None else {}),
+        "failure": top["failure"],
     }
     template = campaign_spec.from_dict(camp_doc, base_dir)
     needs = [e.label for e in entries if registry.controller_class(e.type)().requires_actuators]
     if needs and not template.actuators:
         fail("plant.actuators", f"true: {needs[0]} reads the surfaces' positions", "false")
     cases = parse_cases(top["robustness"], template.actuators, template.sensors is not None)
+    points = tuple(sorted(float(p) for p in lg["points"]))
+    if points != (1.0,):
+        bare = [e for e in entries if not registry.controller_class(e.type).bandwidth_gains]
+        if bare:
+            fail(
+                "league.points",
+                f"[1.0] while {bare[0].label} ({bare[0].type}) declares no bandwidth family "
+                "(Controller.bandwidth_gains)",
+                show(list(lg["points"])),
+            )
+    reference = rep["reference"] if rep["reference"] is not None else entries[0].label
+    if reference not in lg["controllers"]:
+        fail("report.reference", "an entry of league.controllers", show(reference))
     return LeagueSpec(
         name=lg["name"],
         samples=lg["samples"],
@@ -456,26 +469,22 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
         report_metric=rep["metric"],
         report_statistic=rep["statistic"],
         cases=cases,
+        points=points,
+        reference=reference,
+        effort_levels=rep["effort_levels"],
+        bootstrap=rep["bootstrap"],
+        confidence=rep["confidence"],
     )
 
 
 def from_text(text: str, source: str = "spec", base_dir: Path | None = None) -> LeagueSpec:
     """Parse and validate TOML text; errors start with ``source``."""
-    doc = parse_toml(text, source)
-    try:
-        return from_dict(doc, base_dir)
-    except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from None
+    return spec_from_text(text, source, base_dir, from_dict)
 
 
 def load_spec(path: str | Path) -> LeagueSpec:
     """Read a league spec file (relative scenario and gain files are relative to its folder)."""
-    path = Path(path)
-    if not path.exists() or path.is_dir():  # a special file: read_text names what it is
-        why = "a folder" if path.is_dir() else "no such file"
-        raise ValueError(f"cannot read league spec {path}: {why}")
-    text = read_text(path, "league spec")
-    return from_text(text, str(path), path.resolve().parent)
+    return load_spec_file(path, "league spec", from_text)
 
 
 def example_spec() -> str:
@@ -487,13 +496,12 @@ def example_spec() -> str:
 __all__ = [
     "CONDITION_KEYS",
     "CONTROLLER_KEYS",
+    "DEFAULT_POINTS",
     "LEAGUE_KEYS",
     "REPORT_KEYS",
     "REPORT_METRICS",
     "STATISTICS",
     "TOP_KEYS",
-    "Condition",
-    "Entry",
     "LeagueSpec",
     "example_spec",
     "from_dict",

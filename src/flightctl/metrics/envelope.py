@@ -36,6 +36,7 @@ import numpy as np
 
 from flightctl.analysis.accelerations import accelerometer, stability_roll_acceleration
 from flightctl.data import load
+from flightctl.metrics.failure import envelope_key
 from flightctl.model.dynamics import F16
 from flightctl.model.params import f16_params
 from flightctl.model.state import NX, X
@@ -94,6 +95,9 @@ class EnvelopeResult:
     ft/s, deg/s^2; positive inside)"""
     robustness: float = math.nan
     """the smallest margin over its limit's width (module docstring; <= 0: a violation)"""
+    key: str = ""
+    """the first violation without its measured number, its side kept ("Nz below -2 g";
+    ``flightctl.metrics.failure.envelope_key``)"""
 
 
 # ----------------------------------------------------------------------------- signals
@@ -255,20 +259,34 @@ def envelope_check(
              lambda k: f"roll acceleration {pdd[k]:+.0f} deg/s^2, |ps_dot| above "
              f"{e.max_abs_roll_accel_dps2:g} deg/s^2")
         )  # fmt: skip
+    sides = {
+        "altitude": (alt, e.min_altitude_ft, e.max_altitude_ft, "ft"),
+        "nz": (nz, e.nz_min_g, e.nz_max_g, "g"),
+        "alpha": (alpha, e.alpha_min_deg, e.alpha_max_deg, "deg"),
+        "beta": (beta, None, e.max_abs_beta_deg, "deg"),
+        "airspeed": (vt, e.speed_min_fps, e.speed_max_fps, "ft/s"),
+    }
+    if roll_accel is not None:
+        lim = e.max_abs_roll_accel_dps2
+        sides["roll_accel"] = (pdd, -lim, lim, "deg/s^2")
     series = margin_series(states, nz, roll_accel, envelope) if len(states) else {}
     margins = {k: float(np.min(v)) for k, v in series.items()}
     robustness = min((m / WIDTHS[k](envelope) for k, m in margins.items()), default=math.nan)
-    first, why, broken = None, "", []
+    first, why, key, broken = None, "", "", []
     for name, mask, text in checks:
         idx = np.flatnonzero(mask)
         if idx.size:
             broken.append(name)
             if first is None or idx[0] < first:
                 first, why = int(idx[0]), text(int(idx[0]))
+                values, low, high, unit = sides[name]
+                key = envelope_key(name, float(values[first]), low, high, unit)
     if first is None:
         return EnvelopeResult(True, "", math.nan, (), margins, robustness)
     t = float(time_s[first])
-    return EnvelopeResult(False, f"at t = {t:.3f} s: {why}", t, tuple(broken), margins, robustness)
+    return EnvelopeResult(
+        False, f"at t = {t:.3f} s: {why}", t, tuple(broken), margins, robustness, key
+    )
 
 
 def run_envelope(cfg, traj, params=None, envelope: Envelope = AEROBENCH) -> EnvelopeResult:

@@ -58,6 +58,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightctl.metrics.envelope import AEROBENCH, Envelope, envelope_check, envelope_signals
+from flightctl.metrics.failure import (
+    FAILURE_COLUMNS,
+    NO_BOUNDS,
+    TrackingBounds,
+    Violation,
+    failure_columns,
+)
 from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.state import X
@@ -179,8 +186,7 @@ PERFORMANCE_COLUMNS = (
     "envelope_violation",
     "envelope_violation_s",
     "envelope_limits_violated",
-    "failed",
-    "failure",
+    *FAILURE_COLUMNS,
 )
 """the columns ``performance`` returns, in order"""
 
@@ -188,12 +194,14 @@ PERFORMANCE_COLUMNS = (
 def performance(
     traj: Trajectory, nz: np.ndarray, actuators: Actuators | None = None,
     envelope: Envelope = AEROBENCH, roll_accel: np.ndarray | None = None,
+    tracking: TrackingBounds = NO_BOUNDS,
 ) -> dict:  # fmt: skip
     """The ``PERFORMANCE_COLUMNS`` of one run, given its load factor ``nz`` (AeroBench's scale)
     and roll acceleration ``roll_accel`` [rad/s^2] (None: not checked) at every sample.
 
-    ``failed``: the run diverged (``traj.reason``) or left the envelope; ``failure`` says why
-    (whichever happened first when both)."""
+    ``failed``: the run diverged (``traj.reason``), left the envelope or exceeded a bound of
+    ``tracking``; ``failure`` says why, the first of them in time
+    (``flightctl.metrics.failure``)."""
     out: dict = dict(tracking_norms(traj))
     t = traj.time_s
     x1 = traj.x1
@@ -221,19 +229,20 @@ def performance(
     out["envelope_violation"] = env.violation
     out["envelope_violation_s"] = env.violation_s
     out["envelope_limits_violated"] = ", ".join(env.limits_violated)
-    out["failed"] = bool(traj.diverged or not env.passed)
-    left = f"left the flight envelope {env.violation}" if not env.passed else ""
-    if traj.diverged and not (env.passed or env.violation_s < (traj.diverged_at_s or 0.0)):
-        out["failure"] = traj.reason
-    else:
-        out["failure"] = left or (traj.reason if traj.diverged else "")
+    left = None
+    if not env.passed:
+        text = f"left the flight envelope {env.violation}"
+        left = Violation("envelope", env.violation_s, text, env.key)
+    out.update(failure_columns(traj, left, tracking))
     return {k: out[k] for k in PERFORMANCE_COLUMNS}
 
 
-def run_performance(cfg: ClosedLoopConfig, traj: Trajectory, params: RunParams) -> dict:
+def run_performance(
+    cfg: ClosedLoopConfig, traj: Trajectory, params: RunParams, tracking: TrackingBounds = NO_BOUNDS
+) -> dict:
     """``performance`` of a run of ``cfg`` flown with ``params``: Nz and the roll acceleration
     from the run's truth (aerodynamics and atmosphere of ``cfg``, mass, inertia, c.g. and
-    effectiveness of ``params``)."""
+    effectiveness of ``params``), tracking judged against ``tracking``."""
     nz, roll = envelope_signals(
         cfg.plant_aero,
         cfg.atmosphere,
@@ -242,7 +251,7 @@ def run_performance(cfg: ClosedLoopConfig, traj: Trajectory, params: RunParams) 
         params.plant_params,
         params.effectiveness,
     )
-    return performance(traj, nz, cfg.actuators, roll_accel=roll)
+    return performance(traj, nz, cfg.actuators, roll_accel=roll, tracking=tracking)
 
 
 __all__ = [

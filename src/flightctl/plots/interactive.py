@@ -266,4 +266,74 @@ def factor_figure(df) -> tuple[go.Figure, list[str]]:
     return fig, order
 
 
-__all__ = ["cdf_figure", "factor_figure", "response_figure"]
+def front_figure(results: dict, cell: dict) -> go.Figure:
+    """A league cell's fronts (``flightctl.league.results``): the metric against the effort
+    and against the limit-time share, one curve per controller through its front points in
+    order of s (open markers: points that fail; hover: s, the failure share), the cell's effort
+    levels as vertical lines (the primary one solid) and each controller's value at the
+    primary level with its interval."""
+    rep = results["report"]
+    fig = make_subplots(rows=1, cols=2, shared_yaxes=True, horizontal_spacing=0.06)
+    p = cell["primary_level"]
+    for i, lv in enumerate(cell["levels"]):
+        fig.add_vline(
+            x=lv["effort"], line_dash="solid" if i == p else "dash", line_color="#888888",
+            line_width=1.4 if i == p else 0.8, row=1, col=1,
+        )  # fmt: skip
+    for k, c in enumerate(results["league"]["controllers"]):
+        f = cell["controllers"][c]
+        pts = [q for q in f["points"] if q["effort"] is not None and q["metric"] is not None]
+        if not pts:
+            continue
+        hover = [
+            f"{c}<br>s = {q['s']:.3g}<br>failed {q['failed']} / {q['runs']} ({q['failures']})"
+            for q in pts
+        ]
+        symbols = ["circle-open" if q["failures"] == "fails" else "circle" for q in pts]
+        for col, key in ((1, "effort"), (2, "limit_share")):
+            fig.add_trace(
+                go.Scatter(
+                    x=[q[key] for q in pts],
+                    y=[q["metric"] for q in pts],
+                    mode="lines+markers",
+                    name=c,
+                    legendgroup=c,
+                    showlegend=col == 1,
+                    line={"color": _color(k)},
+                    marker={"symbol": symbols, "size": [11 if q["s"] == 1.0 else 7 for q in pts]},
+                    hovertext=hover,
+                    hoverinfo="text+x+y",
+                ),
+                row=1,
+                col=col,
+            )
+        v = f["levels"][p] if p is not None else None
+        if v is not None and v["ci"][0] is not None and v["ci"][1] is not None:
+            fig.add_trace(
+                go.Scatter(
+                    x=[cell["levels"][p]["effort"]],
+                    y=[v["value"]],
+                    mode="markers",
+                    marker={"symbol": "square", "color": _color(k), "size": 7},
+                    error_y={
+                        "type": "data",
+                        "symmetric": False,
+                        "array": [v["ci"][1] - v["value"]],
+                        "arrayminus": [v["value"] - v["ci"][0]],
+                    },
+                    legendgroup=c,
+                    showlegend=False,
+                    hovertext=f"{c} at the primary level (s = {v['s']:.3g})",
+                    hoverinfo="text+y",
+                ),
+                row=1,
+                col=1,
+            )
+    fig.update_xaxes(title_text=f"{rep['statistic']} RMS surface rate [deg/s]", row=1, col=1)
+    fig.update_xaxes(title_text=f"{rep['statistic']} share of time at a limit", row=1, col=2)
+    fig.update_yaxes(title_text=f"{rep['statistic']} {rep['metric']}", row=1, col=1)
+    fig.update_layout(height=420, template="plotly_white", hovermode="closest")
+    return fig
+
+
+__all__ = ["cdf_figure", "factor_figure", "front_figure", "response_figure"]

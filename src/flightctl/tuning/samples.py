@@ -1,8 +1,10 @@
 """Training and validation samples of a tuning: runs drawn from a campaign spec's uncertainty.
 
 Sample ``i`` of seed ``s`` is the campaign's sample ``i`` of seed ``s``
-(``flightctl.campaigns.sampling.draw``: the same numbers as ``flightctl campaign run``), turned
-into the inputs of one structure's compiled run by ``flightctl.campaigns.batch.run_inputs``. The
+(``flightctl.campaigns.sampling.draw``: the same numbers as ``flightctl campaign run`` and
+``flightctl league``), flown in a cell of the experiment engine (``flightctl.campaigns.plan
+.cell_plan``: the spec's scenario at its own condition, or at a league's) and turned into the
+inputs of one structure's compiled run by ``flightctl.campaigns.batch.run_inputs``. The
 training set and the validation set differ by their seed only.
 """
 
@@ -13,14 +15,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from flightctl.campaigns.batch import batch_memory, run_inputs
-from flightctl.campaigns.plan import Plan, check_command_envelope, loop_config
+from flightctl.campaigns.plan import Condition, cell_plan, loop_config
 from flightctl.campaigns.sampling import draw, varying_columns
 from flightctl.campaigns.spec import CampaignSpec, from_text, load_spec
 from flightctl.memory import MemoryEstimate
-from flightctl.sim.closed_loop import ClosedLoopConfig, nominal_plant_params, param_slices
+from flightctl.sim.closed_loop import ClosedLoopConfig, param_slices
 from flightctl.sim.scenario import scenario as load_scenario
 from flightctl.sim.sensitivity import sensitivity_memory_bytes
-from flightctl.sim.simulate import RunSetup, setup_run
+from flightctl.sim.simulate import RunSetup
 from flightctl.validation import fail
 
 TABLE1_SPEC = """\
@@ -122,26 +124,26 @@ def check_spec_for_tuning(spec: CampaignSpec) -> None:
 
 
 def draw_samples(
-    spec: CampaignSpec, cfg: ClosedLoopConfig, n: int, seed: int | None = None, start: int = 0
+    spec: CampaignSpec,
+    cfg: ClosedLoopConfig,
+    n: int,
+    seed: int | None = None,
+    start: int = 0,
+    condition: Condition | None = None,
 ) -> SampleSet:
     """Samples ``start .. start + n - 1`` of the spec's uncertainty with ``seed`` (default: the
-    spec's), as inputs of ``cfg``'s compiled run with ``cfg``'s gains."""
+    spec's), as inputs of ``cfg``'s compiled run with ``cfg``'s gains: the cell of the
+    experiment engine (``flightctl.campaigns.plan.cell_plan``) of the spec's scenario at
+    ``condition`` (default: the scenario's own)."""
     if int(n) < 1:
         raise ValueError(f"need at least one sample, got {n}")
     seed = spec.seed if seed is None else int(seed)
     spec = replace(spec, seed=seed)
     scen = load_scenario(spec.scenario_source)
-    setup = setup_run(cfg, scen, duration_s=spec.duration_s)
-    check_command_envelope(spec, cfg, setup)
     name = cfg.controller.name
-    plan = Plan(
-        spec=spec,
-        scenario=scen,
-        configs={name: cfg},
-        setups={name: setup},
-        nominal_plant=nominal_plant_params(cfg.plant),
-        fingerprint="tuning",
-    )
+    condition = condition or Condition.of(scen, cfg)
+    plan = cell_plan(spec, {name: cfg}, scen, condition, "tuning", spec.duration_s)
+    setup = plan.setups[name]
     indices = tuple(range(int(start), int(start) + int(n)))
     cols = draw(spec, indices, plan.nominal_plant)
     z0s, rs, ps, _ = run_inputs(plan, name, cols)
