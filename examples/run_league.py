@@ -1,9 +1,10 @@
 """Run a small controller league from Python and read its ranking.
 
 A league flies every controller on every scenario at every point of a flight-condition grid,
-each cell trimmed afresh, on the same sampled uncertainty in every cell (paired comparisons).
-``run_league`` is what ``flightctl league --spec ... --out ...`` calls; it writes ``league.md``,
-``league.json``, ``metrics.parquet`` and ``figures/heatmap.png``.
+each cell trimmed afresh, at five points of each controller's bandwidth family, on the same
+sampled uncertainty in every cell (paired comparisons), and compares the controllers at equal
+effort along their fronts. ``run_league`` is what ``flightctl league --spec ... --out ...``
+calls; it writes ``league.md``, ``league.json``, ``metrics.parquet`` and ``figures/``.
 
 Run: ``python examples/run_league.py [OUT_DIR]`` (needs the ``campaign`` extra). It flies three
 controllers x two scenarios x two conditions x 20 samples of 20 s; ``FLIGHTCTL_EXAMPLE_QUICK=1``
@@ -58,18 +59,22 @@ def main(out: Path) -> None:
     spec = from_text(text, "tutorial league")
     result = run_league(spec, out, workers=2)
     res = result.results
+    rep, summ = res["report"], res["cells_summary"]
     print(
-        f"{result.cells} cells, {result.runs_computed} runs; ranked by the "
-        f"{res['report']['statistic']} of {res['report']['metric']}"
+        f"{result.cells} cells, {result.runs_computed} runs ({len(result.points)} points of "
+        f"each controller's family); {rep['statistic']} {rep['metric']} compared at equal "
+        f"effort: {summ['decided']} cells decided, {summ['tied']} tied"
     )
     for name, o in res["overall"].items():
         print(
-            f"  {name:13s} won {o['cells_won']} of {o['cells_flown']} cells, failed "
-            f"{o['cells_failed']}, mean rank {o['mean_rank']:.2f}, median "
-            f"{o['median_value']:.3f} deg"
+            f"  {name:13s} won {o['cells_won']} of {o['cells_flown']} cells; comparisons won "
+            f"{o['wins']}, lost {o['losses']}, tied {o['ties']}; failed {o['cells_failed']} cells"
         )
     for cell in res["cells"]:
-        print(f"  {cell['scenario']:13s} {cell['condition']:22s} best: {cell['best']}")
+        print(f"  {cell['scenario']:13s} {cell['condition']:22s} {cell['verdict']}: "
+              f"{cell['winner'] or 'no winner'}")  # fmt: skip
+        for sentence in cell["sentences"][:2]:
+            print(f"    {sentence}")
     print("wrote", ", ".join(sorted(p.name for p in out.iterdir())))
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -76,7 +77,9 @@ def test_campaign_check_refuses_a_spec_that_does_not_fit_and_names_the_knobs(cli
     spec.write_text(BIG_SPEC)
     code, _, err = cli("campaign", "check", spec)
     assert code == 2, err
-    assert "this campaign needs about" in err and "a chunk of 1000 samples x 80000 steps" in err
+    # 'campaign run' flies as many chunks at once as there are cores (at most its 2 chunks)
+    assert "this campaign needs about" in err
+    assert re.search(r"(a chunk|\d chunks at once) of 1000 samples x 80000 steps", err), err
     assert "lower campaign.chunk_runs (now 1000)" in err and "scenario.duration_s" in err
 
 

@@ -71,6 +71,7 @@ def _key_tables() -> dict:
             "[uncertainty.moment_factors] per-coefficient sub-tables",
         ),
         "campaign.sensors": (sensor_spec.SENSOR_KEYS, "[sensors]"),
+        "campaign.failure": (campaign.FAILURE_KEYS, "[failure]"),
         "league.top": (league.TOP_KEYS, "the tables of a league spec"),
         "league.league": (league.LEAGUE_KEYS, "[league]"),
         "league.conditions": (league.CONDITION_KEYS, "[conditions]"),

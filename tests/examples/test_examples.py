@@ -112,7 +112,8 @@ def test_run_campaign():
 
 def test_run_league():
     out = run_example("run_league.py")
-    assert out.startswith("4 cells, 32 runs")  # 2 scenarios x 2 conditions x 4 samples x 2
+    # 2 scenarios x 2 conditions x 4 samples x 2 controllers x 5 points of their families
+    assert out.startswith("4 cells, 160 runs (5 points")
     won = [int(w) for w in re.findall(r"won (\d+) of 4 cells", out)]
     assert len(won) == 2 and sum(won) <= 4
     assert "league.md" in out and "league.json" in out

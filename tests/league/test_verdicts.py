@@ -210,8 +210,10 @@ def test_failures_with_their_reasons_signs_shares_and_intervals():
     def keys(i, j):
         if j == 3:
             return "Nz below -2 g"
-        return "alpha above the morelli envelope (-20 to 90 deg)" if i % 2 == 0 else (
-            "phi error below -15 deg"
+        return (
+            "alpha above the morelli envelope (-20 to 90 deg)"
+            if i % 2 == 0
+            else ("phi error below -15 deg")
         )
 
     rows = _rows("a", n, 10.0, _error()) + _rows(

@@ -120,7 +120,10 @@ def test_a_divergence_after_an_envelope_violation_is_not_the_reason():
             "pitch angle -88.2 deg near +-90 deg (Assumption 4)",
             "pitch angle near -90 deg (Assumption 4)",
         ),
-        ("g2 near-singular (ratio 1.23e-05, Assumption 6)", "g2 near-singular (ratio #, Assumption #)"),
+        (
+            "g2 near-singular (ratio 1.23e-05, Assumption 6)",
+            "g2 near-singular (ratio #, Assumption #)",
+        ),
         ("NaN or Inf in the state or the control", "NaN or Inf in the state or the control"),
     ],
 )

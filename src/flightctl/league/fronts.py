@@ -222,13 +222,35 @@ def _matrices(data: EntryData, cols: list[int], rows: np.ndarray):
     return data.effort[pick], data.metric[pick], data.share[pick]
 
 
-def _replicates(e, m, sh, idx, statistic):
-    """(B, K) front points of the bootstrap resamples ``idx`` (B x n) of samples x points."""
-    return (
-        _stat(e[idx], statistic, 1),
-        _stat(m[idx], statistic, 1),
-        _stat(sh[idx], statistic, 1),
-    )
+def _counts(idx: np.ndarray, n: int) -> np.ndarray:
+    """(B, n): how often each of n samples is drawn in each of the B resamples ``idx``."""
+    b = idx.shape[0]
+    flat = (idx + n * np.arange(b)[:, None]).ravel()
+    return np.bincount(flat, minlength=b * n).reshape(b, n)
+
+
+def _resampled(values: np.ndarray, counts: np.ndarray, statistic: str) -> np.ndarray:
+    """(B, K): the statistic of each column of ``values`` (n x K, no NaN) over each resample,
+    given as the draw counts of its samples (``_counts``). The median is np.median's (the mean
+    of the two middle order statistics), found in each column's sorted order as the first value
+    whose cumulative count passes the middle ranks."""
+    n = values.shape[0]
+    if statistic == "mean":
+        return counts @ values / n
+    low, high = (n - 1) // 2, n // 2
+    out = np.empty((counts.shape[0], values.shape[1]))
+    for k in range(values.shape[1]):
+        order = np.argsort(values[:, k], kind="stable")
+        cum = np.cumsum(counts[:, order], axis=1)
+        v = values[order, k]
+        out[:, k] = 0.5 * (v[np.argmax(cum > low, axis=1)] + v[np.argmax(cum > high, axis=1)])
+    return out
+
+
+def _replicates(e, m, idx, statistic):
+    """(B, K) efforts and metrics of the front points of the bootstrap resamples ``idx``."""
+    counts = _counts(idx, e.shape[0])
+    return _resampled(e, counts, statistic), _resampled(m, counts, statistic)
 
 
 def entry_levels(data: EntryData, cols: list[int], levels: list[dict], judge: Judge, rng):
@@ -243,7 +265,7 @@ def entry_levels(data: EntryData, cols: list[int], levels: list[dict], judge: Ju
     e, m, sh = e[rows], m[rows], sh[rows]
     fe, fm, fs = (_stat(a, judge.statistic, 0) for a in (e, m, sh))
     idx = rng.integers(0, len(rows), size=(judge.bootstrap, len(rows)))
-    be, bm, _ = _replicates(e, m, sh, idx, judge.statistic)
+    be, bm = _replicates(e, m, idx, judge.statistic)
     tail = 100 * (1 - judge.confidence) / 2
     out = []
     for lv in levels:
@@ -290,8 +312,8 @@ def compare(
     fa = (_stat(ea, stat, 0), _stat(ma, stat, 0))
     fb = (_stat(eb, stat, 0), _stat(mb, stat, 0))
     idx = rng.integers(0, len(rows), size=(judge.bootstrap, len(rows)))
-    ra = _replicates(ea, ma, sa, idx, stat)
-    rb = _replicates(eb, mb, sb, idx, stat)
+    ra = _replicates(ea, ma, idx, stat)
+    rb = _replicates(eb, mb, idx, stat)
     tail = 100 * (1 - judge.confidence) / 2
     out: list[dict | None] = []
     for lv in levels:
