@@ -33,7 +33,7 @@ def _run(phi_error_deg=None, at: int = 2, **kw):
     ("nz", "key", "text"),
     [
         (-2.31, "Nz below -2 g", "Nz = -2.31 g"),
-        (9.40, "Nz above 9 g", "Nz = 9.40 g"),
+        (9.40, "Nz above 9 g", "Nz = +9.40 g"),
     ],
 )
 def test_an_envelope_violation_keeps_its_sign(nz, key, text):
@@ -55,6 +55,7 @@ def test_an_envelope_violation_keeps_its_sign(nz, key, text):
         (X.VT, 250.0, "airspeed below 300 ft/s"),
         (X.VT, 2600.0, "airspeed above 2500 ft/s"),
         (X.ALT, -5.0, "altitude at or below 0 ft"),
+        (X.ALT, 46000.0, "altitude above 45000 ft"),
     ],
 )
 def test_every_envelope_limit_has_its_key(index, value, key):
@@ -63,6 +64,16 @@ def test_every_envelope_limit_has_its_key(index, value, key):
     x[4, index] = value
     m = P.performance(replace(traj, states=x), np.ones(6))
     assert m["failure_kind"] == "envelope" and m["failure_key"] == key, m["failure"]
+
+
+@pytest.mark.parametrize(("pdd_dps2", "key"), [(-620.0, "below -500"), (510.0, "above 500")])
+def test_a_roll_acceleration_violation_keeps_its_sign(pdd_dps2, key):
+    roll = np.zeros(6)
+    roll[3] = pdd_dps2 * RAD
+    m = P.performance(_run(), np.ones(6), roll_accel=roll)
+    assert m["failure_kind"] == "envelope"
+    assert m["failure_key"] == f"roll acceleration {key} deg/s^2", m["failure"]
+    assert f"roll acceleration {pdd_dps2:+.0f} deg/s^2" in m["failure"]
 
 
 @pytest.mark.parametrize(("error", "side"), [(-16.0, "below -15"), (17.5, "above +15")])
