@@ -1,7 +1,7 @@
 """The default fair league: wall time, runs per second, cells decided and tied; never asserts.
 
     PYTHONPATH=src python bench/bench_league.py [--samples 40] [--workers 2] [--no-cold]
-                                                [--quick] [--table]
+                                                [--no-warm] [--quick] [--table] [--keep DIR]
 
 The default league (``flightctl league example``: 6 controllers x 5 scenarios x 4 flight
 conditions x 5 points of every controller's bandwidth family x 40 samples = 24,000 runs of
@@ -12,12 +12,13 @@ front figure per cell:
   * compile included: an empty compile cache (FLIGHTCTL_CACHE_DIR in a temporary folder), so
     every controller's run function and the load-factor function are generated and compiled
     with gcc before the first run;
-  * then the same league again on the warm cache.
+  * then the same league again on the warm cache (``--no-warm`` skips it).
 Each row gives the phases (prepare: trims and plans; build: compile or load and map the run
 functions; compute: the chunks, flights and per-run metrics; results: assemble, the verdicts
 and the figures), runs per second, and the share of the flown cells decided (a winner at equal
 effort), partly decided and tied. The machine's load average is printed before and after: the
-cores may be shared. ``--table`` prints league.md of the last run.
+cores may be shared. ``--table`` prints league.md of the last run; ``--keep DIR`` copies its
+folder (league.md, league.json, report.html, figures/) to DIR.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -55,7 +57,9 @@ def spec_text(samples: int) -> str:
     return example_spec().replace("samples = 40 ", f"samples = {samples} ")
 
 
-def one(text: str, workers: int, cold: bool, cache: str | None = None) -> dict:
+def one(
+    text: str, workers: int, cold: bool, cache: str | None = None, keep: str | None = None
+) -> dict:
     env = dict(os.environ)
     src = str(Path(__file__).resolve().parents[1] / "src")
     env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
@@ -75,6 +79,10 @@ def one(text: str, workers: int, cold: bool, cache: str | None = None) -> dict:
         if proc.returncode != 0:
             raise SystemExit(f"benchmark child failed:\n{proc.stderr[-3000:]}")
         info = json.loads(proc.stdout.strip().splitlines()[-1])
+        if keep:
+            shutil.copytree(
+                Path(tmp) / "out", keep, dirs_exist_ok=True, ignore=shutil.ignore_patterns("chunks")
+            )
     info["process_s"] = wall
     return info
 
@@ -106,7 +114,11 @@ def main(argv=None) -> int:
     ap.add_argument("--table", action="store_true", help="print the last run's league.md")
     ap.add_argument("--quick", action="store_true", help="4 samples, warm cache only")
     ap.add_argument("--no-cold", action="store_true", help="skip the compile-included row")
+    ap.add_argument("--no-warm", action="store_true", help="skip the warm-cache row")
+    ap.add_argument("--keep", metavar="DIR", help="copy the last run's folder to DIR")
     args = ap.parse_args(argv)
+    if args.no_cold and args.no_warm:
+        ap.error("--no-cold and --no-warm: nothing left to run")
     samples = 4 if args.quick else args.samples
     print(
         f"flightctl default fair league ({os.cpu_count()} CPUs, load average {_load()} before "
@@ -119,13 +131,15 @@ def main(argv=None) -> int:
     )
     text = spec_text(samples)
     with tempfile.TemporaryDirectory(prefix="flightctl-bench-cache-") as cache:
+        warm = args.quick or not args.no_warm
         if not (args.quick or args.no_cold):
-            info = one(text, args.workers, cold=True)
+            info = one(text, args.workers, cold=True, keep=None if warm else args.keep)
             print(row(f"{samples} samples, compile included", info), flush=True)
             print(f"load average: {_load()}", flush=True)
-        one(spec_text(1), args.workers, cold=False, cache=cache)  # fills this run's cache
-        info = one(text, args.workers, cold=False, cache=cache)
-        print(row(f"{samples} samples, warm cache", info), flush=True)
+        if warm:
+            one(spec_text(1), args.workers, cold=False, cache=cache)  # fills this run's cache
+            info = one(text, args.workers, cold=False, cache=cache, keep=args.keep)
+            print(row(f"{samples} samples, warm cache", info), flush=True)
     print(f"\n{info['correction']}")
     print(f"load average at the end: {_load()}")
     if args.table:
