@@ -293,3 +293,58 @@ def test_cell_fronts_are_deterministic():
     one = cell_fronts(rows, ["a", "b"], judge, 0)
     two = cell_fronts(rows, ["a", "b"], judge, 0)
     assert one == two
+
+
+def test_pairs_whose_fronts_meet_where_not_all_do_are_compared_there():
+    """Efforts a 4-16, b 8-32, c 40-160 deg/s (its family at 0.5 to 2 of 10, 20, 80): no range
+    is common to all three, a and b overlap from 8 to 16 deg/s. There is one pair level, at the
+    middle of that overlap in log effort (sqrt(8 x 16) = 11.3), where a and b alone are
+    compared (b's error is a's plus 1 deg: a wins); it decides no cell. c meets neither, and
+    the cell says so."""
+    n = 40
+    rows = (
+        _rows("a", n, 8.0, _error(seed=1))
+        + _rows("b", n, 16.0, _error(shift=1.0, seed=1), seed=0)
+        + _rows("c", n, 80.0, _error(seed=2), seed=0)
+    )
+    res = _results(["a", "b", "c"], rows, n)
+    cell = res["cells"][0]
+    kinds = [lv["kind"] for lv in cell["levels"]]
+    assert "common" not in kinds and kinds.count("pair") == 1
+    pair = next(lv for lv in cell["levels"] if lv["kind"] == "pair")
+    assert pair["pair"] == ["a", "b"]
+    # the overlap's ends are the fronts' lowest and highest median efforts
+    lo = np.median([r["rms_surface_rate_dps"] for r in rows[n * 5 : n * 10] if r["point"] == 0.5])
+    hi = np.median([r["rms_surface_rate_dps"] for r in rows[: n * 5] if r["point"] == 2.0])
+    assert pair["effort"] == pytest.approx(math.sqrt(lo * hi), rel=1e-12)
+    at_pair = [c for c in cell["comparisons"] if cell["levels"][c["level"]]["kind"] == "pair"]
+    assert [(c["a"], c["b"]) for c in at_pair] == [("a", "b")]
+    assert at_pair[0]["verdict"] == "a"
+    # the reference (a) at its own gains is 8 deg/s: b reaches it, c does not; the cell's
+    # verdict is at the reference's level
+    assert cell["levels"][cell["primary_level"]]["kind"] == "reference"
+    assert any(s.startswith("a better than b at equal effort (11.") for s in cell["sentences"])
+    assert any(
+        s.startswith("a and c cannot be compared at equal effort: their fronts do not meet")
+        for s in cell["sentences"]
+    )
+    assert not any(s.startswith("a and b cannot") for s in cell["sentences"])
+
+
+def test_at_a_pair_level_only_its_pair_is_compared():
+    """d (efforts 6-24 deg/s) meets a and b at each other's pair levels too: there only the
+    level's pair is compared, never d with them."""
+    n = 30
+    rows = (
+        _rows("a", n, 8.0, _error(seed=1))
+        + _rows("b", n, 16.0, _error(seed=1))
+        + _rows("c", n, 80.0, _error(seed=2))
+        + _rows("d", n, 12.0, _error(seed=3))
+    )
+    cell = _results(["a", "b", "c", "d"], rows, n)["cells"][0]
+    pairs = [lv["pair"] for lv in cell["levels"] if lv["kind"] == "pair"]
+    assert sorted(map(sorted, pairs)) == [["a", "b"], ["a", "d"], ["b", "d"]]
+    at_pair = [c for c in cell["comparisons"] if cell["levels"][c["level"]]["kind"] == "pair"]
+    assert len(at_pair) == 3
+    for c in at_pair:
+        assert {c["a"], c["b"]} == set(cell["levels"][c["level"]]["pair"])

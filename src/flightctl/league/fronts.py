@@ -20,7 +20,10 @@ alike. Outside the front's range of effort it has no value (no extrapolation).
 
 **Effort levels** of a cell: the reference entry's effort at its own gains (s = 1), then
 ``levels`` common levels spread evenly in log effort over the range every front covers (at the
-fractions (i + 1/2) / levels of it: none when the fronts share no range).
+fractions (i + 1/2) / levels of it). When the fronts share no range, a **pair level** for each
+two entries whose fronts overlap, in the middle (in log effort) of their overlap, at which only
+those two are compared: with six controllers whose families span different efforts, some pairs
+meet where not all do.
 
 **Paired comparisons**: for each level and each pair of entries whose fronts reach it, on the
 samples both completed (did not diverge) at every point of their fronts: the difference a - b of
@@ -196,25 +199,42 @@ def working(records: list[dict]) -> list[int]:
 
 
 def effort_levels(fronts: dict, judge: Judge) -> list[dict]:
-    """The cell's levels: the reference's effort at its own gains, then the common ones."""
+    """The cell's levels: the reference's effort at its own gains, then the common ones (over
+    the effort range every front covers). When the fronts have no range in common, one level
+    per pair of entries whose fronts overlap, in the middle (in log effort) of their overlap
+    (``kind`` "pair", ``pair`` the two labels: only they are compared there)."""
     out = []
     ref = fronts.get(judge.reference)
     if ref is not None:
         own = [r for j, r in enumerate(ref["points"]) if r["s"] == 1.0 and j in ref["working"]]
         if own:
             out.append({"kind": "reference", "effort": own[0]["effort"]})
-    ranges = []
-    for f in fronts.values():
+    ranges = {}
+    for c, f in fronts.items():
         e = [f["points"][j]["effort"] for j in f["working"]]
         if e:
-            ranges.append((min(e), max(e)))
-    if len(ranges) >= 2 and judge.levels:
-        lo, hi = max(r[0] for r in ranges), min(r[1] for r in ranges)
-        if 0 < lo < hi:
-            for i in range(judge.levels):
-                frac = (i + 0.5) / judge.levels
-                out.append({"kind": "common", "effort": float(lo * (hi / lo) ** frac)})
+            ranges[c] = (min(e), max(e))
+    if len(ranges) < 2 or not judge.levels:
+        return out
+    lo, hi = max(r[0] for r in ranges.values()), min(r[1] for r in ranges.values())
+    if 0 < lo < hi:
+        for i in range(judge.levels):
+            frac = (i + 0.5) / judge.levels
+            out.append({"kind": "common", "effort": float(lo * (hi / lo) ** frac)})
+        return out
+    names = list(ranges)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            lo = max(ranges[a][0], ranges[b][0])
+            hi = min(ranges[a][1], ranges[b][1])
+            if 0 < lo < hi:
+                out.append({"kind": "pair", "effort": math.sqrt(lo * hi), "pair": [a, b]})
     return out
+
+
+def compared_at(level: dict, a: str, b: str) -> bool:
+    """Entries a and b are compared at ``level`` (a pair level compares its pair only)."""
+    return level["kind"] != "pair" or set(level["pair"]) == {a, b}
 
 
 def _matrices(data: EntryData, cols: list[int], rows: np.ndarray):
@@ -380,12 +400,14 @@ def cell_fronts(d, controllers: list[str], judge: Judge, cell_index: int) -> dic
     for i, a in enumerate(controllers):
         for j, b in enumerate(controllers[i + 1 :], start=i + 1):
             rng = np.random.default_rng([judge.seed, cell_index, 1000 + i * len(controllers) + j])
+            at = [k for k, lv in enumerate(levels) if compared_at(lv, a, b)]
             res = compare(
-                data[a], fronts[a]["working"], data[b], fronts[b]["working"], levels, judge, rng
-            )
-            for lv, r in zip(range(len(levels)), res):
+                data[a], fronts[a]["working"], data[b], fronts[b]["working"],
+                [levels[k] for k in at], judge, rng,
+            )  # fmt: skip
+            for k, r in zip(at, res, strict=True):
                 if r is not None:
-                    comparisons.append({"a": a, "b": b, "level": lv, **r})
+                    comparisons.append({"a": a, "b": b, "level": k, **r})
     return {"fronts": fronts, "levels": levels, "comparisons": comparisons}
 
 
@@ -400,6 +422,7 @@ __all__ = [
     "Judge",
     "cell_fronts",
     "compare",
+    "compared_at",
     "effort_levels",
     "entry_data",
     "entry_levels",

@@ -72,12 +72,20 @@ def verdict_of(cmp: dict, alpha: float) -> str:
     return "tie"
 
 
+def level_label(level: dict) -> str:
+    """A level's kind in words ("reference", "common", "pair a-b")."""
+    if level["kind"] == "pair":
+        return f"pair {level['pair'][0]}-{level['pair'][1]}"
+    return level["kind"]
+
+
 def _primary(levels: list[dict]) -> int | None:
-    if not levels:
-        return None
-    if levels[0]["kind"] == "reference":
+    """The level a cell's winner is decided at: the reference's effort, else the middle common
+    level (a pair level compares two entries only: it decides no cell)."""
+    if levels and levels[0]["kind"] == "reference":
         return 0
-    return len(levels) // 2
+    common = [i for i, lv in enumerate(levels) if lv["kind"] == "common"]
+    return common[len(common) // 2] if common else None
 
 
 def _own_gains(fronts: dict, controllers: list[str]) -> dict:
@@ -100,31 +108,39 @@ def _own_gains(fronts: dict, controllers: list[str]) -> dict:
     return {"controllers": out, "best": min(values, key=values.get) if values else None}
 
 
+def _effort_range(front: dict) -> tuple[float, float] | None:
+    """(lowest, highest) effort of an entry's front [deg/s] (None: no front)."""
+    e = [front["points"][j]["effort"] for j in front["working"]]
+    return (min(e), max(e)) if e else None
+
+
 def _sentences(cell: dict, controllers: list[str], metric: str, confidence: float) -> list[str]:
-    """What the cell supports, in words: the decided comparisons at its primary level, then
-    its ties, then the entries that fail it."""
+    """What the cell supports, in words: the decided comparisons at its primary level and at
+    its pair levels, then the entries that fail it, then the ties, then the pairs whose fronts
+    never meet (no equal-effort comparison can be made)."""
     unit = unit_of(metric)
     out, ties = [], []
     p = cell["primary_level"]
-    if p is not None:
-        effort = cell["levels"][p]["effort"]
-        where = f"at equal effort ({effort:.3g} deg/s RMS surface rate)"
-        for cmp in cell["comparisons"]:
-            if cmp["level"] != p or cmp["verdict"] == "edge":
-                continue
-            lo, hi = cmp["ci"]
-            if cmp["verdict"] == "tie":
-                ties.append(
-                    f"{cmp['a']} and {cmp['b']} tie {where}: difference "
-                    f"{cmp['difference']:+.2g} {unit}, {100 * confidence:g} % interval "
-                    f"{lo:+.2g} to {hi:+.2g}"
-                )
-                continue
-            win, lose = (cmp["a"], cmp["b"]) if cmp["verdict"] == "a" else (cmp["b"], cmp["a"])
-            out.append(
-                f"{win} better than {lose} {where}: {metric} lower by "
-                f"{abs(cmp['difference']):.2g} +- {(hi - lo) / 2:.2g} {unit}"
+    compared = set()
+    for cmp in cell["comparisons"]:
+        lv = cell["levels"][cmp["level"]]
+        if cmp["verdict"] == "edge" or not (cmp["level"] == p or lv["kind"] == "pair"):
+            continue
+        compared.add(frozenset((cmp["a"], cmp["b"])))
+        where = f"at equal effort ({lv['effort']:.3g} deg/s RMS surface rate)"
+        lo, hi = cmp["ci"]
+        if cmp["verdict"] == "tie":
+            ties.append(
+                f"{cmp['a']} and {cmp['b']} tie {where}: difference "
+                f"{cmp['difference']:+.2g} {unit}, {100 * confidence:g} % interval "
+                f"{lo:+.2g} to {hi:+.2g}"
             )
+            continue
+        win, lose = (cmp["a"], cmp["b"]) if cmp["verdict"] == "a" else (cmp["b"], cmp["a"])
+        out.append(
+            f"{win} better than {lose} {where}: {metric} lower by "
+            f"{abs(cmp['difference']):.2g} +- {(hi - lo) / 2:.2g} {unit}"
+        )
     for c in controllers:
         f = cell["controllers"][c]
         if f["fails_cell"]:
@@ -134,7 +150,19 @@ def _sentences(cell: dict, controllers: list[str], metric: str, confidence: floa
                 f"{c} fails the cell at every point of its family: {100 * f['failure_share']:.0f} "
                 f"% of its runs fail ({100 * lo:.0f} to {100 * hi:.0f} %), most often {first}"
             )
-    return out + ties
+    apart = []
+    for i, a in enumerate(controllers):
+        for b in controllers[i + 1 :]:
+            ra, rb = (_effort_range(cell["controllers"][c]) for c in (a, b))
+            if ra is None or rb is None or max(ra[0], rb[0]) < min(ra[1], rb[1]):
+                continue
+            if frozenset((a, b)) in compared:
+                continue
+            apart.append(
+                f"{a} and {b} cannot be compared at equal effort: their fronts do not meet "
+                f"({a} {ra[0]:.3g} to {ra[1]:.3g} deg/s, {b} {rb[0]:.3g} to {rb[1]:.3g} deg/s)"
+            )
+    return out + ties + apart
 
 
 def compute_results(df, grid: Grid) -> dict:
@@ -455,7 +483,8 @@ def league_markdown(results: dict) -> str:
                 text = f"{v['value']:.3g} [{_fmt(ci[0])}, {_fmt(ci[1])}] (s {_fmt(v['s'], 2)})"
                 vals.append(text + (" edge" if v["edge"] else ""))
             mark = " (primary)" if i == e["primary_level"] else ""
-            lines.append(f"| {lv['kind']}{mark} | {lv['effort']:.3g} | " + " | ".join(vals) + " |")
+            head = f"| {level_label(lv)}{mark} | {lv['effort']:.3g} | "
+            lines.append(head + " | ".join(vals) + " |")
         lines += [
             "",
             "| front point s | " + " | ".join(ctrls) + " |",

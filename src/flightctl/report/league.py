@@ -14,6 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flightctl.io import write_atomic
+from flightctl.league.results import level_label
 from flightctl.plots.interactive import front_figure
 from flightctl.report.html import REPORT_FILE, _esc, document, figure_div, table
 
@@ -79,7 +80,7 @@ def league_page(results: dict) -> str:
         parts.append(figure_div(front_figure(results, e), f"fronts-{e['cell']}"))
         rows = []
         for i, lv in enumerate(e["levels"]):
-            row = [lv["kind"] + (" (primary)" if i == e["primary_level"] else ""),
+            row = [level_label(lv) + (" (primary)" if i == e["primary_level"] else ""),
                    _num(lv["effort"])]  # fmt: skip
             for c in ctrls:
                 v = e["controllers"][c]["levels"][i]
@@ -91,7 +92,7 @@ def league_page(results: dict) -> str:
         parts.append(table(["level", "effort [deg/s]", *ctrls], rows))
         rows = [
             (
-                cmp["a"], cmp["b"], e["levels"][cmp["level"]]["kind"],
+                cmp["a"], cmp["b"], level_label(e["levels"][cmp["level"]]),
                 _num(cmp["difference"]),
                 "-" if cmp.get("edge") else f"[{_num(cmp['ci'][0])}, {_num(cmp['ci'][1])}]",
                 "-" if cmp.get("edge") else f"{cmp['p_holm']:.2g}",
