@@ -71,10 +71,10 @@ def main(out: Path) -> None:
             f"{o['wins']}, lost {o['losses']}, tied {o['ties']}; failed {o['cells_failed']} cells"
         )
     for cell in res["cells"]:
-        print(f"  {cell['scenario']:13s} {cell['condition']:22s} {cell['verdict']}: "
+        print(f"  {cell['scenario']:13s} {cell['condition'] + ':':23s} {cell['verdict']}, "
               f"{cell['winner'] or 'no winner'}")  # fmt: skip
         for sentence in cell["sentences"][:2]:
-            print(f"    {sentence}")
+            print(f"    supports: {sentence}")
     print("wrote", ", ".join(sorted(p.name for p in out.iterdir())))
 
 

@@ -348,3 +348,22 @@ def test_at_a_pair_level_only_its_pair_is_compared():
     assert len(at_pair) == 3
     for c in at_pair:
         assert {c["a"], c["b"]} == set(cell["levels"][c["level"]]["pair"])
+
+
+def test_a_cell_without_a_comparison_at_the_reference_is_judged_on_its_pairs():
+    """The reference a spends 4-16 deg/s, b 30-120 and c 40-160 (b and c meet, a meets
+    neither): nothing is compared at a's effort; b is c's error minus 1 deg, a win at their
+    pair level, so the cell is partly decided (no winner), and the win is counted."""
+    n = 30
+    rows = (
+        _rows("a", n, 8.0, _error(seed=1))
+        + _rows("b", n, 60.0, _error(shift=-1.0, seed=2))
+        + _rows("c", n, 80.0, _error(seed=2))
+    )
+    res = _results(["a", "b", "c"], rows, n)
+    cell = res["cells"][0]
+    assert [lv["kind"] for lv in cell["levels"]] == ["reference", "pair"]
+    assert cell["verdict"] == "partly decided" and cell["winner"] is None
+    assert res["overall"]["b"]["wins"] == 1 and res["overall"]["c"]["losses"] == 1
+    assert res["overall"]["a"]["wins"] == res["overall"]["a"]["losses"] == 0
+    assert res["cells_summary"]["partly_decided"] == 1

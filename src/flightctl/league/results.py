@@ -15,6 +15,9 @@ A cell's **primary level** is the reference entry's effort at its own gains (the
 level when the reference has none there): its **winner** is the entry that wins every
 comparison there; the cell is "decided" (a winner), "partly decided" (some comparisons decided,
 no winner), "tied" (none decided) or "no comparison" (fewer than two entries with a value).
+A cell with no comparison there is judged on its pair levels (``flightctl.league.fronts``):
+"partly decided" when one of their comparisons is decided, "tied" when all tie. The ranking's
+wins, losses and ties count the comparisons at the primary and the pair levels.
 The cell's sentences say what it supports ("indi better than backstepping at equal effort
 (12.3 deg/s): rms_norm_error_deg lower by 0.21 +- 0.05 deg").
 
@@ -33,6 +36,7 @@ import numpy as np
 
 from flightctl.campaigns.grid import FLOWN, INFEASIBLE, Grid
 from flightctl.campaigns.stats import finite_or_none, holm
+from flightctl.control import registry
 from flightctl.io import json_safe, json_text, write_atomic
 from flightctl.league.fronts import EFFORT, FAIL, Judge, cell_fronts
 
@@ -231,6 +235,7 @@ def compute_results(df, grid: Grid) -> dict:
         cmp["p_holm"] = float(p)
     for cmp in every:
         cmp["verdict"] = verdict_of(cmp, alpha)
+    laws = {e.label: registry.make(e.type, **dict(e.options)) for e in grid.experiment.entries}
     for e in flown:
         _decide(e, controllers)
         e["sentences"] = _sentences(e, controllers, judge.metric, judge.confidence)
@@ -265,8 +270,7 @@ def compute_results(df, grid: Grid) -> dict:
             "comparisons": len(tested),
         },
         "overall": {
-            c: {**adaptation(grid.configs[c].controller), **rec}
-            for c, rec in _overall(cells, controllers).items()
+            c: {**adaptation(laws[c]), **rec} for c, rec in _overall(cells, controllers).items()
         },
         "cells_summary": _cells_summary(cells),
         "cells": cells,
@@ -275,18 +279,33 @@ def compute_results(df, grid: Grid) -> dict:
     }
 
 
+def _judged(e: dict, cmp: dict) -> bool:
+    """A comparison that counts in the cell's verdict and the ranking: at its primary level or
+    at a pair level, not at a front's edge."""
+    return cmp["verdict"] != "edge" and (
+        cmp["level"] == e["primary_level"] or e["levels"][cmp["level"]]["kind"] == "pair"
+    )
+
+
 def _decide(e: dict, controllers: list[str]) -> None:
-    """The cell's winner and verdict at its primary level (module docstring)."""
+    """The cell's winner and verdict at its primary level (module docstring); a cell with no
+    comparison there is judged on its pair levels: "partly decided" when one of them is
+    decided, "tied" when all tie (a pair level names no winner)."""
     p = e["primary_level"]
     e["winner"], e["verdict"] = None, "no comparison"
-    if p is None:
-        return
-    valued = [
+    pairs = [
+        cmp for cmp in e["comparisons"]
+        if _judged(e, cmp) and e["levels"][cmp["level"]]["kind"] == "pair"
+    ]  # fmt: skip
+    valued = [] if p is None else [
         c for c in controllers
         if (lv := e["controllers"][c]["levels"][p]) is not None and not lv["edge"]
     ]  # fmt: skip
     here = [cmp for cmp in e["comparisons"] if cmp["level"] == p and cmp["verdict"] != "edge"]
     if len(valued) < 2 or not here:
+        if pairs:
+            decided = any(cmp["verdict"] in ("a", "b") for cmp in pairs)
+            e["verdict"] = "partly decided" if decided else "tied"
         return
     beats = {c: set() for c in controllers}
     for cmp in here:
@@ -297,7 +316,7 @@ def _decide(e: dict, controllers: list[str]) -> None:
     winners = [c for c in valued if beats[c] >= set(valued) - {c}]
     if winners:
         e["winner"], e["verdict"] = winners[0], "decided"
-    elif any(cmp["verdict"] in ("a", "b") for cmp in here):
+    elif any(cmp["verdict"] in ("a", "b") for cmp in here + pairs):
         e["verdict"] = "partly decided"
     else:
         e["verdict"] = "tied"
@@ -343,7 +362,7 @@ def _overall(cells: list[dict], controllers: list[str]) -> dict:
         rec = {"wins": 0, "losses": 0, "ties": 0}
         for e in flown:
             for cmp in e["comparisons"]:
-                if cmp["level"] != e["primary_level"] or c not in (cmp["a"], cmp["b"]):
+                if not _judged(e, cmp) or c not in (cmp["a"], cmp["b"]):
                     continue
                 side = "a" if cmp["a"] == c else "b"
                 if cmp["verdict"] == "tie":
@@ -447,7 +466,8 @@ def league_markdown(results: dict) -> str:
         )
     lines += [
         "",
-        "(wins, losses, ties: pairwise at each cell's primary level; best at own gains: the "
+        "(wins, losses, ties: pairwise at each cell's primary level and its pair levels; best "
+        "at own gains: the "
         "cells where it had the lowest value at s = 1, the old ranking; adapts: whether the "
         "law learns online, and whether its learning is protected from the surfaces' "
         "saturation and lag: an unprotected network can learn a saturated surface as model "
