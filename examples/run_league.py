@@ -63,7 +63,8 @@ def main(out: Path) -> None:
     print(
         f"{result.cells} cells, {result.runs_computed} runs ({len(result.points)} points of "
         f"each controller's family); {rep['statistic']} {rep['metric']} compared at equal "
-        f"effort: {summ['decided']} cells decided, {summ['tied']} tied"
+        f"effort: {summ['decided']} cells decided, {summ['partly_decided']} partly, "
+        f"{summ['tied']} tied"
     )
     for name, o in res["overall"].items():
         print(
