@@ -48,6 +48,7 @@ chunk_runs = 2
 controllers = ["indi"]
 scenarios = ["paper"]
 duration_s = 3.0
+points = [1.0]             # the cases at its own gains (the fronts are test_fronts.py's)
 
 [conditions]
 speed_fps = [500.0]
