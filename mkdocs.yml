@@ -113,5 +113,6 @@ nav:
       - Tuned at equal effort: results/tuning.md
       - The Table-1 campaign: results/campaigns.md
       - The default league: results/league.md
+      - The default fair league: results/fair-league.md
       - Performance: results/performance.md
       - AeroBench's GCAS and its falsification: results/aerobench-gcas.md

@@ -153,7 +153,8 @@ def front_figure(results: dict, cell: dict):
                                    yerr=[[v["value"] - lo], [hi - v["value"]]], color=color,
                                    capsize=3, marker="s", markersize=3)  # fmt: skip
     unit = rep["metric"]
-    by_effort.set_xlabel(f"{rep['statistic']} RMS surface rate [deg/s]", fontsize=8)
+    by_effort.set_xscale("log")  # efforts of one cell span two decades (INDI's and CFB's)
+    by_effort.set_xlabel(f"{rep['statistic']} RMS surface rate [deg/s], log scale", fontsize=8)
     by_share.set_xlabel(f"{rep['statistic']} share of time at a surface limit", fontsize=8)
     by_effort.set_ylabel(f"{rep['statistic']} {unit}", fontsize=8)
     for ax in (by_effort, by_share):
