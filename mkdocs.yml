@@ -120,5 +120,6 @@ nav:
       - The default league: results/league.md
       - The fault grid: results/fault-grid.md
       - Gains per flight condition: results/schedules.md
+      - The default fair league: results/fair-league.md
       - Performance: results/performance.md
       - AeroBench's GCAS and its falsification: results/aerobench-gcas.md

@@ -23,20 +23,12 @@ def test_record_rows_keep_scalars_and_join_lists():
     assert rows == {"a": 1, "b": "1, 2.5", "e": True}
 
 
-def test_campaign_and_league_results_show_their_counts_and_standing():
-    from flightctl.campaigns.runner import CampaignResult
-    from flightctl.league.runner import LeagueResult
+def test_experiment_results_show_their_counts():
+    from flightctl.campaigns.runner import ExperimentResult
 
-    c = CampaignResult(Path("out"), 8, ("backstepping",), 4, 3, 1, 2.0, 1.0, {}, runs_computed=6)
-    text = c._repr_html_()
-    assert "CampaignResult" in text and ">backstepping<" in text and ">3<" in text
+    r = ExperimentResult(Path("out"), "campaign", 8, ("backstepping",), (1.0,), 1, 1, 4, 3, 1,
+                         6, 2.0, 1.0, {})  # fmt: skip
+    text = r._repr_html_()
+    assert "ExperimentResult" in text and ">backstepping<" in text and ">3<" in text
     assert "<th style='text-align:left'>runs_per_s</th><td style='text-align:left'>3</td>" in text
-    overall = {
-        "a": {"cells_won": 1, "cells_flown": 2, "mean_rank": 1.5, "runs_failed": 0, "runs": 4},
-        "b": {"cells_won": 1, "cells_flown": 2, "mean_rank": 1.25, "runs_failed": 1, "runs": 4},
-    }
-    lg = LeagueResult(Path("l"), 2, ("a", "b"), 2, 2, 2, 2, 0, 8, 3.0, 1.0,
-                      {"overall": overall, "failed_cells": []})  # fmt: skip
-    text = lg._repr_html_()
-    assert text.index(">b<") < text.index(">a<")  # best mean rank first
-    assert "1 / 4 runs failed" in text
+

@@ -44,16 +44,20 @@ def test_the_example_runs_at_reduced_size(tmp_path, capsys):
     assert not [f for f in r["failed_cells"] if f["scenario"] == "high-alpha-capture"
                 and f["condition"] == "V800-h5000-cg0.35"]  # fmt: skip
     assert "## Infeasible tasks" in (out / "league.md").read_text()
-    assert res["samples"] == 2 and res["cells"] == 30 and res["runs_computed"] == 2 * 6 * 29
+    # 6 controllers x 5 points of their families x 19 flown cells (of 20) x 2 samples
+    assert res["samples"] == 2 and res["cells"] == 20 and res["runs_computed"] == 2 * 6 * 5 * 19
     assert r["league"]["controllers"] == [
         "backstepping",
         "adaptive",
         "two-timescale",
         "command-filtered",
-        "command-filtered-adaptive",
         "indi",
+        "command-filtered-adaptive",
     ]
-    assert len(r["cells"]) == 30 and (out / "figures" / "heatmap.png").exists()
+    assert len(r["cells"]) == 20 and (out / "figures" / "heatmap.png").exists()
+    fronts = sorted((out / "figures" / "fronts").glob("*.png"))
+    assert len(fronts) == sum(c["flown"] for c in r["cells"])
+    assert (out / "report.html").read_text().count("fronts-") >= len(fronts)
     # The same folder again: refused (resume it or use another folder), nothing changed.
     before = (out / "metrics.parquet").read_bytes()
     assert main(args) == 2
@@ -62,7 +66,7 @@ def test_the_example_runs_at_reduced_size(tmp_path, capsys):
     assert (out / "metrics.parquet").read_bytes() == before
     # Resumed when complete: nothing to fly, the same table.
     assert main([*args, "--resume"]) == 0
-    assert "0 chunks computed, 29 reused" in capsys.readouterr().out
+    assert "0 chunks computed, 19 reused" in capsys.readouterr().out
     assert (out / "metrics.parquet").read_bytes() == before
 
 

@@ -2,17 +2,18 @@
 
 A spec names the scenario, the controllers to compare (every sample is flown by every
 controller), the plant options, the number of runs, the seed, the uncertainty to sample and,
-optionally, the sensors between plant and controllers (``[sensors]``) and the air and failures
+optionally, the sensors between plant and controllers (``[sensors]``), the air and failures
 of the flights (``[wind]``, ``[turbulence]``, ``[gusts.NAME]``, ``[failures.NAME]``:
-``flightctl.campaigns.environment_spec``).
+``flightctl.campaigns.environment_spec``) and the tracking bounds whose excess is a failure of
+the run (``[failure]``).
 Plain numbers carry their unit in their name (``dt_s``, ``alpha0_deg``, ``mass_rel``). Every
 uncertain quantity is a distribution (``flightctl.campaigns.distributions``), such as
 ``{ distribution = "normal", std = 0.05 }``. ``example_spec()`` is a commented spec that runs as
 it is (``flightctl campaign example``; the file ``flightctl/data/campaign_example.toml``).
 
 Every key is declared once, with its constraint (``TOP_KEYS``, ``CAMPAIGN_KEYS``,
-``SCENARIO_KEYS``, ``PLANT_KEYS``, ``UNCERTAINTY_KEYS``; the distributions' keys in
-``distributions``, the sensors' in ``sensor_spec.SENSOR_KEYS``), and validation
+``SCENARIO_KEYS``, ``PLANT_KEYS``, ``UNCERTAINTY_KEYS``, ``FAILURE_KEYS``; the distributions'
+keys in ``distributions``, the sensors' in ``sensor_spec.SENSOR_KEYS``), and validation
 (``flightctl.validation``) raises one line in one form, naming the key as ``table.key``, before
 anything is run or written::
 
@@ -55,7 +56,9 @@ from flightctl.campaigns.environment_spec import (
 from flightctl.campaigns.sensor_spec import SensorSpec, parse_sensors
 from flightctl.control import registry
 from flightctl.control.guidance import EVERY_LOOP
-from flightctl.io import parse_toml, read_text
+from flightctl.io import load_spec_file, spec_from_text
+from flightctl.metrics.failure import NO_BOUNDS, TrackingBounds
+from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators
 from flightctl.model.aero import AERO_MODELS, aero_model
 from flightctl.sim.closed_loop import ClosedLoopConfig
@@ -184,6 +187,13 @@ UNCERTAINTY_KEYS = {
 """[uncertainty]: a distribution per scalar given (the others stay nominal) and the moment
 factors (``moment_factors``: a distribution for all 13, and per-coefficient sub-tables)"""
 
+FAILURE_KEYS = {
+    f"max_error_{c}_deg": Key(Interval(float, 0, 180, closed="right"), None) for c in CHANNELS
+}
+"""[failure]: the tracking bound of each channel [deg]: a run whose |tracking error| (the plant's
+angle minus the filtered reference) exceeds it fails, a tracking failure, reported apart from
+divergence and envelope violations (``flightctl.metrics.failure``); absent: no bound"""
+
 TOP_KEYS = {
     "campaign": Key(Table()),
     "scenario": Key(Table(), {}),
@@ -192,6 +202,7 @@ TOP_KEYS = {
     "gains": Key(Table(), {}),
     "sensors": Key(Table(), None),
     **TABLE_KEYS,
+    "failure": Key(Table(), {}),
 }
 """the tables of a spec ([sensors]: ``flightctl.campaigns.sensor_spec``, absent: no sensors;
 [wind], [turbulence], [gusts], [failures]: ``flightctl.campaigns.environment_spec``, absent:
@@ -230,6 +241,8 @@ class CampaignSpec:
     environment: EnvironmentSpec = EnvironmentSpec()
     """the [wind], [turbulence], [gusts.NAME] and [failures.NAME] tables (numbers fixed or
     distributions); a table absent here is the scenario's"""
+    tracking: TrackingBounds = NO_BOUNDS
+    """the [failure] table: the tracking bound of each channel (none by default)"""
 
     def scalar(self, name: str) -> Distribution:
         given = dict(self.scalars)
@@ -270,6 +283,7 @@ class CampaignSpec:
             "uncertainty": unc,
             **({"sensors": self.sensors.to_dict()} if self.sensors is not None else {}),
             **self.environment.to_dict(table_value),
+            **({"failure": self.tracking.to_dict()} if self.tracking.given() else {}),
         }
 
     def to_toml(self) -> str:
@@ -354,6 +368,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
             show(plant["aero"]),
         )
     unc = check_table("uncertainty", top["uncertainty"], UNCERTAINTY_KEYS)
+    bounds = check_table("failure", top["failure"], FAILURE_KEYS)
 
     source = scen["source"]
     if source not in library_scenarios():
@@ -398,6 +413,7 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> CampaignSpec:
         gains=gains,
         sensors=sensors,
         environment=environment,
+        tracking=TrackingBounds(**{f"{c}_deg": bounds[f"max_error_{c}_deg"] for c in CHANNELS}),
         name=camp["name"],
         runs=camp["runs"],
         seed=camp["seed"],
@@ -468,21 +484,12 @@ def _parse_gains(table: dict, controllers, dt_s: float) -> tuple[tuple[str, Dist
 
 def from_text(text: str, source: str = "spec", base_dir: Path | None = None) -> CampaignSpec:
     """Parse and validate TOML text; errors start with ``source``."""
-    doc = parse_toml(text, source)
-    try:
-        return from_dict(doc, base_dir)
-    except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from None
+    return spec_from_text(text, source, base_dir, from_dict)
 
 
 def load_spec(path: str | Path) -> CampaignSpec:
     """Read a spec file (a relative scenario path is taken relative to the spec's folder)."""
-    path = Path(path)
-    if not path.exists() or path.is_dir():  # a special file: read_text names what it is
-        why = "a folder" if path.is_dir() else "no such file"
-        raise ValueError(f"cannot read campaign spec {path}: {why}")
-    text = read_text(path, "campaign spec")  # one line for unreadable or non-UTF-8 files
-    return from_text(text, str(path), path.resolve().parent)
+    return load_spec_file(path, "campaign spec", from_text)
 
 
 def example_spec() -> str:
@@ -497,6 +504,7 @@ def example_spec() -> str:
 
 __all__ = [
     "CAMPAIGN_KEYS",
+    "FAILURE_KEYS",
     "PLANT_KEYS",
     "SCALARS",
     "SCENARIO_KEYS",

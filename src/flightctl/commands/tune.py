@@ -143,7 +143,10 @@ def build(name: str, p) -> None:
         "more conditions; a --gains file with a [schedule] table gives any other schedule)",
     )
     p.add_argument(
-        "--workers", type=positive_int, default=2, help="CasADi threads over the samples (2)"
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="CasADi threads over the samples (default: every core this process may use)",
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(handler=_tune)
@@ -233,6 +236,10 @@ def prepare(args):
             "--max-rms-surface-rate-dps must be a positive number of deg/s, got "
             f"{args.max_rms_surface_rate_dps}"
         )
+    if args.workers is None:
+        from flightctl.campaigns.runner import available_cores
+
+        args.workers = available_cores()
     spec = tuning_spec(args.spec)
     check_spec_for_tuning(spec)
     scen = load_scenario(spec.scenario_source)

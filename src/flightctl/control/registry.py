@@ -283,8 +283,9 @@ def make(name: str, gains=None, **options):
 
 def describe() -> list[dict]:
     """name, description, whether it adapts and how its adaptation is protected from the
-    surfaces' saturation, gains (with unit, default, interval) and options of every
-    controller; a plugin that does not load is listed with its ``error`` instead."""
+    surfaces' saturation, gains (with unit, default, interval), options and bandwidth family
+    (the gains that scale with the aggressiveness s, and why) of every controller; a plugin
+    that does not load is listed with its ``error`` instead."""
     out = []
     for name in names():
         try:
@@ -309,6 +310,12 @@ def describe() -> list[dict]:
                 },
                 "options": {
                     f.name: str(getattr(default, f.name)) for f in fields(cls) if f.name != "gains"
+                },
+                "family": {
+                    "scaled": list(cls.bandwidth_gains),
+                    "rule": "at aggressiveness s each scaled gain is s times its value; the "
+                    "others keep theirs",
+                    "why": cls.family_doc,
                 },
             }
         )

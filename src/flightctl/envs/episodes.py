@@ -25,13 +25,18 @@ from pathlib import Path
 import numpy as np
 
 from flightctl.campaigns.batch import run_inputs
-from flightctl.campaigns.plan import Plan, check_command_envelope, loop_config
+from flightctl.campaigns.plan import (
+    Plan,
+    cell_setup,
+    check_command_envelope,
+    file_trim_alpha,
+    loop_config,
+)
 from flightctl.campaigns.sampling import draw, sample_noise
 from flightctl.campaigns.spec import CampaignSpec
 from flightctl.campaigns.spec import load_spec as load_campaign
 from flightctl.control.registry import make
 from flightctl.io import read_toml
-from flightctl.league.plan import cell_setup, file_trim_alpha
 from flightctl.league.spec import LeagueSpec
 from flightctl.league.spec import load_spec as load_league
 from flightctl.sim.closed_loop import (

@@ -1,12 +1,14 @@
 """Training and validation samples of a tuning: runs drawn from a campaign spec's uncertainty.
 
 Sample ``i`` of seed ``s`` is the campaign's sample ``i`` of seed ``s``
-(``flightctl.campaigns.sampling.draw``: the same numbers as ``flightctl campaign run``), turned
-into the inputs of one structure's compiled run by ``flightctl.campaigns.batch.run_inputs``. The
+(``flightctl.campaigns.sampling.draw``: the same numbers as ``flightctl campaign run`` and
+``flightctl league``), flown in a cell of the experiment engine (``flightctl.campaigns.plan
+.cell_plan``: the spec's scenario at its own condition, or at a league's) and turned into the
+inputs of one structure's compiled run by ``flightctl.campaigns.batch.run_inputs``. The
 training set and the validation set differ by their seed only.
 
 ``draw_grid_samples`` flies the same samples at every point of a flight-condition grid (the
-scenario trimmed afresh at each, as a league cell is: ``flightctl.league.plan.cell_setup``) and
+scenario trimmed afresh at each, as a league cell is: ``flightctl.campaigns.plan.cell_plan``) and
 puts them side by side in one set, so that one tuning problem covers the whole grid: a gain
 schedule (``flightctl.control.schedule``) fitted over it, or fixed gains that must serve every
 condition. ``schedule_at_conditions`` makes the start schedule: the loop's gains at each
@@ -21,22 +23,16 @@ import numpy as np
 
 from flightctl.campaigns.batch import batch_memory, run_inputs
 from flightctl.campaigns.environment_spec import effective
-from flightctl.campaigns.plan import Plan, check_command_envelope, loop_config
+from flightctl.campaigns.plan import Condition, cell_plan, file_trim_alpha, loop_config
 from flightctl.campaigns.sampling import draw, varying_columns
 from flightctl.campaigns.spec import CampaignSpec, from_text, load_spec
 from flightctl.control.schedule import GainSchedule
-from flightctl.league.plan import cell_setup, file_trim_alpha
 from flightctl.memory import MemoryEstimate
 from flightctl.model.state import X
-from flightctl.sim.closed_loop import (
-    PLANT_PARAM_NAMES,
-    ClosedLoopConfig,
-    nominal_plant_params,
-    param_slices,
-)
+from flightctl.sim.closed_loop import ClosedLoopConfig, param_slices
 from flightctl.sim.scenario import scenario as load_scenario
 from flightctl.sim.sensitivity import sensitivity_memory_bytes
-from flightctl.sim.simulate import RunSetup, setup_run, trim_point
+from flightctl.sim.simulate import RunSetup, trim_point
 from flightctl.validation import fail
 
 TABLE1_SPEC = """\
@@ -141,27 +137,27 @@ def check_spec_for_tuning(spec: CampaignSpec) -> None:
 
 
 def draw_samples(
-    spec: CampaignSpec, cfg: ClosedLoopConfig, n: int, seed: int | None = None, start: int = 0
+    spec: CampaignSpec,
+    cfg: ClosedLoopConfig,
+    n: int,
+    seed: int | None = None,
+    start: int = 0,
+    condition: Condition | None = None,
 ) -> SampleSet:
     """Samples ``start .. start + n - 1`` of the spec's uncertainty with ``seed`` (default: the
-    spec's), as inputs of ``cfg``'s compiled run with ``cfg``'s gains."""
+    spec's), as inputs of ``cfg``'s compiled run with ``cfg``'s gains: the cell of the
+    experiment engine (``flightctl.campaigns.plan.cell_plan``) of the spec's scenario at
+    ``condition`` (default: the scenario's own)."""
     if int(n) < 1:
         raise ValueError(f"need at least one sample, got {n}")
     seed = spec.seed if seed is None else int(seed)
     scen = load_scenario(spec.scenario_source)
     # the tables flown: the spec's, and the scenario's where it has none (as a campaign's plan)
     spec = replace(spec, seed=seed, environment=effective(spec.environment, scen.environment))
-    setup = setup_run(cfg, scen, duration_s=spec.duration_s)
-    check_command_envelope(spec, cfg, setup)
     name = cfg.controller.name
-    plan = Plan(
-        spec=spec,
-        scenario=scen,
-        configs={name: cfg},
-        setups={name: setup},
-        nominal_plant=nominal_plant_params(cfg.plant),
-        fingerprint="tuning",
-    )
+    condition = condition or Condition.of(scen, cfg)
+    plan = cell_plan(spec, {name: cfg}, scen, condition, "tuning", spec.duration_s)
+    setup = plan.setups[name]
     indices = tuple(range(int(start), int(start) + int(n)))
     cols = draw(spec, indices, plan.nominal_plant)
     z0s, rs, ps, _ = run_inputs(plan, name, cols)
@@ -239,21 +235,11 @@ def draw_grid_samples(
     name = cfg.controller.name
     parts = []
     for cond in conditions:
-        setup = cell_setup(cfg, scen, cond, spec.duration_s, shift)
-        check_command_envelope(spec, cfg, setup)
-        nominal = list(nominal_plant_params())
-        nominal[PLANT_PARAM_NAMES.index("xcg")] = cond.xcg
-        plan = Plan(
-            spec=spec,
-            scenario=replace(scen, speed_fps=cond.speed_fps, altitude_ft=cond.altitude_ft),
-            configs={name: cfg},
-            setups={name: setup},
-            nominal_plant=tuple(nominal),
-            fingerprint="tuning",
-        )
+        # the cell of the experiment engine at this condition, as a league's
+        plan = cell_plan(spec, {name: cfg}, scen, cond, "tuning", spec.duration_s, shift)
         cols = draw(spec, indices, plan.nominal_plant)
         z0s, rs, ps, _ = run_inputs(plan, name, cols)
-        parts.append((setup, cols, z0s, rs, ps))
+        parts.append((plan.setups[name], cols, z0s, rs, ps))
     steps = {p[0].steps for p in parts}
     if len(steps) != 1:
         raise ValueError("every condition of a grid must fly the same number of steps")
