@@ -347,6 +347,8 @@ def prepare(experiment: Experiment, fingerprint: str | None = None) -> Grid:
             cfgs = {e.label: e.config(template) for e in exp.entries}
             if union is not None:
                 cfgs = {c: with_environment(cfg, union) for c, cfg in cfgs.items()}
+            # the experiment's own loop where a case's is equal to it (one compiled function)
+            cfgs = {c: configs[c] if cfg == configs[c] else cfg for c, cfg in cfgs.items()}
             flown[key] = (template, cfgs, None if case is None else case.force_factors)
         return flown[key]
 

@@ -40,6 +40,7 @@ the many comparisons of a league, are ``flightctl.league.results``'.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -376,6 +377,46 @@ def _count(d, column: str) -> int:
     return int(d[column].astype(bool).sum()) if column in d else 0
 
 
+_MEASURED = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+"""a measured number in a failure's text (``flightctl.metrics.failure.divergence_key`` turns
+each into ``#`` in the key)"""
+
+
+def with_ranges(key: str, texts) -> str:
+    """``key`` with each ``#`` replaced by the range its runs' failure ``texts`` measured
+    ("32.1 to 45.3", or the one value), so that a reason never reads "beta = # deg"; the key
+    as it is when a text's numbers do not line up with its ``#``."""
+    n = key.count("#")
+    if not n:
+        return key
+    values = []
+    for text in texts:
+        # the numbers of the reason after its time ("diverged at t = 1.5 s: ...")
+        nums = [float(v) for v in _MEASURED.findall(str(text).split(": ", 1)[-1])]
+        if len(nums) < n:
+            return key
+        values.append(nums[-n:] if len(nums) > n else nums)
+    parts = key.split("#")
+    out = parts[0]
+    for col, rest in zip(zip(*values), parts[1:]):
+        lo, hi = min(col), max(col)
+        out += (f"{lo:.4g}" if lo == hi else f"{lo:.4g} to {hi:.4g}") + rest
+    return out
+
+
+def failure_reasons(d) -> dict[str, int]:
+    """Failed runs of rows ``d`` counted by kind and key ("diverged: alpha above the morelli
+    envelope (-20 to 90 deg)"), most frequent first, a key's numbers printed as the range its
+    runs measured (``with_ranges``)."""
+    failed = d[d["failed"].astype(bool)]
+    groups: dict[str, list] = {}
+    texts = failed["failure"] if "failure" in failed else [""] * len(failed)
+    for kind, key, text in zip(failed["failure_kind"], failed["failure_key"], texts):
+        groups.setdefault(f"{kind}: {key}", []).append(text)
+    reasons = {with_ranges(label, texts): len(texts) for label, texts in groups.items()}
+    return dict(sorted(reasons.items(), key=lambda kv: -kv[1]))
+
+
 def cell_fronts(d, controllers: list[str], judge: Judge, cell_index: int) -> dict:
     """Fronts, levels, values and unadjusted comparisons of one cell's rows ``d``."""
     data = {c: entry_data(d[d["controller"] == c], judge.metric) for c in controllers}
@@ -384,11 +425,7 @@ def cell_fronts(d, controllers: list[str], judge: Judge, cell_index: int) -> dic
         records = point_records(data[c], judge)
         cols = working(records)
         kinds = data[c].kinds
-        keys = data[c].keys[data[c].failed]
-        reasons: dict[str, int] = {}
-        for key, kind in zip(keys, kinds[data[c].failed]):
-            label = f"{kind}: {key}"
-            reasons[label] = reasons.get(label, 0) + 1
+        reasons = failure_reasons(d[d["controller"] == c])
         n, k = data[c].failed.size, int(data[c].failed.sum())
         verdict, (lo, hi) = failure_judgement(k, n, judge)
         fronts[c] = {
@@ -400,7 +437,7 @@ def cell_fronts(d, controllers: list[str], judge: Judge, cell_index: int) -> dic
             "failure_share": k / n if n else None,
             "failure_share_cp": [lo, hi],
             "failed_by_kind": {kind: int((kinds == kind).sum()) for kind in FAILURE_KINDS},
-            "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
+            "failure_reasons": reasons,
             "speed_lost_to_autothrottle": _count(d[d["controller"] == c], LOST),
         }
     levels = effort_levels(fronts, judge)

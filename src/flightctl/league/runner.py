@@ -26,6 +26,7 @@ from pathlib import Path
 from flightctl.campaigns.runner import ExperimentResult, FolderKind, run_experiment
 from flightctl.io import RUN_MANIFEST
 from flightctl.league.figures import write_figures
+from flightctl.league.plan import experiment as league_experiment
 from flightctl.league.results import write_results
 from flightctl.league.spec import LeagueSpec, load_spec
 
@@ -78,7 +79,7 @@ def run_league(
             report(out_, df, results)
 
     return run_experiment(
-        spec.experiment(),
+        league_experiment(spec),
         out,
         LEAGUE,
         lambda out_, df, grid: write_results(out_, df, grid),
