@@ -43,10 +43,11 @@ PROBE = textwrap.dedent(
         kwargs = {"figures": None}
     else:
         from flightctl.league.plan import prepare
-        from flightctl.league.runner import league_memory as memory, run_league as run
+        from flightctl.campaigns.runner import grid_memory
+        from flightctl.league.runner import LEAGUE, run_league as run
         from flightctl.league.spec import from_text
         spec = from_text(text, "l.toml")
-        est = memory(prepare(spec), workers)
+        est = grid_memory(prepare(spec), LEAGUE, workers)
         kwargs = {"figures": False}
     open("/proc/self/clear_refs", "w").write("5")
     before = rss()["VmRSS"]

@@ -31,4 +31,3 @@ def test_experiment_results_show_their_counts():
     text = r._repr_html_()
     assert "ExperimentResult" in text and ">backstepping<" in text and ">3<" in text
     assert "<th style='text-align:left'>runs_per_s</th><td style='text-align:left'>3</td>" in text
-

@@ -475,7 +475,9 @@ __all__ = [
     "entry_data",
     "entry_levels",
     "failure_judgement",
+    "failure_reasons",
     "front_at",
     "point_records",
     "working",
+    "with_ranges",
 ]
