@@ -209,3 +209,17 @@ def test_check_outputs_names_the_unknown_output():
     assert check_outputs(["nz", "alpha"]) == ("nz", "alpha")
     with pytest.raises(ValueError, match="'gload'.*nz, ny"):
         check_outputs(["nz", "gload"])
+
+
+def test_the_docs_names_of_the_matrices_and_the_operating_point():
+    """A, B, C, D and x0, u0 as the docs and the saved files name them (issue 17 item 9)."""
+    from flightctl.analysis.trim import TrimCondition, trim
+    from flightctl.model.dynamics import F16
+
+    plant = F16()
+    res = trim(plant, TrimCondition(500.0, 10000.0))
+    assert res.x0 is res.state and res.u0 is res.input
+    lin = linearize(plant, res.x0, res.u0)
+    for upper, lower in zip("ABCD", "abcd"):
+        assert getattr(lin, upper) is getattr(lin, lower)
+    assert lin.A.shape == (13, 13) and lin.B.shape == (13, 4)

@@ -116,6 +116,27 @@ class LinearModel:
     """JSON-ready records saved beside the matrices (e.g. ``{"trim": ...}``); keys must not be
     those of the matrices and names (``A``, ``state_names``, ...)"""
 
+    # A, B, C, D as the docs, the saved files and python-control write them
+    @property
+    def A(self) -> np.ndarray:  # noqa: N802 (the matrix's name)
+        """``a``: A = df/dx"""
+        return self.a
+
+    @property
+    def B(self) -> np.ndarray:  # noqa: N802
+        """``b``: B = df/du"""
+        return self.b
+
+    @property
+    def C(self) -> np.ndarray:  # noqa: N802
+        """``c``: C = dy/dx"""
+        return self.c
+
+    @property
+    def D(self) -> np.ndarray:  # noqa: N802
+        """``d``: D = dy/du"""
+        return self.d
+
     def __post_init__(self) -> None:
         clash = set(self.meta) & _RESERVED
         if clash:

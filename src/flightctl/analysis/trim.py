@@ -90,6 +90,16 @@ class TrimResult:
     warnings: tuple = field(default=())
     """envelope notes (e.g. alpha outside the aero model's fit range)"""
 
+    @property
+    def x0(self) -> np.ndarray:
+        """``state`` under the operating point's name of ``LinearModel`` and the docs"""
+        return self.state
+
+    @property
+    def u0(self) -> np.ndarray:
+        """``input`` under the operating point's name of ``LinearModel`` and the docs"""
+        return self.input
+
     def _repr_html_(self) -> str:
         """A notebook's view: converged or why not, the residual, the trimmed state and input."""
         rows: list[tuple[str, object]] = [
