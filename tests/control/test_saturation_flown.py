@@ -35,10 +35,15 @@ def test_unsaturated_and_without_actuators_the_hedged_law_is_the_papers():
 
 
 def _reversals(phi_deg: float, altitude_ft: float):
-    """The library's bank-to-bank rolls at +-phi_deg, flown at 350 ft/s."""
+    """The library's bank-to-bank rolls at +-phi_deg, flown at 350 ft/s at the trim alpha (the
+    library's scenario holds altitude with an outer loop; these tests judge the inner loop's
+    saturation, so alpha is held at trim as the numbers in the docs were flown)."""
     sc = scenario("bank-to-bank")
-    cmds = tuple(replace(c, phi_deg=float(np.sign(c.phi_deg)) * phi_deg) for c in sc.commands)
-    return replace(sc, speed_fps=350.0, altitude_ft=altitude_ft, commands=cmds)
+    cmds = tuple(
+        replace(c, alpha_deg="trim", phi_deg=float(np.sign(c.phi_deg)) * phi_deg)
+        for c in sc.commands
+    )
+    return replace(sc, speed_fps=350.0, altitude_ft=altitude_ft, commands=cmds, loops=())
 
 
 REVERSALS = [(30.0, 25000.0), (60.0, 5000.0)]

@@ -75,7 +75,7 @@ def _series(obj, field, times):
 
 @pytest.fixture(scope="module")
 def turn():
-    """The shipped coordinated turn (45 deg bank, alpha step), 20 s, backstepping."""
+    """The shipped coordinated turn (30 deg bank, altitude held), 20 s, backstepping."""
     return simulate(ClosedLoopConfig(), scenario("coordinated-turn"))
 
 
@@ -125,7 +125,7 @@ def test_positions_match_the_trajectory_within_the_stated_approximation(parsed, 
     east, north, _ = _enu(lat, lon, np.zeros_like(lat), DEFAULT_REFERENCE)
     n_sim = turn.states[k, X.NORTH] * FT
     e_sim = turn.states[k, X.EAST] * FT
-    assert np.abs(n_sim).max() > 2000.0 and np.abs(e_sim).max() > 1000.0  # far enough to tell
+    assert np.abs(n_sim).max() > 2000.0 and np.abs(e_sim).max() > 600.0  # far enough to tell
     # The tangent plane (ENU) against the chart of meridian arcs and parallels, to second order
     # in the distance over the earth's radius R: the meridians converge (east off by
     # n e tan(lat0) / R) and a parallel curves away from the plane's east axis (north off by
@@ -152,7 +152,7 @@ def test_attitude_air_data_and_surfaces_match_the_trajectory(parsed, turn):
     assert np.all((0.0 <= yaw) & (yaw < 360.0))
     dyaw = (yaw - deg(st[:, X.PSI]) + 180.0) % 360.0 - 180.0
     assert np.max(np.abs(dyaw)) <= 6e-5
-    assert deg(st[:, X.PSI]).max() > 45.0  # the turn really turns (to 55 deg)
+    assert deg(st[:, X.PSI]).max() > 25.0  # the turn really turns (to 29.7 deg)
     assert np.max(np.abs(_series(obj, "AOA", times) - deg(st[:, X.ALPHA]))) <= 6e-5
     assert np.max(np.abs(_series(obj, "AOS", times) - deg(st[:, X.BETA]))) <= 6e-5
     assert np.max(np.abs(_series(obj, "TAS", times) - st[:, X.VT] * FT)) <= 6e-4
