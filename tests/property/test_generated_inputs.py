@@ -352,7 +352,7 @@ def test_generated_gain_files_give_a_result_or_one_line(doc, tmp_path_factory):
 
 # ----------------------------------------------------------------------------- chunk files
 def _chunk_columns() -> dict:
-    from flightctl.campaigns.columns import CONTRACTION_COLUMN, METRIC_COLUMNS
+    from flightctl.campaigns.columns import CONTRACTION_COLUMN, METRIC_COLUMNS, POINT_COLUMN
     from flightctl.campaigns.sampling import PARAM_COLUMNS
 
     cols = {"sample": [0, 1, 2], "controller": ["backstepping"] * 3}
@@ -366,6 +366,7 @@ def _chunk_columns() -> dict:
         }.get(c, [0.01 * i, 1.5 + i, float("nan")])
     cols[CONTRACTION_COLUMN] = [0.1, 0.2, 0.3]
     cols["gain_k2"] = [8.0, 8.0, 8.0]
+    cols[POINT_COLUMN] = [1.0, 1.0, 1.0]  # the one front point of a campaign
     return cols
 
 
@@ -380,7 +381,10 @@ def chunk(tmp_path_factory):
     write_chunk(out, 0, _chunk_columns(), "fingerprint01234")
     path = chunk_path(out, 0)
     plan = SimpleNamespace(
-        chunks=((0, 3),), configs={"backstepping": None}, fingerprint="fingerprint01234"
+        chunks=((0, 3),),
+        configs={"backstepping": None},
+        points=(1.0,),
+        fingerprint="fingerprint01234",
     )
     return out, path.read_bytes(), sidecar(path).read_text(), plan
 
@@ -874,7 +878,6 @@ def _seams(monkeypatch, out: Path, command: str, reached: list) -> None:
     monkeypatch.setattr("flightctl.tuning.solver.tune", reach)
     monkeypatch.setattr("flightctl.report.reproduce._reproduce", reach)
     monkeypatch.setattr("flightctl.campaigns.runner._fly", reach)
-    monkeypatch.setattr("flightctl.league.runner._fly", reach)
     monkeypatch.setattr("flightctl.plots.response.plot_response", lambda *a, **k: None)
     monkeypatch.setattr("flightctl.plots.response.figure_png", lambda fig: b"\x89PNG stand-in")
     from flightctl.sim import checkcase
