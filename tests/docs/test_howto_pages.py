@@ -68,6 +68,7 @@ PAGES: dict[str, Page] = {
     ),
     "falsify.md": Page(
         quick=((r"(falsify --spec \S+ --out \S+)", r"\1 --budget 8"),),
+        exits=((r"simulate --scenario f16_low/counterexample\.toml", 3),),
         quick_too_long="a falsification at the page's size takes minutes",
     ),
     "interactive-reports.md": Page(
