@@ -10,6 +10,16 @@ import math
 
 DEG_PER_RAD = 180.0 / math.pi
 RAD_PER_DEG = math.pi / 180.0
+FT_PER_M = 1.0 / 0.3048
+"""feet per metre (exact by definition of the international foot)"""
+FPS_PER_KT = 1852.0 / 0.3048 / 3600.0
+"""ft/s per knot (1852 m per nautical mile, exact)"""
+LBF_PER_N = 1.0 / 4.4482216152605
+"""pound-force per newton (exact by definition)"""
+SLUG_PER_KG = 1.0 / 14.59390293720636
+"""slugs per kilogram (1 slug = 1 lbf s^2/ft)"""
+PA_PER_PSF = 4.4482216152605 / 0.09290304
+"""pascal per lbf/ft^2 (exact)"""
 
 
 def deg2rad(x):

@@ -30,10 +30,8 @@ from flightctl.control.gains import GainSet
 from flightctl.model.daveml import DaveModel, Port, load_shipped
 from flightctl.model.dynamics import F16
 from flightctl.model.state import X
-from flightctl.units import RAD_PER_DEG
+from flightctl.units import FPS_PER_KT, RAD_PER_DEG
 
-KT_FPS = 1852.0 / 0.3048 / 3600.0
-"""ft/s per knot (1852 m per nautical mile, exact)"""
 ANU, RWD, ANR = ("+ANU", "ANU"), ("+RWD", "RWD"), ("+ANR", "ANR")
 # F16_control.dml and F16_gnc.dml write "+CCFN" for the base course although their descriptions
 # and the package README say "clockwise from north"; the tables' use of it is clockwise.
@@ -235,7 +233,7 @@ class NescAutopilot(Controller):
         return _feedback(
             ctx,
             {
-                "keas_cmd": c[0] * KT_FPS,
+                "keas_cmd": c[0] * FPS_PER_KT,
                 "alt_cmd": c[1],
                 "course_cmd": c[2] * RAD_PER_DEG,
                 "lateral_offset": offset,
@@ -271,7 +269,7 @@ class NescAutopilot(Controller):
             self.autopilot and self.trim_engaged,
         )  # fmt: skip
         thr, stick = _trim_positions("F16_control", values, throttle0, float(u0[0]))
-        return np.array([keas / KT_FPS, float(x0[X.ALT]), np.degrees(course), 0.0, thr, stick])
+        return np.array([keas / FPS_PER_KT, float(x0[X.ALT]), np.degrees(course), 0.0, thr, stick])
 
 
 @dataclass(frozen=True)
@@ -307,7 +305,7 @@ class NescGnc(Controller):
         return _feedback(
             ctx,
             {
-                "keas_cmd": c[0] * KT_FPS,
+                "keas_cmd": c[0] * FPS_PER_KT,
                 "alt_cmd": c[1],
                 "throttle_trim": c[2],
                 "stick_trim": c[3],
@@ -340,4 +338,4 @@ class NescGnc(Controller):
             False,
         )  # fmt: skip
         thr, stick = _trim_positions("F16_gnc", values, throttle0, float(u0[0]))
-        return np.array([keas / KT_FPS, float(x0[X.ALT]), thr, stick])
+        return np.array([keas / FPS_PER_KT, float(x0[X.ALT]), thr, stick])

@@ -72,6 +72,7 @@ from functools import lru_cache
 import numpy as np
 
 from flightctl.data import load
+from flightctl.units import FPS_PER_KT
 
 LEVELS = ("light", "moderate", "severe")
 """the turbulence levels of MIL-F-8785C"""
@@ -138,7 +139,7 @@ def _low_altitude(level: str, h: float) -> tuple[np.ndarray, np.ndarray]:
     d = _data()
     low = d["low_altitude"]
     h = max(h, low["lowest_altitude_ft"])
-    w20 = d["levels"][level]["wind_20ft_kt"] * d["knot_fps"]
+    w20 = d["levels"][level]["wind_20ft_kt"] * FPS_PER_KT
     den = low["scale_denominator"]["constant"] + low["scale_denominator"]["per_ft"] * h
     sigma_w = low["sigma_w_per_wind_20ft"] * w20
     sigma_uv = sigma_w / den ** low["intensity_exponent"]

@@ -48,6 +48,7 @@ from flightctl.sim.plants import PlantKind, Site
 from flightctl.sim.scenario import CommandStep, Scenario
 from flightctl.sim.simulate import check_memory, execute, setup_run, to_trajectory, truth_plant
 from flightctl.sim.trajectory import Trajectory
+from flightctl.units import FPS_PER_KT, PA_PER_PSF
 from flightctl.validation import names_text, show
 
 CASES_FOLDER = "checkcases"
@@ -61,8 +62,6 @@ STEP_KEYS = {
 """a step's keys -> the controller command they change"""
 OPTIONS = ("sas", "autopilot", "course_track", "circle_pole", "trim_engaged")
 """the control laws' switches a case may set"""
-PA_PER_PSF = 4.4482216152605 / 0.09290304
-"""pascal per lbf/ft^2 (exact)"""
 NESC_COLUMNS = (
     "eiPosition_ft_X", "eiPosition_ft_Y", "eiPosition_ft_Z",
     "gePosition_ft_X", "gePosition_ft_Y", "gePosition_ft_Z",
@@ -82,8 +81,6 @@ NESC_COLUMNS = (
 ECEF position, ECI and Earth-relative (NED) velocity, geodetic position, gravitation, Euler
 angles relative to NED, body rates w.r.t. inertial space, air data, aerodynamic forces and
 moments (about the c.g.), Mach, dynamic pressure and true airspeed [kt]"""
-KT_FPS = 1852.0 / 0.3048 / 3600.0
-"""ft/s per knot"""
 
 
 @dataclass(frozen=True)
@@ -343,6 +340,6 @@ def _outputs_function(plant: RoundEarthF16) -> ca.Function:
         x[RX.P] * deg, x[RX.Q] * deg, x[RX.R] * deg, -60.0 * kin.v_ned[2],
         a, rho, pres_pa / PA_PER_PSF, 1.8 * temp_k,
         force[0], force[1], force[2], moment[0], moment[1], moment[2],
-        kin.vt / a, qbar, kin.vt / KT_FPS,
+        kin.vt / a, qbar, kin.vt / FPS_PER_KT,
     ]  # fmt: skip
     return ca.Function("nesc_outputs", [x, u], [ca.vertcat(*cols)])

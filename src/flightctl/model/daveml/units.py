@@ -14,14 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-FT_PER_M = 1.0 / 0.3048
-"""feet per metre (exact by definition of the international foot)"""
-FT_PER_NMI = 1852.0 * FT_PER_M
-"""feet per international nautical mile (1852 m exactly)"""
-LBF_PER_N = 1.0 / 4.4482216152605
-"""pound-force per newton (exact by definition)"""
-SLUG_PER_KG = 1.0 / 14.59390293720636
-"""slugs per kilogram (1 slug = 1 lbf s^2/ft)"""
+from flightctl.units import FPS_PER_KT, FT_PER_M, LBF_PER_N, SLUG_PER_KG
 
 UNITS: dict[str, tuple[str, float]] = {
     "": ("1", 1.0),
@@ -33,8 +26,8 @@ UNITS: dict[str, tuple[str, float]] = {
     "ft2": ("area", 1.0),
     "ft_s": ("speed", 1.0),
     "m_s": ("speed", FT_PER_M),
-    "kt": ("speed", FT_PER_NMI / 3600.0),
-    "nmi_h": ("speed", FT_PER_NMI / 3600.0),
+    "kt": ("speed", FPS_PER_KT),
+    "nmi_h": ("speed", FPS_PER_KT),
     "ft_s2": ("acceleration", 1.0),
     "deg": ("angle", math.pi / 180.0),
     "rad": ("angle", 1.0),
