@@ -96,18 +96,6 @@ def air_relative(x, air: AirMotion | None):
     return vt, alpha, beta, p, q, r
 
 
-def body_to_ned(phi, theta, psi):
-    """The 3x3 direction-cosine matrix C_nb taking body-axis vectors to north-east-down."""
-    sph, cph = ca.sin(phi), ca.cos(phi)
-    sth, cth = ca.sin(theta), ca.cos(theta)
-    sps, cps = ca.sin(psi), ca.cos(psi)
-    return ca.vertcat(
-        ca.horzcat(cth * cps, sph * sth * cps - cph * sps, cph * sth * cps + sph * sps),
-        ca.horzcat(cth * sps, sph * sth * sps + cph * cps, cph * sth * sps - sph * cps),
-        ca.horzcat(-sth, sph * cth, cph * cth),
-    )
-
-
 @dataclass(frozen=True)
 class F16:
     """The F-16 plant: aerodynamics, atmosphere, engine and rigid-body parameters.
@@ -129,21 +117,8 @@ class F16:
 
     def coefficients(self, x, u):
         """Aerodynamic coefficients (``AeroCoefficients``) at state ``x`` and input ``u``."""
-        p = self.params
-        return self.aero.coefficients(
-            x[X.ALPHA],
-            x[X.BETA],
-            x[X.P],
-            x[X.Q],
-            x[X.R],
-            x[X.VT],
-            u[U.ELEVATOR],
-            u[U.AILERON],
-            u[U.RUDDER],
-            p.xcg,
-            p.b_ft,
-            p.cbar_ft,
-        )
+        surfaces = (u[U.ELEVATOR], u[U.AILERON], u[U.RUDDER])
+        return _coefficients(self, air_relative(x, None), surfaces)
 
     def thrust(self, x):
         """Engine thrust [lbf] at state ``x``."""

@@ -58,8 +58,9 @@ from flightctl.model.actuators import Actuators, surface_limits_rad
 from flightctl.model.aero.base import AeroModel
 from flightctl.model.aero.morelli import MorelliAero
 from flightctl.model.atmosphere import US1976
-from flightctl.model.dynamics import F16, AirMotion, air_relative, body_to_ned, state_derivative
+from flightctl.model.dynamics import F16, AirMotion, air_relative, state_derivative
 from flightctl.model.gust import Gust
+from flightctl.model.round_earth import dcm_from_euler
 from flightctl.model.state import NX, X
 from flightctl.model.turbulence import Turbulence
 from flightctl.model.wind import N_WIND_PARAMS, Wind, wind_ned
@@ -1076,7 +1077,7 @@ def _air_outputs(m: _Model, x, gust):
     air = _air_motion(m, x, gust)
     moving = ca.SX.zeros(3) if air.wind_ned is None else air.wind_ned
     if air.gust_body is not None:
-        moving = moving + body_to_ned(x[X.PHI], x[X.THETA], x[X.PSI]) @ air.gust_body
+        moving = moving + dcm_from_euler(x[X.PHI], x[X.THETA], x[X.PSI]).T @ air.gust_body
     vt, alpha, beta, *_ = air_relative(x, air)
     return ca.vertcat(moving, vt, alpha, beta)
 
