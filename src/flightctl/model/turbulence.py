@@ -338,19 +338,6 @@ def draw_gusts(
     return out
 
 
-def time_constants(field: TurbulenceField) -> dict[str, float]:
-    """The filters' time constants [s]: T_u, T_v, T_w (L / V) and the rotary gusts'."""
-    rot = _data()["rotary_gusts"]
-    v, b = field.speed_fps, field.wingspan_ft
-    return {
-        "T_u": field.length_ft[0] / v,
-        "T_v": field.length_ft[1] / v,
-        "T_w": field.length_ft[2] / v,
-        "T_p_q": rot["q_span_factor"] * b / (math.pi * v),
-        "T_r": rot["r_span_factor"] * b / (math.pi * v),
-    }
-
-
 __all__ = [
     "FORMS",
     "GUST_CHANNELS",
@@ -362,5 +349,4 @@ __all__ = [
     "draw_gusts",
     "field_at",
     "intensities",
-    "time_constants",
 ]
