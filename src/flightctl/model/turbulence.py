@@ -66,7 +66,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -271,6 +271,11 @@ def _quiet(fun, *args):
         return fun(*args)
 
 
+_SIGMA_OF_BLOCK = {0: 0, 1: 1, 2: 2, 3: 2}
+"""a block's first output (``GUST_CHANNELS`` row) -> the intensity its gain is proportional to:
+u_g to sigma_u, [v_g, r_g] to sigma_v, [w_g, q_g] and p_g to sigma_w"""
+
+
 @lru_cache(maxsize=64)
 def _discretised(f: TurbulenceField, dt_s: float) -> tuple[_Discrete, ...]:
     from scipy.linalg import expm, solve_continuous_lyapunov
@@ -313,7 +318,10 @@ def draw_gusts(
     if not (dt_s > 0 and math.isfinite(dt_s)):
         raise ValueError(f"dt_s = {dt_s} must be a positive number of seconds")
     steps = int(steps)
-    blocks = _discretised(field, float(dt_s))
+    # The filters are linear in their intensity: the blocks of a unit field, discretised once
+    # per (scale lengths, airspeed, span, form, step), serve every level, scale and altitude
+    # above 2000 ft; each block's output is then multiplied by its sigma.
+    blocks = _discretised(replace(field, sigma_fps=(1.0, 1.0, 1.0)), float(dt_s))
     n_noises = sum(blk.phi.shape[0] for blk in blocks)  # N_NOISES for the Dryden form
     rng = np.random.default_rng([int(seed), int(sample), TURBULENCE_STREAM])
     start = rng.standard_normal(n_noises)
@@ -335,6 +343,7 @@ def draw_gusts(
             # denominator, started where the free response from x(0) starts
             fir = sum(np.convolve(w[j], blk.nums[i][j])[:steps] for j in range(n))
             out[row] = lfilter([1.0], blk.den, fir, zi=blk.start_basis @ first[i])[0]
+        out[list(blk.outputs)] *= field.sigma_fps[_SIGMA_OF_BLOCK[blk.outputs[0]]]
     return out
 
 
