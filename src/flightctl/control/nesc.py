@@ -27,7 +27,7 @@ import numpy as np
 
 from flightctl.control.base import ControlContext, Controller, ControlOutput, empty_state
 from flightctl.control.gains import GainSet
-from flightctl.model.daveml import DaveModel, Port, load_shipped
+from flightctl.model.daveml import DaveModel, Port, load_shipped, port_factor
 from flightctl.model.dynamics import F16
 from flightctl.model.state import X
 from flightctl.units import FPS_PER_KT, RAD_PER_DEG
@@ -89,12 +89,8 @@ def _bound(file: str, inputs: tuple[str, ...]) -> tuple[DaveModel, dict, tuple]:
     model = load_shipped(file)
     ports = {**COMMON_IN, **AUTOPILOT_IN, **GNC_IN}
 
-    def factor(port: Port) -> float:
-        v = model.variable(port.name)
-        return port.factor(v.units, v.sign, f"{model.source}: <variableDef varID='{v.var_id}'>")
-
-    k_in = {k: factor(ports[k]) for k in inputs}
-    k_out = tuple(1.0 / factor(p) for p in OUTPUTS)
+    k_in = {k: port_factor(model, ports[k]) for k in inputs}
+    k_out = tuple(1.0 / port_factor(model, p) for p in OUTPUTS)
     return model, k_in, k_out
 
 

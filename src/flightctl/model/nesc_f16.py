@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from functools import cache
 
 from flightctl.model.aero.daveml import DaveMLAero
-from flightctl.model.daveml import DaveModel, Port, load_shipped, read
+from flightctl.model.daveml import DaveModel, Port, load_shipped, port_factor, read
 from flightctl.model.engine import Engine, power_rate, tgear
 from flightctl.model.params import F16Params
 
@@ -41,25 +41,17 @@ PROP_OUT = Port("thrustBodyForce_X", "lbf", ("FWD",), ("AFT",))
 """the thrust along body x [lbf], positive forward"""
 
 
-def _where(model: DaveModel, port: Port) -> str:
-    return f"{model.source}: <variableDef varID='{model.var_id(port.name)}'>"
-
-
-def _factor(model: DaveModel, port: Port) -> float:
-    v = model.variable(port.name)
-    return port.factor(v.units, v.sign, _where(model, port))
-
-
 @cache
 def mass_properties(xcg: float = NESC_XCG, path: str = "") -> dict[str, float]:
     """mass [slug], ixx, iyy, izz, ixz [slug ft^2] and dx_cg_fwd_ft (the c.g. ahead of the
     moment reference center [ft]) of ``F16_inertia.dml`` (or the file at ``path``) at ``xcg``."""
     model = load_shipped("F16_inertia") if not path else read(path)
-    given = {INERTIA_IN.name: xcg * _factor(model, INERTIA_IN)}
+    given = {INERTIA_IN.name: xcg * port_factor(model, INERTIA_IN)}
     res = model.symbolic(given, [p.name for p in INERTIA_OUT])
     keys = ("mass", "ixx", "iyy", "izz", "ixz", "dx_cg_fwd_ft")
     return {
-        k: float(res[model.var_id(p.name)]) / _factor(model, p) for k, p in zip(keys, INERTIA_OUT)
+        k: float(res[model.var_id(p.name)]) / port_factor(model, p)
+        for k, p in zip(keys, INERTIA_OUT)
     }
 
 
@@ -89,7 +81,7 @@ def nesc_params(xcg: float = NESC_XCG, g_ft_s2: float = 32.174) -> F16Params:
 @cache
 def _prop(path: str) -> tuple[DaveModel, tuple[float, ...], float]:
     model = load_shipped("F16_prop") if not path else read(path)
-    return model, tuple(_factor(model, p) for p in PROP_IN), 1.0 / _factor(model, PROP_OUT)
+    return model, tuple(port_factor(model, p) for p in PROP_IN), 1.0 / port_factor(model, PROP_OUT)
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,15 @@ from typing import ClassVar
 import casadi as ca
 
 from flightctl.model.aero.base import AeroCoefficients
-from flightctl.model.daveml import DaveModel, Port, UnitError, load_shipped, read, shipped
+from flightctl.model.daveml import (
+    DaveModel,
+    Port,
+    UnitError,
+    load_shipped,
+    port_factor,
+    read,
+    shipped,
+)
 
 ANU = ("aircraft nose up", "ANU", "nose up")
 AND = ("aircraft nose down", "AND", "nose down")
@@ -63,11 +71,6 @@ GEOMETRY = (
 """the reference geometry the model declares (S, b, cbar)"""
 
 
-def _factor(model: DaveModel, port: Port) -> float:
-    v = model.variable(port.name)
-    return port.factor(v.units, v.sign, f"{model.source}: <variableDef varID='{v.var_id}'>")
-
-
 @cache
 def _bound(path: str) -> tuple[DaveModel, tuple[float, ...], tuple[float, ...]]:
     """The model at ``path`` ("" the shipped F-16) and its input and output factors."""
@@ -82,8 +85,8 @@ def _bound(path: str) -> tuple[DaveModel, tuple[float, ...], tuple[float, ...]]:
             ) from None
     return (
         model,
-        tuple(_factor(model, p) for p in INPUTS),
-        tuple(1.0 / _factor(model, p) for p in OUTPUTS),
+        tuple(port_factor(model, p) for p in INPUTS),
+        tuple(1.0 / port_factor(model, p) for p in OUTPUTS),
     )
 
 

@@ -26,6 +26,7 @@ __all__ = [
     "UnitError",
     "load_shipped",
     "parse",
+    "port_factor",
     "read",
     "run_checks",
     "shipped",
@@ -48,3 +49,10 @@ def shipped(name: str) -> Path:
 def load_shipped(name: str) -> DaveModel:
     """The parsed shipped model ``name`` (parsed once per process)."""
     return read(shipped(name))
+
+
+def port_factor(model: DaveModel, port: Port) -> float:
+    """The factor from the plant's value of ``port`` to ``model``'s (input direction; an output
+    is divided by it): its declared unit and sign convention (``Port.factor``)."""
+    v = model.variable(port.name)
+    return port.factor(v.units, v.sign, f"{model.source}: <variableDef varID='{v.var_id}'>")
