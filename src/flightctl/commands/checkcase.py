@@ -67,7 +67,7 @@ def _list(as_json: bool) -> int:
         )  # fmt: skip
         return 0
     for c in cases:
-        sys.stdout.write(f"{c.id.replace('p', '.'):5s} {c.duration_s:5g} s  {c.title}\n")
+        sys.stdout.write(f"{c.number:5s} {c.duration_s:5g} s  {c.title}\n")
     return 0
 
 
@@ -90,7 +90,7 @@ def _checkcase(args) -> int:
         if not references:
             raise UsageError(
                 f"--reference {args.reference}: no {case.reference}_sim_*.csv below it "
-                f"(NASA's files of case {case.id.replace('p', '.')})"
+                f"(NASA's files of case {case.number})"
             )
     from flightctl.metrics.checkcase import compare
     from flightctl.report.checkcase import write_checkcase
@@ -110,7 +110,7 @@ def _checkcase(args) -> int:
 
 def _print(run, comparison, out) -> None:
     case = run.case
-    name = case.id.replace("p", ".")
+    name = case.number
     if run.trajectory.diverged:
         sys.stdout.write(f"case {name}: the run failed: {run.trajectory.reason}\n")
     if comparison is None:

@@ -52,7 +52,7 @@ def deviations_table(run: CaseRun, comparison: Comparison | None) -> str:
     case = run.case
     tr = run.trim
     lines = [
-        f"# NASA F-16 check case {case.id.replace('p', '.')}: {case.title}",
+        f"# NASA F-16 check case {case.number}: {case.title}",
         "",
         f"{case.notes}",
         "",
@@ -154,7 +154,7 @@ def write_checkcase(
     result = summary(run, comparison)
     pngs = {}
     if figures:  # drawn before the folder is taken: a failed drawing leaves it as it was
-        title = f"NASA case {run.case.id.replace('p', '.')}"
+        title = f"NASA case {run.case.number}"
         for group in GROUPS:
             fig = plot_group(run.columns, list(references), group, f"{title}: {group}")
             pngs[f"{FIGURE_PREFIX}{group}.png"] = figure_bytes(fig)

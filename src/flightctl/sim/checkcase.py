@@ -129,6 +129,11 @@ class CheckCase:
     """where the definition comes from"""
 
     @property
+    def number(self) -> str:
+        """the case's number as the TM writes it ("13.1" for id "13p1")"""
+        return self.id.replace("p", ".")
+
+    @property
     def speed_fps(self) -> float:
         """start speed relative to the Earth = true airspeed in still air [ft/s]"""
         return math.hypot(self.v_north_fps, self.v_east_fps)
