@@ -109,6 +109,16 @@ def per_step(controller: str, repeats: int) -> dict:
         draw_gusts(field, 0.005, 4000, seed)
         cpu.append(time.thread_time() - c0)
     out["turbulence draw (NumPy, per run)"] = {"us_per_step": min(cpu) / 4000 * 1e6}
+    # a campaign that samples the scale: a new field each run (the unit field's filters cached)
+    cpu = []
+    for seed in range(repeats):
+        scaled = field_at(
+            Turbulence("moderate", 0.5 + 0.01 * seed), 10000.0, 500.0, field.wingspan_ft
+        )
+        c0 = time.thread_time()
+        draw_gusts(scaled, 0.005, 4000, seed)
+        cpu.append(time.thread_time() - c0)
+    out["draw, a new scale each run"] = {"us_per_step": min(cpu) / 4000 * 1e6}
     return out
 
 
