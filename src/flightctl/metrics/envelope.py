@@ -13,7 +13,10 @@ aerodynamic specific force along body z. ps_dot is the roll acceleration of the 
 roll rate ps = p cos(alpha) + r sin(alpha) (``flightctl.analysis.accelerations``). Both are
 computed from the trajectory's states and surface positions with the truth plant of the run
 (its aerodynamics, atmosphere, mass, inertia, c.g. and surface effectiveness): the plant's
-equations of motion at each sample, compiled once per (aero, atmosphere).
+equations of motion at each sample, compiled once per (aero, atmosphere). They are those of
+still air and intact surfaces: the loads of gusts and turbulence and the increment a failed
+surface has lost (``flightctl.sim.faults``) are not in them (about 0.2 g RMS in moderate
+turbulence; ``docs/results/fault-grid.md``).
 
 AeroBench's Python verifier compares ps itself (rad/s) with the 500 deg/s^2 limit; the limit
 is on the acceleration, as the paper states, and is checked so here. The altitude limit is
