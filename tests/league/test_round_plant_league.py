@@ -48,5 +48,5 @@ def test_a_round_plant_cell_trims_at_its_own_cg():
     # and the run starts at that trim's raw state
     cfg = nominal.configs["backstepping"]
     lay = Layout.of(cfg)
-    seen = np.asarray(measured_function(cfg)(s1.z0[lay.plant], s1.trim_input[0])).ravel()
+    seen = np.asarray(measured_function(cfg)(s1.z0[lay.plant], s1.trim_input[0], [])).ravel()
     assert seen[: X.ALT] == pytest.approx(s1.trim_state[: X.ALT], abs=1e-9)

@@ -378,19 +378,6 @@ def test_a_falsification_refuses_a_scenario_with_air_or_failures(tmp_path):
         Problem(spec)
 
 
-@pytest.mark.parametrize(
-    "kw",
-    [
-        {"wind": Wind(speed_fps=10.0)},
-        {"turbulence": Turbulence()},
-        {"gusts": (Gust("w", 5.0, 100.0, 1.0),)},
-    ],
-)
-def test_the_round_earth_plants_refuse_moving_air(kw):
-    with pytest.raises(ValueError, match="flies the flat-Earth plant only.*not plant round-earth"):
-        ClosedLoopConfig(plant="round-earth", **kw)
-
-
 @pytest.mark.parametrize("surface", ["elevator", "aileron", "rudder"])
 def test_a_half_loss_halves_the_surfaces_increment_on_the_round_earth_too(surface):
     kind = PlantKind.ROUND_EARTH

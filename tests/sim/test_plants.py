@@ -68,7 +68,7 @@ def test_backstepping_tracks_the_paper_commands_on_a_round_earth_plant(plant):
     meas = measured_function(cfg)
     k = len(traj.time_s) // 2
     thr = traj.throttle[k - 1]
-    assert np.asarray(meas(traj.raw_states[k], thr)).ravel()[:12] == pytest.approx(
+    assert np.asarray(meas(traj.raw_states[k], thr, [])).ravel()[:12] == pytest.approx(
         traj.states[k][:12], abs=1e-9
     )
 
@@ -106,7 +106,7 @@ def test_a_perturbed_initial_state_of_a_round_plant_is_built_from_the_13_vector(
     x0[X.BETA] += math.radians(2.0)
     x0[X.P] += 0.1
     z = initial_state(cfg, x0, tp.input[1:], float(tp.input[0]), raw=tp.raw)
-    seen = np.asarray(measured_function(cfg)(z[lay.plant], float(tp.input[0]))).ravel()
+    seen = np.asarray(measured_function(cfg)(z[lay.plant], float(tp.input[0]), [])).ravel()
     assert seen[:9] == pytest.approx(x0[:9], abs=1e-12)
     assert seen[9:12] == pytest.approx(x0[9:12], abs=1e-6)  # ft, from 2e7-ft ECI numbers
     assert z[lay.plant][RX.PX : RX.PZ + 1] == pytest.approx(tp.raw[RX.PX : RX.PZ + 1])

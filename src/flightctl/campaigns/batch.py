@@ -50,19 +50,23 @@ from flightctl.metrics.tracking import summary
 from flightctl.model.state import X
 from flightctl.sim.closed_loop import (
     N_GUST_ROWS,
+    PLANT_PARAM_NAMES,
     ClosedLoopConfig,
     Layout,
     RunParams,
     initial_state,
+    nominal_plant_params,
 )
 from flightctl.sim.compile import SYMBOLIC, call_numpy
 from flightctl.sim.environment import laid_out
 from flightctl.sim.simulate import (
+    TrimPoint,
     estimate_memory_bytes,
     failure_clock,
     gust_inputs,
     run_function,
     to_trajectory,
+    trim_point,
 )
 from flightctl.uncertainty.modeling_error import (
     MOMENT_COEFFICIENTS,
@@ -298,12 +302,14 @@ def run_inputs(
     trim_alpha = float(base.trim_state[X.ALPHA])
     z0s, rs, ps, per = [], [], [], []
     for i in range(n):
-        x0 = np.array(base.trim_state, dtype=float, copy=True)
+        gusts, clock, wind, failures = (
+            airs[i] if airs is not None else sample_rows(plan, controller, cols, i)
+        )
+        trim = _sample_trim(plan, controller, wind)
+        x0 = np.array(trim.state, dtype=float, copy=True)
         for col, idx in zip(IC_COLUMNS, IC_STATES):
             x0[idx] += cols[col][i] * DEG
-        z0 = initial_state(
-            cfg, x0, base.trim_input[1:], float(base.trim_input[0]), raw=base.trim_raw
-        )
+        z0 = initial_state(cfg, x0, trim.input[1:], float(trim.input[0]), trim.raw, wind)
         cmds = scaled_commands(
             base.commands, trim_alpha, cols["alpha_step_scale"][i], cols["phi_step_scale"][i]
         )
@@ -311,6 +317,7 @@ def run_inputs(
         # sample's modeling errors and truth.
         params: RunParams = replace(
             base.params,
+            throttle_trim=float(trim.input[0]),
             moment_factors=tuple(float(cols[f"factor_{m}"][i]) for m in MOMENT_COEFFICIENTS),
             plant_params=tuple(float(cols[c][i]) for c in PLANT_COLUMNS),
             actuator_tau_s=float(cols["actuator_tau_s"][i]),
@@ -320,9 +327,6 @@ def run_inputs(
         if sensing:
             levels = {k: cols[f"{SENSOR_PREFIX}{k}"][i] for k in SENSOR_LEVELS}
             params = replace(params, sensor_levels=tuple(sensor_levels(levels).vector()))
-        gusts, clock, wind, failures = (
-            airs[i] if airs is not None else sample_rows(plan, controller, cols, i)
-        )
         params = replace(params, wind=wind, failures=failures)
         z0s.append(z0)
         rows = [cmds, base.controller_commands, base.mission, noise[i] if sensing else None]
@@ -331,6 +335,21 @@ def run_inputs(
         ps.append(params.vector())
         per.append((z0, cmds, params))
     return np.column_stack(z0s), np.hstack(rs), np.column_stack(ps), per
+
+
+def _sample_trim(plan: Plan, controller: str, wind: tuple) -> TrimPoint:
+    """The trim a sample starts from: the nominal run's, or on a round-Earth plant, whose
+    states are inertial, the truth trimmed in the sample's own wind (its alpha commands stay
+    the nominal run's: the trims' alphas differ by the Coriolis force's share)."""
+    base = plan.setups[controller]
+    nominal = TrimPoint(base.trim_state, base.trim_input, base.trim_raw)
+    cfg = plan.configs[controller]
+    if base.trim_raw is None or cfg.wind is None or tuple(wind) == tuple(base.params.wind):
+        return nominal
+    scen = plan.scenario
+    xcg = plan.nominal_plant[PLANT_PARAM_NAMES.index("xcg")]
+    at = None if xcg == nominal_plant_params(cfg.plant)[PLANT_PARAM_NAMES.index("xcg")] else xcg
+    return trim_point(cfg, scen.speed_fps, scen.altitude_ft, at, wind)
 
 
 def _sample_gains(cfg: ClosedLoopConfig, cols: dict, i: int) -> tuple:

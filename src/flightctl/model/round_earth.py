@@ -10,9 +10,14 @@ rudder]`` as on the flat Earth (``flightctl.model.state.U``).
     J w_bi' = M - w_bi x (J w_bi + h),   theta_E' = omega
 
 The air-relative velocity is the velocity relative to the rotating Earth, v - omega x r, less
-the wind (``wind_ned``, the seam where wind and turbulence enter; zero by default); the aero
-damping sees the body rates relative to the Earth. Geodetic latitude, longitude and altitude
-are WGS-84 (``flightctl.model.geodesy``); the atmosphere is read at the geodetic altitude.
+the mean wind at the aircraft (``wind_ned``: zero by default); the aero damping sees the body
+rates relative to the Earth. The states being inertial, a wind's shear needs no term of its own:
+the aerodynamics meet the wind of the altitude flown. Turbulence and discrete gusts (``gust``:
+velocity g in body axes and rates p_g, q_g, r_g) are a part of the air mass that the 13-state
+equivalent does not follow, as on the flat Earth: forces and moments are evaluated at the air
+data of V_air - g and at the rates relative to the Earth less (p_g, q_g, r_g). Geodetic
+latitude, longitude and altitude are WGS-84 (``flightctl.model.geodesy``); the atmosphere is
+read at the geodetic altitude.
 
 ``measured`` gives the 13-state equivalent of the flat-Earth vector the controllers and metrics
 read: airspeed, alpha, beta, Euler angles of the body relative to local NED, body rates
@@ -247,20 +252,29 @@ class RoundEarthF16:
         )  # fmt: skip
 
     # -- forces -----------------------------------------------------------------------------
-    def forces_moments(self, x, u, kin: Kinematics, surface_loss=None):
+    def forces_moments(self, x, u, kin: Kinematics, surface_loss=None, gust=None):
         """(aero force, aero moment about the c.g., thrust) in body axes [lbf, ft lbf, lbf],
         and the air data (rho [slug/ft^3], sound speed [ft/s], qbar [lbf/ft^2]); each surface's
         increment less its lost fraction ``surface_loss`` (None entries: intact,
-        ``flightctl.model.dynamics.lost_increments``)."""
+        ``flightctl.model.dynamics.lost_increments``); in the gusts ``gust`` = (velocity (u, v,
+        w) in body axes [ft/s], rates (p, q, r) [rad/s]) (None: none)."""
         p_ = self.params
+        vt, alpha, beta = kin.vt, kin.alpha, kin.beta
+        rates = kin.w_be
+        if gust is not None:
+            g_body, g_rates = gust
+            ua, va, wa = (kin.v_air_body[i] - g_body[i] for i in range(3))
+            vt = ca.sqrt(ua * ua + va * va + wa * wa)
+            alpha, beta = ca.atan2(wa, ua), ca.asin(va / vt)
+            rates = rates - _vec(*[g_rates[i] for i in range(3)])
         rho = self.atmosphere.density(kin.alt)
         a = self.atmosphere.speed_of_sound(kin.alt)
-        qbar = 0.5 * rho * kin.vt**2
-        mach = kin.vt / a
+        qbar = 0.5 * rho * vt**2
+        mach = vt / a
 
         def coefficients_at(surfaces):
             return self.aero.coefficients(
-                kin.alpha, kin.beta, kin.w_be[0], kin.w_be[1], kin.w_be[2], kin.vt,
+                alpha, beta, rates[0], rates[1], rates[2], vt,
                 surfaces[0], surfaces[1], surfaces[2], p_.xcg, p_.b_ft, p_.cbar_ft,
             )  # fmt: skip
 
@@ -279,15 +293,16 @@ class RoundEarthF16:
         return [x[RX.POWER + i] for i in range(n)]
 
     # -- equations of motion ----------------------------------------------------------------
-    def derivative(self, x, u, wind_ned=None, surface_loss=None):
+    def derivative(self, x, u, wind_ned=None, surface_loss=None, gust=None):
         """d/dt of the state; works on SX/MX and on NumPy vectors (then returns NumPy);
+        ``wind_ned``: the mean wind at the aircraft (NED [ft/s]; None: still air);
         ``surface_loss``: the lost fraction of (elevator, aileron, rudder) effectiveness (None
-        entries: intact; ``forces_moments``)."""
+        entries: intact) and ``gust`` the gusts' (velocity, rates) (``forces_moments``)."""
         symbolic = any(isinstance(v, (ca.SX, ca.MX)) for v in (x, u))
         if not symbolic:
             x, u = ca.DM(np.asarray(x, dtype=float)), ca.DM(np.asarray(u, dtype=float))
         kin = self.kinematics(x, wind_ned)
-        force, moment, thrust, _ = self.forces_moments(x, u, kin, surface_loss)
+        force, moment, thrust, _ = self.forces_moments(x, u, kin, surface_loss, gust)
         out = ca.vertcat(
             self.rigid_body_rates(x, force + _vec(thrust, 0.0, 0.0), moment, kin.c_bi),
             *self.propulsion.rates(self._engine(x), u[U.THROTTLE]),
@@ -395,16 +410,20 @@ class RoundEarthF16:
             ca.DM(self.state_expr(lat, lon, alt_ft, v_ned, euler, w_bn, power)), dtype=float
         ).ravel()
 
-    def state_from_measured(self, x13, lat, lon) -> np.ndarray:
+    def state_from_measured(self, x13, lat, lon, wind_ned=None) -> np.ndarray:
         """The state at t = 0 at (``lat``, ``lon``) [rad] whose 13-state equivalent is ``x13``
-        (still air: the air velocity of vt, alpha, beta is the velocity over the Earth)."""
+        in the mean wind ``wind_ned`` (NED [ft/s] at the aircraft; None: still air): the
+        velocity over the Earth is the air velocity of vt, alpha, beta plus the wind."""
         x13 = np.asarray(x13, dtype=float)
         vt, a, b = x13[0], x13[1], x13[2]
         euler = (x13[3], x13[4], x13[5])
         body = np.array([vt * np.cos(a) * np.cos(b), vt * np.sin(b), vt * np.sin(a) * np.cos(b)])
         c_bn = np.array(ca.DM(dcm_from_euler(*euler)))
+        v_ned = c_bn.T @ body
+        if wind_ned is not None:
+            v_ned = v_ned + np.asarray(wind_ned, dtype=float).ravel()
         power = x13[12] if self.propulsion.n_states else None
-        return self.state_from(lat, lon, x13[11], c_bn.T @ body, euler, x13[6:9], power)
+        return self.state_from(lat, lon, x13[11], v_ned, euler, x13[6:9], power)
 
 
 assert NX == 13  # the measured vector is the flat-Earth state

@@ -231,20 +231,6 @@ class ClosedLoopConfig:
             raise ValueError("gusts must be flightctl.model.gust.Gust records")
         if self.failures is not None and not self.failures:
             object.__setattr__(self, "failures", None)
-        moving = [
-            name
-            for name, on in (
-                ("wind", self.wind is not None),
-                ("turbulence", self.turbulence is not None),
-                ("gusts", bool(self.gusts)),
-            )
-            if on
-        ]
-        if moving and self.plant is not PlantKind.FLAT:
-            raise ValueError(
-                f"{moving[0]} flies the flat-Earth plant only (plant flat), not plant "
-                f"{self.plant.value}: the round-Earth plants fly in still air (failures they fly)"
-            )
         if self.failures is not None:
             if self.control_mode is ControlMode.CONTINUOUS:
                 raise ValueError(
@@ -726,8 +712,9 @@ class _Model:
             nominal_params(cfg.plant),
             **{n: plant_params[i] for i, n in enumerate(PLANT_PARAM_NAMES)},
         )
+        self.wind = params[sl["wind"]]
         self.truth = truth_of(cfg.plant, cfg.plant_aero, cfg.atmosphere, truth_params, cfg.site)
-        self.plant = plant_interface(self.truth)
+        self.plant = plant_interface(self.truth, self.mean_wind if cfg.wind is not None else None)
         """the truth behind the plant interface (``flightctl.sim.plants``)"""
         self.v_ref = params[sl["v_ref"]]
         self.throttle_trim = params[sl["throttle_trim"]]
@@ -742,7 +729,6 @@ class _Model:
         self.thrust_scale = 1 + forces[3]
         self.tau = params[sl["actuator_tau"]]
         self.eff = params[sl["effectiveness"]]
-        self.wind = params[sl["wind"]]
         self.failures = params[sl["failures"]]
         gains = params[sl["gains"]]
         n_ctrl = len(cfg.controller.gains.names())
@@ -754,6 +740,10 @@ class _Model:
             self.guidance_gains = type(cfg.guidance.gains).symbolic(gains[rest:])
             rest += len(cfg.guidance.gain_names())
         self.schedule_vector = gains[rest:] if cfg.schedule is not None else None
+
+    def mean_wind(self, alt):
+        """the run's mean wind (north, east, down) [ft/s] at altitude ``alt`` [ft]"""
+        return wind_ned(self.cfg.wind.shear, self.wind, alt)[0]
 
     def controller_gains(self, x):
         """The controller's gains at measured state ``x``: the run's, with the scheduled ones
@@ -859,14 +849,15 @@ def _checked(ctrl: Controller, out: ControlOutput) -> ControlOutput:
     return replace(out, state_rate=ca.reshape(rate, rate.numel(), 1), diagnostics=diags)
 
 
-def _air_motion(m: _Model, x, gust) -> AirMotion | None:
-    """The air mass's motion at state ``x`` with the step's gusts (None: still air)."""
+def _air_motion(m: _Model, alt, gust) -> AirMotion | None:
+    """The air mass's motion at altitude ``alt`` [ft] with the step's gusts (None: still
+    air)."""
     cfg = m.cfg
     if not cfg.air_moving:
         return None
     wind = shear = None
     if cfg.wind is not None:
-        wind, shear = wind_ned(cfg.wind.shear, m.wind, x[X.ALT])
+        wind, shear = wind_ned(cfg.wind.shear, m.wind, alt)
         if cfg.wind.shear.value == "none":
             shear = None
     return AirMotion(
@@ -882,7 +873,7 @@ def _sensed(m: _Model, x, gust):
     local flow (vanes and pitot), the others the state."""
     if gust is None:
         return x
-    vt, alpha, beta, *_ = air_relative(x, _air_motion(m, x, gust))
+    vt, alpha, beta, *_ = air_relative(x, _air_motion(m, x[X.ALT], gust))
     seen = ca.SX(x)
     seen[X.VT], seen[X.ALPHA], seen[X.BETA] = vt, alpha, beta
     return seen
@@ -912,13 +903,13 @@ def _plant_rates(m: _Model, x, act, u_cmd, throttle, gust=None, fs: FailureState
     """d/dt of the plant and actuator states for a surface command held constant, in the
     step's gusts and with the failures of ``fs``."""
     cfg = m.cfg
-    air = _air_motion(m, x, gust)
+    air = _air_motion(m, m.plant.altitude(x), gust)
     surf, act_dot = _surfaces(m, x, act, u_cmd, air, fs, throttle)
     u_plant = ca.vertcat(throttle, m.eff[0] * surf[0], m.eff[1] * surf[1], m.eff[2] * surf[2])
     loss = faults.surface_loss(fs) if fs is not None else None
     if air is None and loss is None:
         xdot = m.plant.derivative(x, u_plant)
-    else:  # moving air on the flat Earth only (ClosedLoopConfig refuses the others)
+    else:
         xdot = m.plant.derivative(x, u_plant, air, loss)
     if cfg.speed_mode is SpeedMode.FROZEN_V:
         xdot[X.VT] = 0.0
@@ -1154,19 +1145,20 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     outputs = ca.vertcat(
         u, thr, diag[:2], x1_rates[X.ALPHA], x1_rates[X.BETA], x1_rates[X.PHI], diag[2:]
     )
-    if cfg.air_moving:
-        outputs = ca.vertcat(outputs, _air_outputs(m, z[lay.plant], gust))
     x0 = z[lay.plant]
+    air0 = _air_motion(m, m.plant.altitude(x0), gust)
+    if cfg.air_moving:
+        outputs = ca.vertcat(outputs, _air_outputs(seen(x0, z), air0))
     if cfg.failures is not None:
         # where the plant's surfaces are at the start of the step (stuck or floating)
-        surf, _ = _surfaces(m, x0, z[lay.actuators], u, _air_motion(m, x0, gust), fs, thr)
+        surf, _ = _surfaces(m, x0, z[lay.actuators], u, air0, fs, thr)
         outputs = ca.vertcat(outputs, surf)
     if cfg.guidance is not None:
         outputs = ca.vertcat(outputs, r)
     # What the plant flew in and with over the step, beyond its state and surfaces: the
     # envelope's Nz and roll acceleration are the plant's with these (FLOWN_AIR_OUTPUTS).
     if cfg.air_moving:
-        outputs = ca.vertcat(outputs, _air_motion(m, x0, gust).vector())
+        outputs = ca.vertcat(outputs, air0.vector())
     if fs is not None:
         lost = faults.surface_loss(fs)
         outputs = ca.vertcat(outputs, *(0.0 if v is None else v for v in lost))
@@ -1183,9 +1175,9 @@ def build_step(cfg: ClosedLoopConfig, sample: bool | None = None) -> ca.Function
     )
 
 
-def _air_outputs(m: _Model, x, gust):
-    """``AIR_OUTPUTS`` at the start of the step."""
-    air = _air_motion(m, x, gust)
+def _air_outputs(x, air: AirMotion):
+    """``AIR_OUTPUTS`` at the start of the step (``x`` the 13-state vector, ``air`` the air
+    mass's motion at it)."""
     moving = ca.SX.zeros(3) if air.wind_ned is None else air.wind_ned
     if air.gust_body is not None:
         moving = moving + dcm_from_euler(x[X.PHI], x[X.THETA], x[X.PSI]).T @ air.gust_body
@@ -1212,10 +1204,12 @@ def initial_state(
     u0_surfaces: np.ndarray,
     throttle0: float = 0.0,
     raw: np.ndarray | None = None,
+    wind=None,
 ) -> np.ndarray:
     """Closed-loop state at t = 0: the plant at the 13-state ``x0`` (on a round-Earth plant
     ``raw`` is the trimmed raw state: its position, and the state itself when ``x0`` is its
-    13-state equivalent), filter at rest on x1(0), the controller's initial state."""
+    13-state equivalent in the run's wind ``wind``, ``Wind.vector()`` numbers, None: the
+    loop's), filter at rest on x1(0), the controller's initial state."""
     lay = Layout.of(cfg)
     z = np.zeros(lay.size)
     x0 = np.asarray(x0, dtype=float)
@@ -1225,9 +1219,13 @@ def initial_state(
         if raw is None:
             raise ValueError("a round-Earth plant's initial state needs the trimmed raw state")
         raw = np.asarray(raw, dtype=float)
-        seen = np.asarray(measured_function(cfg)(raw, throttle0), dtype=float).ravel()
+        w = wind_vector(cfg, wind)
+        seen = np.asarray(measured_function(cfg)(raw, throttle0, w), dtype=float).ravel()
         same = np.allclose(seen, x0, rtol=0.0, atol=1e-12)
-        z[lay.plant] = raw if same else plant_interface(cfg._truth()).raw_from_measured(x0, raw)
+        if not same:
+            at = mean_wind_at(cfg, w, float(x0[X.ALT])) if cfg.wind is not None else None
+            raw = plant_interface(cfg._truth()).raw_from_measured(x0, raw, at)
+        z[lay.plant] = raw
     if cfg.actuators is not None:
         z[lay.actuators] = u0_surfaces
     xf = np.zeros((N_FILTER // N_CHANNELS, N_CHANNELS))
@@ -1245,11 +1243,39 @@ def initial_state(
     return z
 
 
+def wind_vector(cfg: ClosedLoopConfig, wind=None) -> np.ndarray:
+    """The wind's run parameters (``Wind.vector()``) of a run: ``wind``, or the loop's when
+    None (empty for a loop in still air)."""
+    if cfg.wind is None:
+        return np.zeros(0)
+    w = cfg.wind.vector() if wind is None or not len(wind) else np.asarray(wind, dtype=float)
+    if w.shape != (N_WIND_PARAMS,):
+        raise ValueError(f"a wind has {N_WIND_PARAMS} run parameters, got {w.shape}")
+    return w
+
+
+def mean_wind_at(cfg: ClosedLoopConfig, wind, alt_ft: float) -> np.ndarray:
+    """The mean wind (north, east, down) [ft/s] at altitude ``alt_ft`` of a loop's wind
+    profile with the run parameters ``wind`` (``wind_vector``)."""
+    w, _ = wind_ned(cfg.wind.shear, ca.DM(wind_vector(cfg, wind)), ca.DM(float(alt_ft)))
+    return np.asarray(ca.DM(w), dtype=float).ravel()
+
+
 @lru_cache(maxsize=16)
 def measured_function(cfg: ClosedLoopConfig) -> ca.Function:
-    """``m(x_raw, throttle) -> x13``: the 13-state equivalent of the nominal truth's raw state
-    (the identity on the flat Earth)."""
-    truth = plant_interface(cfg._truth())
-    x = ca.SX.sym("x", truth.n_states)
+    """``m(x_raw, throttle, wind) -> x13``: the 13-state equivalent of the nominal truth's raw
+    state, relative to the mean wind of the run parameters ``wind`` (``wind_vector``: empty
+    for a loop in still air) (the identity on the flat Earth)."""
+    x = ca.SX.sym("x", plant_state_size(cfg.plant))
     thr = ca.SX.sym("throttle")
-    return ca.Function("measured", [x, thr], [truth.measured(x, thr)], ["x", "throttle"], ["x13"])
+    w = ca.SX.sym("wind", N_WIND_PARAMS if cfg.wind is not None else 0)
+    mean = None
+    if cfg.wind is not None:
+
+        def mean(alt):
+            return wind_ned(cfg.wind.shear, w, alt)[0]
+
+    truth = plant_interface(cfg._truth(), mean)
+    return ca.Function(
+        "measured", [x, thr, w], [truth.measured(x, thr)], ["x", "throttle", "wind"], ["x13"]
+    )

@@ -33,7 +33,7 @@ from flightctl.model.dynamics import F16, state_derivative
 from flightctl.model.nesc_f16 import DaveMLPropulsion, LaggedEngine, nesc_params
 from flightctl.model.params import F16Params, f16_params
 from flightctl.model.round_earth import RX, RoundEarthF16
-from flightctl.model.state import NX
+from flightctl.model.state import NX, X
 from flightctl.options import Option
 
 
@@ -86,6 +86,10 @@ class FlatPlant:
         the lost surface fractions ``surface_loss``)"""
         return state_derivative(x, u, self.f16, air, surface_loss)
 
+    def altitude(self, x):
+        """the altitude state [ft]"""
+        return x[X.ALT]
+
     def measured(self, x, throttle):
         """the state itself"""
         return x
@@ -98,46 +102,65 @@ class FlatPlant:
         """no geodetic position on the flat Earth"""
         return None
 
-    def raw_from_measured(self, x13, raw_ref):
-        """the 13-vector itself"""
+    def raw_from_measured(self, x13, raw_ref, wind_ned=None):
+        """the 13-vector itself (relative to the air mass, whatever its wind)"""
         return np.asarray(x13, dtype=float)
 
 
 class RoundPlant:
-    """A ``RoundEarthF16`` behind the plant interface."""
+    """A ``RoundEarthF16`` behind the plant interface, in the mean wind ``wind`` (a function
+    of the geodetic altitude [ft] giving the wind in NED [ft/s]; None: still air). Its 13-state
+    equivalent is relative to that wind, as the flat Earth's states are."""
 
-    def __init__(self, plant: RoundEarthF16):
+    def __init__(self, plant: RoundEarthF16, wind=None):
         self.plant = plant
         """the round-Earth equations"""
         self.n_states = plant.n_states
+        self.wind = wind
+        """altitude [ft] -> mean wind (north, east, down) [ft/s], or None (still air)"""
+
+    def _wind(self, x):
+        return None if self.wind is None else self.wind(self.altitude(x))
 
     def derivative(self, x, u, air=None, surface_loss=None):
-        """``RoundEarthF16.derivative`` (still air), with the lost surface fractions
+        """``RoundEarthF16.derivative`` in the air mass's motion ``air`` (its mean wind and
+        gusts; the states being inertial, the shear acts through the wind at the altitude
+        flown, not through a term of its own), with the lost surface fractions
         ``surface_loss``"""
-        if air is not None:
-            raise ValueError(
-                "the round-Earth plants fly in still air (no wind, turbulence or gusts)"
+        if air is None:
+            return self.plant.derivative(x, u, surface_loss=surface_loss)
+        gust = None
+        if air.gust_body is not None or air.gust_rates is not None:
+            zero = ca.SX.zeros(3)
+            gust = (
+                zero if air.gust_body is None else air.gust_body,
+                zero if air.gust_rates is None else air.gust_rates,
             )
-        return self.plant.derivative(x, u, surface_loss=surface_loss)
+        return self.plant.derivative(x, u, air.wind_ned, surface_loss, gust)
+
+    def altitude(self, x):
+        """the geodetic altitude [ft]"""
+        return self.plant.kinematics(x).alt
 
     def measured(self, x, throttle):
-        """``RoundEarthF16.measured``"""
-        return self.plant.measured(x, throttle)
+        """``RoundEarthF16.measured`` in the mean wind"""
+        return self.plant.measured(x, throttle, self._wind(x))
 
     def measured_rates(self, x, throttle, xdot):
         """d/dt of ``measured`` along ``xdot`` (a forward directional derivative)"""
-        return ca.jtimes(self.plant.measured(x, throttle), x, xdot)
+        return ca.jtimes(self.measured(x, throttle), x, xdot)
 
     def navigation(self, x):
         """(latitude [rad], longitude [rad], velocity relative to the Earth in NED [ft/s])"""
         kin = self.plant.kinematics(x)
         return kin.lat, kin.lon, kin.v_ned
 
-    def raw_from_measured(self, x13, raw_ref):
+    def raw_from_measured(self, x13, raw_ref, wind_ned=None):
         """The raw state at t = 0 at ``raw_ref``'s latitude and longitude whose 13-state
-        equivalent is ``x13`` (a perturbed initial condition of a trimmed ``raw_ref``)."""
+        equivalent is ``x13`` in the mean wind ``wind_ned`` (NED [ft/s] at the aircraft; None:
+        still air): a perturbed initial condition of a trimmed ``raw_ref``."""
         kin = self.plant.kinematics(ca.DM(np.asarray(raw_ref, dtype=float)))
-        return self.plant.state_from_measured(x13, float(kin.lat), float(kin.lon))
+        return self.plant.state_from_measured(x13, float(kin.lat), float(kin.lon), wind_ned)
 
 
 def plant_state_size(kind: PlantKind) -> int:
@@ -179,9 +202,12 @@ def truth_of(kind: PlantKind, aero, atmosphere, params: F16Params, site: Site):
     )
 
 
-def plant_interface(truth):
-    """The plant interface of a truth plant object."""
-    return RoundPlant(truth) if isinstance(truth, RoundEarthF16) else FlatPlant(truth)
+def plant_interface(truth, wind=None):
+    """The plant interface of a truth plant object (``wind``: a round-Earth plant's mean wind,
+    ``RoundPlant``; the flat Earth's states are relative to the air mass, and need none)."""
+    if isinstance(truth, RoundEarthF16):
+        return RoundPlant(truth, wind)
+    return FlatPlant(truth)
 
 
 def plant_aero_of(kind: PlantKind, aero):

@@ -49,9 +49,11 @@ from flightctl.sim.closed_loop import (
     build_step,
     filter_coefficients,
     initial_state,
+    mean_wind_at,
     measured_function,
     n_run_params,
     nominal_plant_params,
+    wind_vector,
 )
 from flightctl.sim.closed_loop import N_FORCE_FACTORS as N_FORCE
 from flightctl.sim.compile import (
@@ -153,12 +155,15 @@ def _trim(cfg: ClosedLoopConfig, speed: float, alt: float, xcg: float | None) ->
             raise ValueError(f"the scenario's initial condition does not trim: {res.message}")
         return TrimPoint(np.asarray(res.state, dtype=float), np.asarray(res.input, dtype=float))
     site = cfg.site
-    res = trim_round(
-        truth, RoundTrimCondition(site.lat_deg, site.lon_deg, alt, speed, site.course_deg)
-    )
+    # in a wind, trimmed in it: the aircraft's velocity over the Earth is its air velocity plus
+    # the wind (the 13-state vector, relative to the air mass, barely moves with the wind)
+    wind = wind_vector(cfg)
+    at = tuple(mean_wind_at(cfg, wind, alt)) if cfg.wind is not None else (0.0, 0.0, 0.0)
+    cond = RoundTrimCondition(site.lat_deg, site.lon_deg, alt, speed, site.course_deg, at)
+    res = trim_round(truth, cond)
     if not res.converged:
         raise ValueError(f"the scenario's initial condition does not trim: {res.message}")
-    x13 = np.asarray(measured_function(cfg)(res.state, res.input[0]), dtype=float).ravel()
+    x13 = np.asarray(measured_function(cfg)(res.state, res.input[0], wind), dtype=float).ravel()
     return TrimPoint(x13, np.asarray(res.input, dtype=float), np.asarray(res.state, dtype=float))
 
 
@@ -268,9 +273,10 @@ def setup_run(
     sensor levels, wind, gusts and failures are ``cfg``'s; the sensors' noise is drawn from
     ``noise_seed``, the turbulence from ``turbulence_seed``).
 
-    A horizontal wind leaves the trim of the scenario's level flight as it is (relative to the
-    air mass, with or without shear: the wind does not change along a level path), so the
-    trim is the still-air one."""
+    A horizontal wind leaves the trim of the scenario's level flight as it is on the flat Earth
+    (relative to the air mass, with or without shear: the wind does not change along a level
+    path), so the trim is the still-air one; on the round Earth, whose states are inertial, the
+    truth is trimmed in the wind (``flightctl.analysis.round_trim``)."""
     duration = scenario.duration_s if duration_s is None else float(duration_s)
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration {duration} s must be positive")
@@ -449,23 +455,40 @@ def failure_clock(cfg: ClosedLoopConfig, steps: int) -> np.ndarray | None:
 
 
 def trim_point(
-    cfg: ClosedLoopConfig, speed_fps: float, altitude_ft: float, xcg: float | None = None
+    cfg: ClosedLoopConfig,
+    speed_fps: float,
+    altitude_ft: float,
+    xcg: float | None = None,
+    wind=None,
 ) -> TrimPoint:
     """The truth of ``cfg`` (nominal, or with its c.g. at ``xcg``) trimmed at (speed,
-    altitude), disk-cached (``ValueError`` when it does not trim)."""
-    return _trim_cached(
-        _trim_key(cfg), float(speed_fps), float(altitude_ft), None if xcg is None else float(xcg)
-    )
+    altitude), disk-cached (``ValueError`` when it does not trim); ``wind``: a run's own wind
+    numbers (``Wind.vector()``, a sample's) in place of the loop's, which a round-Earth truth
+    is trimmed in (kept in memory only: a campaign draws one per sample)."""
+    xcg = None if xcg is None else float(xcg)
+    key = _trim_key(cfg)
+    if wind is not None and key.wind is not None:
+        own = tuple(float(v) for v in wind_vector(cfg, wind))
+        if own != tuple(cfg.wind.vector()):
+            return _trim_in_wind(key, float(speed_fps), float(altitude_ft), xcg, own)
+    return _trim_cached(key, float(speed_fps), float(altitude_ft), xcg)
+
+
+@lru_cache(maxsize=4096)
+def _trim_in_wind(key: ClosedLoopConfig, speed, alt, xcg, wind: tuple) -> TrimPoint:
+    return _trim(replace(key, wind=key.wind.with_vector(wind)), speed, alt, xcg)
 
 
 def _trim_key(cfg: ClosedLoopConfig) -> ClosedLoopConfig:
-    # The trim depends only on the truth plant; one key for every controller.
+    # The trim depends only on the truth plant (and, on the round Earth, whose states are
+    # inertial, on the wind); one key for every controller.
     return ClosedLoopConfig(
         plant_aero=cfg.plant_aero,
         atmosphere=cfg.atmosphere,
         dt_s=cfg.dt_s,
         plant=cfg.plant,
         site=cfg.site,
+        wind=cfg.wind if cfg.plant is not PlantKind.FLAT else None,
     )
 
 
@@ -763,7 +786,8 @@ def _trajectory(
             thr0 = setup.z0[k] if setup.z0.size > k else setup.params.throttle_trim
             thr = np.concatenate([[thr0], o["throttle"][:-1]])
         meas = measured_function(cfg).map(len(raw))
-        states = np.asarray(meas(raw.T, thr.reshape(1, -1)), dtype=float).T
+        wind = wind_vector(cfg, setup.params.wind).reshape(-1, 1)
+        states = np.asarray(meas(raw.T, thr.reshape(1, -1), wind), dtype=float).T
     filt = z_all[:, lay.filter].reshape(n + 1, 3, 3, order="F")  # [k, derivative, channel]
     if cfg.failures is not None:  # where the plant's surfaces are (stuck, floating)
         surfaces = np.column_stack([o[n] for n in SURFACE_OUTPUTS])
