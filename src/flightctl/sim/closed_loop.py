@@ -1261,11 +1261,24 @@ def mean_wind_at(cfg: ClosedLoopConfig, wind, alt_ft: float) -> np.ndarray:
     return np.asarray(ca.DM(w), dtype=float).ravel()
 
 
-@lru_cache(maxsize=16)
 def measured_function(cfg: ClosedLoopConfig) -> ca.Function:
     """``m(x_raw, throttle, wind) -> x13``: the 13-state equivalent of the nominal truth's raw
     state, relative to the mean wind of the run parameters ``wind`` (``wind_vector``: empty
-    for a loop in still air) (the identity on the flat Earth)."""
+    for a loop in still air) (the identity on the flat Earth). One function per truth and
+    wind profile: the wind's numbers are its input (a campaign trims each sample in its own)."""
+    return _measured_function(
+        ClosedLoopConfig(
+            plant_aero=cfg.plant_aero,
+            atmosphere=cfg.atmosphere,
+            plant=cfg.plant,
+            site=cfg.site,
+            wind=None if cfg.wind is None else cfg.wind.structure(),
+        )
+    )
+
+
+@lru_cache(maxsize=16)
+def _measured_function(cfg: ClosedLoopConfig) -> ca.Function:
     x = ca.SX.sym("x", plant_state_size(cfg.plant))
     thr = ca.SX.sym("throttle")
     w = ca.SX.sym("wind", N_WIND_PARAMS if cfg.wind is not None else 0)
