@@ -174,22 +174,84 @@ def test_reverse_mode_equals_forward_mode(name):
 
 @pytest.mark.parametrize("name", ["adaptive", "command-filtered-adaptive"])
 def test_a_trimmed_start_has_a_rate_gradient_with_the_robust_term(name):
-    """At a trimmed start the body rates and the robust term's signal are zero: the term's norms
-    have no derivative there but multiply the zero signal, so the run has one (before: sqrt's
-    0/0 made d cost / d z0 NaN in p, q, r)."""
+    """At a trimmed start the body rates are zero, where the robust term's norms have no
+    derivative: the gradient is finite (before: sqrt's 0/0 made d cost / d z0 NaN in p, q, r),
+    and for the adaptive law it is the mean of the two sides, as central differences are (the
+    next test)."""
     cfg, setup = _setup(name, 0.5)
     p = setup.params.vector()
     res = evaluate(cfg, setup.z0, setup.commands, p, WEIGHTS, ("cost",), compiled=False)
     grad = res.state_gradients["cost"][0]
     assert np.all(np.isfinite(grad)), np.flatnonzero(~np.isfinite(grad))
     if name != "adaptive":
-        # adaptive CFB: finite now, but its central differences in q settle 3e-4 (relative)
-        # away from the gradient at steps of 5e-7 to 4e-6, an offset that does not shrink with
-        # the step (a kink the differences straddle, not yet found; the gains' gradient
-        # agrees with central differences, above), and p is below their noise
+        # adaptive CFB: its cost has a kink in q at the trim, and the gradient is the derivative
+        # of one side, not the central differences' mean of both (the next test)
         return
     bad = _z0_against_central_differences(cfg, setup, res, [(i, 1e-6) for i in (X.P, X.Q, X.R)])
     assert not bad, "\n".join(bad)
+
+
+KINK_STEP = 2e-6
+"""step of the one-sided differences across the trimmed start's kink (second order: each side
+from f(0), f(+-h), f(+-2h)); their truncation is ~1e-8 of the derivative here, the run's
+rounding ~1e-9"""
+
+
+def _one_sided_derivatives(cfg, setup, i, h):
+    """(left, right) derivatives of the cost in z0[i] by second-order one-sided differences,
+    and the central difference at step h/2."""
+    p = setup.params.vector()
+
+    def cost(d):
+        z = setup.z0.copy()
+        z[i] += d
+        return evaluate(cfg, z, setup.commands, p, WEIGHTS, ("cost",), compiled=False).values[
+            "cost"
+        ][0]
+
+    f0 = cost(0.0)
+    right = (-3 * f0 + 4 * cost(h) - cost(2 * h)) / (2 * h)
+    left = (3 * f0 - 4 * cost(-h) + cost(-2 * h)) / (2 * h)
+    central = (cost(h / 2) - cost(-h / 2)) / h
+    return left, right, central
+
+
+@pytest.mark.parametrize(
+    "name, side", [("adaptive", "mean"), ("command-filtered-adaptive", "right")]
+)
+def test_the_robust_term_puts_a_kink_at_a_trimmed_start_and_the_gradient_takes_a_side(name, side):
+    """The robust term's gain xi = k_v (Z_M + |Zhat|) (|x1| + |x2|) (Eq. 61) has a kink where the
+    body rates x2 are zero, and it reaches the run wherever the signal it multiplies is not zero
+    there. At a trimmed start the cost is then not differentiable in the initial rates: the
+    left and right derivatives in q differ, central differences give their mean, and the exact
+    gradient gives the derivative that the norm's value at the point selects. The adaptive law's
+    signal z2 is non-zero at t = 0, where the rates are exactly 0 and the norm's derivative is
+    taken as 0: the mean. Adaptive CFB's v2 is 0 at t = 0 (the filters start at the trim) but
+    not after the first step, when the rates are still the trim's rounding residual (the
+    surfaces lag u0 by the second-order filter): there the norm's derivative is x2 / |x2|, the
+    residual's direction, and along q it is +1: the right side. (The gains' gradient has no
+    such kink: no gain moves the rates off their residual at those steps.)"""
+    cfg, setup = _setup(name, 0.5)
+    p = setup.params.vector()
+    res = evaluate(cfg, setup.z0, setup.commands, p, WEIGHTS, ("cost",), compiled=False)
+    ad = res.state_gradients["cost"][0][X.Q]
+    left, right, central = _one_sided_derivatives(cfg, setup, X.Q, KINK_STEP)
+    numbers = f"gradient {ad:.10g}, left {left:.10g}, right {right:.10g}, central {central:.10g}"
+    # a kink: the sides differ (0.011 % of the derivative for the adaptive law, 0.059 % for
+    # adaptive CFB), far beyond the differences' own error
+    assert abs(right - left) > 5e-5 * abs(ad), numbers
+    # central differences average the two sides
+    assert central == pytest.approx((left + right) / 2, rel=1e-6), numbers
+    # the exact gradient is the derivative of one side (or, for a norm at exactly 0, the mean)
+    want = {"mean": (left + right) / 2, "right": right, "left": left}[side]
+    assert ad == pytest.approx(want, rel=1e-6), numbers
+    if name == "command-filtered-adaptive":
+        # the side is the residual's: after the first step the rates are at rounding level and
+        # q > 0 dominates them, while the compensated error the robust term acts on is not 0
+        traj = simulate(cfg, modeling_error=paper(), duration_s=0.01, compiled=False)
+        rates = traj.states[1, [X.P, X.Q, X.R]]
+        assert np.all(np.abs(rates) < 1e-15) and rates[1] > 1e3 * max(abs(rates[0]), abs(rates[2]))
+        assert traj.diagnostics["lyapunov_compensated"][1] > 1e-8
 
 
 def test_compiled_function_equals_the_virtual_machine():

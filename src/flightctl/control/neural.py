@@ -164,10 +164,12 @@ def network(w, v, x_nn):
 
 
 def _root(sq):
-    """sqrt(sq) for sq >= 0, whose derivative at sq = 0 is 0 where sqrt's is 0/0 = NaN: a norm
-    at zero (the rates and the signal at a trimmed start) has no derivative, but everywhere it
-    enters the robust term it multiplies the zero signal, so the term has one, and the run's
-    adjoint and forward mode need it (with sqrt, d cost / d z0 of a trimmed start was NaN)."""
+    """sqrt(sq) for sq >= 0, whose derivative at sq = 0 is 0 where sqrt's is 0/0 = NaN (with
+    sqrt, d cost / d z0 of a trimmed start was NaN in the adaptive run's adjoint and forward
+    mode). A norm at zero has no derivative. The signal's norm enters the robust term times
+    the signal, so the term has one there; the rates' norm in xi does not where the signal is
+    not zero (the adaptive law's z2 at a trimmed start): there the 0 taken is the mean of each
+    rate's two one-sided derivatives (a kink of the law, docs/reference/limitations.md)."""
     pos = sq > 0
     return ca.if_else(pos, ca.sqrt(ca.if_else(pos, sq, 1.0)), 0.0)
 
