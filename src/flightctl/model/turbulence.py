@@ -245,8 +245,7 @@ def _psd_sqrt(m: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Discrete:
-    """One block, exactly discretised: x' = phi x + noise n, y = c x, x(0) = stationary n0;
-    and the same as transfer functions for ``lfilter`` (the state recursion in C)."""
+    """One block, exactly discretised: x' = phi x + noise n, y = c x, x(0) = stationary n0."""
 
     phi: np.ndarray
     noise: np.ndarray
@@ -256,12 +255,24 @@ class _Discrete:
     """square root of the stationary state covariance"""
     outputs: tuple[int, ...]
     """rows of ``GUST_CHANNELS`` the block's outputs are"""
-    den: np.ndarray
-    """the common denominator det(zI - phi)"""
-    nums: tuple
-    """numerators, [output][noise]"""
-    start_basis: np.ndarray
-    """maps the first samples of a zero-input response to ``lfilter``'s state"""
+
+
+@dataclass(frozen=True)
+class _Recursion:
+    """The blocks of one (unit field, step) in triangular coordinates z = Q' x (Q orthogonal),
+    for ``draw_gusts``: z' = T z + Q' noise n with T upper triangular, so each state is a
+    first-order recursion (one ``lfilter`` call) driven by its noise and the states below it."""
+
+    noise: np.ndarray
+    """(states, normals): Q' noise of every block, block-diagonal"""
+    start: np.ndarray
+    """(states, normals): Q' stationary of every block, block-diagonal"""
+    output: np.ndarray
+    """(6, states): c Q of every block, rows ``GUST_CHANNELS``"""
+    order: tuple[tuple[int, float, int], ...]
+    """(state, its pole T_ii, the end of its block's states), each block's from its last up"""
+    coupling: np.ndarray
+    """(states, states): T's strictly upper part (state i is driven by T_ij z_j, j > i)"""
 
 
 def _quiet(fun, *args):
@@ -271,15 +282,15 @@ def _quiet(fun, *args):
         return fun(*args)
 
 
-_SIGMA_OF_BLOCK = {0: 0, 1: 1, 2: 2, 3: 2}
-"""a block's first output (``GUST_CHANNELS`` row) -> the intensity its gain is proportional to:
-u_g to sigma_u, [v_g, r_g] to sigma_v, [w_g, q_g] and p_g to sigma_w"""
+_SIGMA_OF_ROW = np.array([0, 1, 2, 2, 2, 1])
+"""each ``GUST_CHANNELS`` row -> the intensity its gain is proportional to: u_g to sigma_u,
+v_g and r_g to sigma_v, w_g, q_g and p_g to sigma_w"""
 
 
 @lru_cache(maxsize=64)
 def _discretised(f: TurbulenceField, dt_s: float) -> tuple[_Discrete, ...]:
     from scipy.linalg import expm, solve_continuous_lyapunov
-    from scipy.signal import lfilter, ss2tf, tf2ss
+    from scipy.signal import tf2ss
 
     out = []
     for num, den, outputs in _transfer_functions(f):
@@ -291,60 +302,114 @@ def _discretised(f: TurbulenceField, dt_s: float) -> tuple[_Discrete, ...]:
         phi = e[n:, n:].T
         noise = _psd_sqrt(phi @ e[:n, n:])
         stationary = _psd_sqrt(solve_continuous_lyapunov(a, -qc)) if np.any(num) else 0 * a
-        den_z = np.poly(phi)
-        nums = tuple(
-            tuple(
-                _quiet(ss2tf, phi, noise[:, j : j + 1], c[i : i + 1], [[0.0]])[0][0]
-                for j in range(n)
-            )
-            for i in range(len(outputs))
-        )
-        basis = np.empty((n, n))
-        for k in range(n):
-            zi = np.zeros(n)
-            zi[k] = 1.0
-            basis[:, k] = lfilter([1.0], den_z, np.zeros(n), zi=zi)[0]
-        out.append(_Discrete(phi, noise, c, stationary, outputs, den_z, nums, np.linalg.inv(basis)))
+        out.append(_Discrete(phi, noise, c, stationary, outputs))
     return tuple(out)
+
+
+_NEGLIGIBLE = 1e3 * np.finfo(float).eps
+"""an entry of a Schur form below this times the form's norm is rounding (LAPACK's backward
+error is a small multiple of eps times the norm; the forming filters' 2 x 2 blocks have their
+smaller off-diagonal entry below 50 eps times it over 10 to 60,000 ft, 80 to 2,000 ft/s and
+0.5 to 100 ms steps)"""
+
+
+def _triangular(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(s, q), s upper triangular and q orthogonal with q s q' = m up to rounding, for a real
+    matrix of real eigenvalues. Its real Schur form keeps a double eigenvalue that rounding
+    made a complex pair of tiny imaginary part (the Dryden v and w blocks') as a 2 x 2 block
+    one of whose off-diagonal entries is of the size of the form's rounding: that entry is
+    dropped, the pair's two states swapped first if it lies above the diagonal."""
+    from scipy.linalg import schur
+
+    s, q = schur(m, output="real")
+    n = s.shape[0]
+    tol = _NEGLIGIBLE * np.linalg.norm(s)
+    for k in range(n - 1):
+        if s[k + 1, k] == 0.0:
+            continue
+        if abs(s[k, k + 1]) < abs(s[k + 1, k]):
+            swap = np.arange(n)
+            swap[[k, k + 1]] = k + 1, k
+            s, q = s[swap][:, swap], q[:, swap]
+        if abs(s[k + 1, k]) > tol:
+            pair = np.linalg.eigvals(s[k : k + 2, k : k + 2])
+            raise ValueError(
+                f"the matrix has a complex eigenvalue pair {pair} (a forming filter with"
+                " oscillating poles is not a MIL-F-8785C form)"
+            )
+        s[k + 1, k] = 0.0
+    return s, q
+
+
+@lru_cache(maxsize=64)
+def _recursion(f: TurbulenceField, dt_s: float) -> _Recursion:
+    """The blocks of ``_discretised(f, dt_s)`` in triangular coordinates (``_triangular`` of
+    phi - I). The form is taken of phi - I, whose eigenvalues 1 - e^{-dt/T} are small: its
+    rounding then moves the poles near 1 relatively little (a Schur form of phi itself moved the
+    draw by up to 5e-12 sigma at dt = 1 ms against the plain recursion; this one, 5e-13)."""
+    from scipy.linalg import block_diag
+
+    blocks = _discretised(f, dt_s)
+    qs, ts = [], []
+    for blk in blocks:
+        n = blk.phi.shape[0]
+        s, q = _triangular(blk.phi - np.eye(n))
+        ts.append(s + np.eye(n))
+        qs.append(q)
+    t, q = block_diag(*ts), block_diag(*qs)
+    c = np.zeros((len(GUST_CHANNELS), t.shape[0]))
+    order = []
+    first = 0
+    for blk, tb in zip(blocks, ts):
+        end = first + tb.shape[0]
+        c[list(blk.outputs), first:end] = blk.c
+        order += [(i, float(t[i, i]), end) for i in range(end - 1, first - 1, -1)]
+        first = end
+    return _Recursion(
+        noise=q.T @ block_diag(*(blk.noise for blk in blocks)),
+        start=q.T @ block_diag(*(blk.stationary for blk in blocks)),
+        output=c @ q,
+        order=tuple(order),
+        coupling=np.triu(t, 1),
+    )
 
 
 def draw_gusts(
     field: TurbulenceField, dt_s: float, steps: int, seed: int, sample: int = 0
 ) -> np.ndarray:
     """One draw of the six gusts at t_k = k dt, k = 0..steps-1: (6, steps), rows
-    ``GUST_CHANNELS`` (u, v, w [ft/s] along the body axes; p, q, r [rad/s])."""
+    ``GUST_CHANNELS`` (u, v, w [ft/s] along the body axes; p, q, r [rad/s]).
+
+    The blocks' state recursion x' = phi x + noise n, y = c x from the stationary x(0), run in
+    triangular coordinates (``_recursion``): one first-order ``lfilter`` per state, in C."""
     from scipy.signal import lfilter
 
     if not (dt_s > 0 and math.isfinite(dt_s)):
         raise ValueError(f"dt_s = {dt_s} must be a positive number of seconds")
     steps = int(steps)
+    if steps < 0:
+        raise ValueError(f"steps = {steps} must be >= 0")
     # The filters are linear in their intensity: the blocks of a unit field, discretised once
     # per (scale lengths, airspeed, span, form, step), serve every level, scale and altitude
-    # above 2000 ft; each block's output is then multiplied by its sigma.
-    blocks = _discretised(replace(field, sigma_fps=(1.0, 1.0, 1.0)), float(dt_s))
-    n_noises = sum(blk.phi.shape[0] for blk in blocks)  # N_NOISES for the Dryden form
+    # above 2000 ft; each output row is then multiplied by its sigma.
+    rec = _recursion(replace(field, sigma_fps=(1.0, 1.0, 1.0)), float(dt_s))
     rng = np.random.default_rng([int(seed), int(sample), TURBULENCE_STREAM])
-    start = rng.standard_normal(n_noises)
-    noise = rng.standard_normal((steps, n_noises)).T  # step-major
-    out = np.zeros((6, steps))
-    col = 0
-    for blk in blocks:
-        n = blk.phi.shape[0]
-        x = blk.stationary @ start[col : col + n]
-        w = noise[col : col + n]
-        col += n
-        # the zero-input response from x(0): its first n samples, continued by the recursion
-        first = np.empty((len(blk.outputs), n))
-        for k in range(n):
-            first[:, k] = blk.c @ x
-            x = blk.phi @ x
-        for i, row in enumerate(blk.outputs):
-            # one recursion per output: the numerators' FIR parts summed, then the common
-            # denominator, started where the free response from x(0) starts
-            fir = sum(np.convolve(w[j], blk.nums[i][j])[:steps] for j in range(n))
-            out[row] = lfilter([1.0], blk.den, fir, zi=blk.start_basis @ first[i])[0]
-        out[list(blk.outputs)] *= field.sigma_fps[_SIGMA_OF_BLOCK[blk.outputs[0]]]
+    start = rng.standard_normal(rec.noise.shape[1])
+    # step-major normals (step k's do not depend on the run's length), used transposed in
+    # place: the product reads them as they lie
+    drive = rec.noise @ rng.standard_normal((steps, rec.noise.shape[1])).T
+    z0 = rec.start @ start
+    z = np.empty_like(drive)
+    for i, pole, end in rec.order:
+        u = drive[i] if i + 1 == end else drive[i] + rec.coupling[i, i + 1 : end] @ z[i + 1 : end]
+        # z_i[0] = z0_i, z_i[k + 1] = T_ii z_i[k] + u[k]
+        z[i] = lfilter(_DELAY, [1.0, -pole], u, zi=z0[i : i + 1])[0]
+    out = (rec.output * np.asarray(field.sigma_fps)[_SIGMA_OF_ROW][:, None]) @ z
     return out
+
+
+_DELAY = np.array([0.0, 1.0])
+"""``lfilter``'s numerator of z[k + 1] = T_ii z[k] + u[k] (the input one step late)"""
 
 
 __all__ = [
