@@ -177,16 +177,24 @@ def intensities(
     return s0 + f * (s1 - s0), l0 + f * (l1 - l0)
 
 
+@lru_cache(maxsize=256)
+def _intensities_at(level: str, altitude_ft: float, form: str) -> tuple[tuple, tuple]:
+    """``intensities`` as floats, kept: a campaign's runs ask for the same condition (the table
+    lookups cost 15 us, a tenth of a 4000-step run's recursions)."""
+    sigma, length = intensities(level, altitude_ft, form)
+    return tuple(float(s) for s in sigma), tuple(float(v) for v in length)
+
+
 def field_at(
     turbulence: Turbulence, altitude_ft: float, speed_fps: float, wingspan_ft: float
 ) -> TurbulenceField:
     """The turbulence of ``turbulence`` at a flight condition (MIL-F-8785C)."""
     if not (speed_fps > 0 and math.isfinite(speed_fps)):
         raise ValueError(f"turbulence needs a positive airspeed, got {speed_fps} ft/s")
-    sigma, length = intensities(turbulence.level, altitude_ft, turbulence.form)
+    sigma, length = _intensities_at(turbulence.level, float(altitude_ft), turbulence.form)
     return TurbulenceField(
-        sigma_fps=tuple(float(s) * turbulence.scale for s in sigma),
-        length_ft=tuple(float(v) for v in length),
+        sigma_fps=tuple(s * turbulence.scale for s in sigma),
+        length_ft=length,
         speed_fps=float(speed_fps),
         wingspan_ft=float(wingspan_ft),
         form=turbulence.form,
@@ -269,10 +277,9 @@ class _Recursion:
     """(states, normals): Q' stationary of every block, block-diagonal"""
     output: np.ndarray
     """(6, states): c Q of every block, rows ``GUST_CHANNELS``"""
-    order: tuple[tuple[int, float, int], ...]
-    """(state, its pole T_ii, the end of its block's states), each block's from its last up"""
-    coupling: np.ndarray
-    """(states, states): T's strictly upper part (state i is driven by T_ij z_j, j > i)"""
+    order: tuple[tuple[int, np.ndarray, np.ndarray | None, int], ...]
+    """(state i, ``lfilter``'s denominator [1, -T_ii], T_ij of the states j = i + 1..end - 1
+    of its block that drive it (None for a block's last), end), each block's from its last up"""
 
 
 def _quiet(fun, *args):
@@ -363,14 +370,16 @@ def _recursion(f: TurbulenceField, dt_s: float) -> _Recursion:
     for blk, tb in zip(blocks, ts):
         end = first + tb.shape[0]
         c[list(blk.outputs), first:end] = blk.c
-        order += [(i, float(t[i, i]), end) for i in range(end - 1, first - 1, -1)]
+        order += [
+            (i, np.array([1.0, -t[i, i]]), t[i, i + 1 : end] if i + 1 < end else None, end)
+            for i in range(end - 1, first - 1, -1)
+        ]
         first = end
     return _Recursion(
         noise=q.T @ block_diag(*(blk.noise for blk in blocks)),
         start=q.T @ block_diag(*(blk.stationary for blk in blocks)),
         output=c @ q,
         order=tuple(order),
-        coupling=np.triu(t, 1),
     )
 
 
@@ -400,10 +409,10 @@ def draw_gusts(
     drive = rec.noise @ rng.standard_normal((steps, rec.noise.shape[1])).T
     z0 = rec.start @ start
     z = np.empty_like(drive)
-    for i, pole, end in rec.order:
-        u = drive[i] if i + 1 == end else drive[i] + rec.coupling[i, i + 1 : end] @ z[i + 1 : end]
+    for i, den, coupling, end in rec.order:
+        u = drive[i] if coupling is None else drive[i] + coupling @ z[i + 1 : end]
         # z_i[0] = z0_i, z_i[k + 1] = T_ii z_i[k] + u[k]
-        z[i] = lfilter(_DELAY, [1.0, -pole], u, zi=z0[i : i + 1])[0]
+        z[i] = lfilter(_DELAY, den, u, zi=z0[i : i + 1])[0]
     out = (rec.output * np.asarray(field.sigma_fps)[_SIGMA_OF_ROW][:, None]) @ z
     return out
 
