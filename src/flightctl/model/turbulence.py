@@ -58,6 +58,16 @@ step: its variances, correlations and spectrum (up to the aliasing of sampling) 
 standard's. The standard normals come from (seed, sample) alone, step-major: the same on any
 worker or backend, and step k's value does not depend on the length of the run.
 
+**The recursion.** ``draw_gusts`` runs that state recursion itself, in the coordinates of an
+orthogonal triangular (Schur) form of each block, where each state is a first-order recursion
+(SciPy's ``lfilter``) driven by its normals and the states below it. At 300 to 900 ft/s it is
+within 1.5e-13 of each channel's standard deviation of the step-by-step recursion at 5 ms,
+6.4e-13 at 1 ms (tested below 1e-12), 4e-12 at 0.5 ms and 80 ft/s, where the poles come
+closest to 1 (the rounding of a pole moves its gain by eps / (1 - pole)). Transfer functions
+of the blocks run in direct form (an earlier draw) were off by 2e-8 sigma at 5 ms and up to
+8e-4 sigma at 1 ms: the v and w blocks' double pole near 1 makes their denominators
+ill-conditioned.
+
 The gusts are along the body axes of the reference flight (MIL-F-8785C's medium/high-altitude
 convention; the low-altitude model's wind axes are taken as body axes too).
 """
