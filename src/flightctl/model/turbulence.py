@@ -420,7 +420,9 @@ def draw_gusts(
     z0 = rec.start @ start
     z = np.empty_like(drive)
     for i, den, coupling, end in rec.order:
-        u = drive[i] if coupling is None else drive[i] + coupling @ z[i + 1 : end]
+        u = drive[i]
+        if coupling is not None:
+            u += coupling @ z[i + 1 : end]  # drive's row is not needed again
         # z_i[0] = z0_i, z_i[k + 1] = T_ii z_i[k] + u[k]
         z[i] = lfilter(_DELAY, den, u, zi=z0[i : i + 1])[0]
     out = (rec.output * np.asarray(field.sigma_fps)[_SIGMA_OF_ROW][:, None]) @ z
