@@ -62,6 +62,8 @@ CASES = [
     # low altitude: unequal scale lengths and intensities
     (Turbulence("light"), 300.0, 300.0, 0.005, 12000, 2, 5),
     (Turbulence("moderate"), 1500.0, 400.0, 0.02, 6000, 11, 1),
+    # slow flight at 1000 ft: the split pair's large entry lies below the diagonal (swapped)
+    (Turbulence("moderate"), 1000.0, 100.0, 0.01, 6000, 8, 4),
     (Turbulence("moderate", form="von-karman"), 10000.0, 500.0, 0.005, 12000, 3, 0),
     (Turbulence("severe", form="von-karman"), 800.0, 350.0, 0.001, 30000, 4, 2),
     (Turbulence("light", form="von-karman"), 1500.0, 700.0, 0.04, 4000, 5, 9),
