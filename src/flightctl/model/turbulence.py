@@ -416,17 +416,16 @@ def draw_gusts(
     start = rng.standard_normal(rec.noise.shape[1])
     # step-major normals (step k's do not depend on the run's length), used transposed in
     # place: the product reads them as they lie
-    drive = rec.noise @ rng.standard_normal((steps, rec.noise.shape[1])).T
+    z = rec.noise @ rng.standard_normal((steps, rec.noise.shape[1])).T
     z0 = rec.start @ start
-    z = np.empty_like(drive)
+    # Row i holds state i's drive until it is replaced by the state, from each block's last
+    # state up: the states below i are in place when i's drive takes their couplings.
     for i, den, coupling, end in rec.order:
-        u = drive[i]
         if coupling is not None:
-            u += coupling @ z[i + 1 : end]  # drive's row is not needed again
+            z[i] += coupling @ z[i + 1 : end]
         # z_i[0] = z0_i, z_i[k + 1] = T_ii z_i[k] + u[k]
-        z[i] = lfilter(_DELAY, den, u, zi=z0[i : i + 1])[0]
-    out = (rec.output * np.asarray(field.sigma_fps)[_SIGMA_OF_ROW][:, None]) @ z
-    return out
+        z[i] = lfilter(_DELAY, den, z[i], zi=z0[i : i + 1])[0]
+    return (rec.output * np.asarray(field.sigma_fps)[_SIGMA_OF_ROW][:, None]) @ z
 
 
 _DELAY = np.array([0.0, 1.0])
