@@ -425,6 +425,10 @@ def with_scenario_environment(cfg: ClosedLoopConfig, scenario: Scenario) -> Clos
     return with_environment(cfg, environment(scenario.environment), override=False)
 
 
+_SPAN_FT = f16_params(inertia_constants="exact").b_ft
+"""the wingspan that sets the rotary gusts' filters [ft]"""
+
+
 def gust_inputs(
     cfg: ClosedLoopConfig,
     speed_fps: float,
@@ -439,11 +443,11 @@ def gust_inputs(
     at the scenario's airspeed."""
     if not cfg.gusting:
         return None
-    out = np.zeros((N_GUST_ROWS, steps))
     if cfg.turbulence is not None and cfg.turbulence.scale > 0:
-        span = f16_params(inertia_constants="exact").b_ft
-        field = field_at(cfg.turbulence, altitude_ft, speed_fps, span)
-        out += draw_gusts(field, cfg.dt_s, steps, seed, sample)
+        field = field_at(cfg.turbulence, altitude_ft, speed_fps, _SPAN_FT)
+        out = draw_gusts(field, cfg.dt_s, steps, seed, sample)  # a fresh array, ours to add to
+    else:
+        out = np.zeros((N_GUST_ROWS, steps))
     if cfg.gusts:
         out[:3] += gust_velocities(cfg.gusts, np.arange(steps) * cfg.dt_s, speed_fps)
     return out
