@@ -204,3 +204,58 @@ def test_failures_need_sampled_control(tmp_path, capsys):
     )
     assert main(["campaign", "check", str(path)]) == 2
     assert 'plant.control_mode must be "sampled" with a [failures] table' in capsys.readouterr().err
+
+
+ROUND = """
+[campaign]
+name = "air-round"
+runs = 2
+seed = 13
+controllers = ["backstepping"]
+chunk_runs = 2
+
+[scenario]
+source = "paper"
+duration_s = 1.0
+
+[plant]
+plant = "round-earth"
+actuators = true
+
+[wind]
+speed_fps = { distribution = "uniform", low = 0.0, high = 60.0 }
+from_deg = { distribution = "uniform", low = 0.0, high = 360.0 }
+shear = "linear"
+shear_fps_per_kft = { distribution = "normal", std = 2.0 }
+reference_altitude_ft = 10000.0
+
+[turbulence]
+level = "moderate"
+
+[failures.stab]
+surface = "elevator"
+kind = "loss"
+time_s = 0.5
+loss_rel = 0.5
+"""
+
+
+def test_a_round_earth_row_is_simulate_with_its_numbers_and_turbulence_seed(tmp_path):
+    """Over the round Earth each sample starts trimmed in its own wind: the campaign's row is
+    still ``simulate`` of the row's numbers, which trims in that wind itself."""
+    spec = from_text(ROUND, "round.toml")
+    runner.run_campaign(spec, tmp_path / "camp", workers=1, figures=False)
+    df = _metrics(tmp_path / "camp")
+    assert df["wind_speed_fps"].nunique() == 2
+    for _, row in df.iterrows():
+        env = environment(spec.environment.map_values(lambda column, _, r=row: float(r[column])))
+        cfg = with_environment(
+            ClosedLoopConfig(controller="backstepping", actuators=Actuators(), plant="round-earth"),
+            env,
+        )
+        seed = int(row[TURBULENCE_SEED_COLUMN])
+        traj = simulate(cfg, scenario("paper"), duration_s=1.0, turbulence_seed=seed)
+        assert not traj.diverged, traj.reason
+        got = metric_row(summary(traj))
+        for c in SAME:
+            assert got[c] == row[c] or (got[c] != got[c] and row[c] != row[c]), (row["sample"], c)

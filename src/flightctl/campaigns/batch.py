@@ -310,9 +310,11 @@ def run_inputs(
         for col, idx in zip(IC_COLUMNS, IC_STATES):
             x0[idx] += cols[col][i] * DEG
         z0 = initial_state(cfg, x0, trim.input[1:], float(trim.input[0]), trim.raw, wind)
-        cmds = scaled_commands(
-            base.commands, trim_alpha, cols["alpha_step_scale"][i], cols["phi_step_scale"][i]
-        )
+        cmds, alpha = base.commands, trim_alpha
+        if trim.raw is not base.trim_raw:  # trimmed in the sample's own wind
+            alpha = float(trim.state[X.ALPHA])
+            cmds = _commands_at(plan, controller, alpha)
+        cmds = scaled_commands(cmds, alpha, cols["alpha_step_scale"][i], cols["phi_step_scale"][i])
         # The nominal run's parameters (airspeed reference, trim throttle, ...) with the
         # sample's modeling errors and truth.
         params: RunParams = replace(
@@ -339,8 +341,9 @@ def run_inputs(
 
 def _sample_trim(plan: Plan, controller: str, wind: tuple) -> TrimPoint:
     """The trim a sample starts from: the nominal run's, or on a round-Earth plant, whose
-    states are inertial, the truth trimmed in the sample's own wind (its alpha commands stay
-    the nominal run's: the trims' alphas differ by the Coriolis force's share)."""
+    states are inertial, the truth trimmed in the sample's own wind (the trims' alphas differ
+    by the Coriolis force's share; the commands that hold the trim's alpha follow it:
+    ``_commands_at``)."""
     base = plan.setups[controller]
     nominal = TrimPoint(base.trim_state, base.trim_input, base.trim_raw)
     cfg = plan.configs[controller]
@@ -350,6 +353,18 @@ def _sample_trim(plan: Plan, controller: str, wind: tuple) -> TrimPoint:
     xcg = plan.nominal_plant[PLANT_PARAM_NAMES.index("xcg")]
     at = None if xcg == nominal_plant_params(cfg.plant)[PLANT_PARAM_NAMES.index("xcg")] else xcg
     return trim_point(cfg, scen.speed_fps, scen.altitude_ft, at, wind)
+
+
+def _commands_at(plan: Plan, controller: str, alpha_rad: float) -> np.ndarray:
+    """The nominal run's commands with the entries that hold the trim's alpha (the scenario's
+    "trim" commands and the channels a loop sets) moved to the trim alpha ``alpha_rad`` of a
+    sample's own trim, as ``simulate`` of that sample's numbers lays them out."""
+    base = plan.setups[controller]
+    steps, dt = base.steps, plan.configs[controller].dt_s
+    held = np.isnan(plan.scenario.command_history(dt, steps, math.nan)[0])
+    out = np.array(base.commands, dtype=float, copy=True)
+    out[0, held] = alpha_rad + (out[0, held] - float(base.trim_state[X.ALPHA]))
+    return out
 
 
 def _sample_gains(cfg: ClosedLoopConfig, cols: dict, i: int) -> tuple:
