@@ -2,14 +2,15 @@
 asserts on time.
 
     PYTHONPATH=src python bench/bench_environment.py [--runs 1000] [--controller backstepping]
-                                                     [--quick]
+                                                     [--plant flat] [--quick]
 
 Part 1, per step (the paper's 20-s run, 4000 steps, compiled, warm cache, best CPU time of 20
 interleaved runs, ``time.thread_time``): the loop in still air against the same loop with
 turbulence (the gust inputs and the aerodynamics at the gusty air data), with turbulence and a
 sheared wind, and with turbulence, wind and the fault grid's failures; the step's size
 (``Function.n_instructions``); and the NumPy draw of the turbulence per step (done once per run,
-outside the compiled run).
+outside the compiled run), and turbulence's whole cost per step with its draw counted
+(``--plant round-earth``: the same over the round Earth).
 
 Part 2, a campaign of ``--runs`` paper runs in moderate turbulence (the library scenario
 ``moderate-turbulence``, Table-1 moment errors, 2 CasADi threads, warm cache) against the same
@@ -40,6 +41,9 @@ chunk_runs = 50
 [scenario]
 source = "{scenario}"
 
+[plant]
+plant = "{plant}"
+
 [uncertainty.moment_factors]
 distribution = "table1"
 signs = "random"
@@ -52,7 +56,7 @@ def _load() -> str:
     return f"load average {one:.2f} {five:.2f} {fifteen:.2f}"
 
 
-def per_step(controller: str, repeats: int) -> dict:
+def per_step(controller: str, repeats: int, plant: str = "flat") -> dict:
     from flightctl.model.params import f16_params
     from flightctl.model.turbulence import Turbulence, draw_gusts, field_at
     from flightctl.model.wind import Shear, Wind
@@ -61,7 +65,7 @@ def per_step(controller: str, repeats: int) -> dict:
     from flightctl.sim.scenario import paper_scenario
     from flightctl.sim.simulate import execute, run_function, setup_run
 
-    still = ClosedLoopConfig(controller=controller)
+    still = ClosedLoopConfig(controller=controller, plant=plant)
     turb = replace(still, turbulence=Turbulence("moderate"))
     windy = replace(turb, wind=Wind(speed_fps=40.0, shear=Shear.LINEAR, gradient_fps_per_ft=0.003))
     failing = replace(
@@ -109,6 +113,13 @@ def per_step(controller: str, repeats: int) -> dict:
         draw_gusts(field, 0.005, 4000, seed)
         cpu.append(time.thread_time() - c0)
     out["turbulence draw (NumPy, per run)"] = {"us_per_step": min(cpu) / 4000 * 1e6}
+    whole = (
+        out["turbulence"]["us_per_step"] + out["turbulence draw (NumPy, per run)"]["us_per_step"]
+    )
+    out["turbulence with its draw"] = {
+        "us_per_step": whole,
+        "vs_still_air_pct": 100.0 * (whole / base - 1.0),
+    }
     # a campaign that samples the scale: a new field each run (the unit field's filters cached)
     cpu = []
     for seed in range(repeats):
@@ -122,11 +133,13 @@ def per_step(controller: str, repeats: int) -> dict:
     return out
 
 
-def campaign(controller: str, runs: int, scenario: str) -> dict:
+def campaign(controller: str, runs: int, scenario: str, plant: str = "flat") -> dict:
     from flightctl.campaigns.runner import run_campaign
     from flightctl.campaigns.spec import from_text
 
-    spec = from_text(CAMPAIGN.format(runs=runs, controller=controller, scenario=scenario))
+    spec = from_text(
+        CAMPAIGN.format(runs=runs, controller=controller, scenario=scenario, plant=plant)
+    )
     tmp = tempfile.mkdtemp(prefix="flightctl-bench-env-")
     try:
         # a first small campaign warms the compile cache of this structure
@@ -145,24 +158,31 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--controller", default="backstepping")
+    ap.add_argument("--plant", default="flat", help="flat (default), round-earth or nesc")
     ap.add_argument("--quick", action="store_true", help="5 repeats, 100 runs")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     repeats, runs = (5, 100) if args.quick else (20, args.runs)
-    result = {"controller": args.controller, "load_before": _load()}
-    result["per_step"] = per_step(args.controller, repeats)
+    result = {"controller": args.controller, "plant": args.plant, "load_before": _load()}
+    result["per_step"] = per_step(args.controller, repeats, args.plant)
     result["per_step_load"] = _load()
-    result["campaign_still_air"] = campaign(args.controller, runs, "paper")
-    result["campaign_moderate_turbulence"] = campaign(args.controller, runs, "moderate-turbulence")
+    result["campaign_still_air"] = campaign(args.controller, runs, "paper", args.plant)
+    result["campaign_moderate_turbulence"] = campaign(
+        args.controller, runs, "moderate-turbulence", args.plant
+    )
     if args.json:
         print(json.dumps(result, indent=2))
         return
     load = result["per_step_load"]
-    print(f"{args.controller}: cost per RK4 step (best CPU of {repeats}), {load}")
+    print(
+        f"{args.controller}, plant {args.plant}: cost per RK4 step (best CPU of {repeats}), {load}"
+    )
     for name, v in result["per_step"].items():
         extra = ""
         if "n_instructions" in v:
             extra = f"  {v['n_instructions']:6d} instructions  {v['vs_still_air_pct']:+6.1f} %"
+        elif "vs_still_air_pct" in v:
+            extra = f"  {'':19s} {v['vs_still_air_pct']:+6.1f} %"
         print(f"  {name:34s} {v['us_per_step']:7.2f} us/step{extra}")
     for key in ("campaign_still_air", "campaign_moderate_turbulence"):
         c = result[key]
