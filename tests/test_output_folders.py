@@ -100,6 +100,20 @@ def test_simulate_refuses_a_folder_whose_campaign_holds_the_lock(tmp_path):
         assert sorted(p.name for p in out.iterdir()) == [LOCK_FILE]
 
 
+def test_a_folder_whose_writer_is_writing_its_manifest_is_refused_naming_the_writer(tmp_path):
+    """The commands' check of --out (``check_out_folder``) looks into the folder under its lock:
+    checked without it, another writer's manifest being written (its temporary file, no run.json
+    yet) was "files that no flightctl run recorded"."""
+    out = tmp_path / "busy"
+    with FolderLock(out, command="simulate"):
+        (out / ".run.json.k3x9q1.tmp").write_text('{"command": "sim')
+        code, _, err = _cli(*SIMULATE, "--out", out)
+        assert code == 2 and err.count("\n") == 1, err
+        assert "being written by another flightctl process" in err, err
+        assert "no flightctl run recorded" not in err, err
+        assert sorted(p.name for p in out.iterdir()) == [LOCK_FILE, ".run.json.k3x9q1.tmp"]
+
+
 def test_simulate_records_its_run_and_replaces_only_its_own(tmp_path):
     out = tmp_path / "sim"
     code, _, err = _cli(*SIMULATE, "--out", out)

@@ -6,7 +6,9 @@
   ``MAX_INPUT_BYTES``; a missing, unreadable, non-UTF-8 or malformed file is a one-line
   ``ValueError`` naming it.
 - ``check_output_folder``: before any work, a folder that cannot be made or written is refused.
-- ``FolderLock``: one writer per output folder (a lock file with the writer's PID).
+- ``FolderLock``: one writer per output folder (a lock file with the writer's PID);
+  ``check_unlocked``: a look into a folder before its lock is taken refuses a folder another
+  process is writing as that (``FolderBusy``), never by that process's half-made files.
 - ``OutputFolder``: what every command that writes a folder shares: the lock, the refusal of a
   folder that holds another command's results (``check_folder``), the manifest that says which
   command owns the folder and whether its run finished (``read_record``), atomic writes, and
@@ -30,6 +32,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeVar
 
 import flightctl.plugins as plugins
 
@@ -292,6 +295,8 @@ def verify_checked(path: str | Path) -> str | None:
 
 
 # ----------------------------------------------------------------------------- folder locks
+T = TypeVar("T")
+
 LOCK_FILE = ".flightctl.lock"
 """the lock file of an output folder (JSON: pid, host, started, command)"""
 
@@ -367,6 +372,46 @@ def _flock(fd: int) -> bool | None:
     return True
 
 
+def _holder(fd: int) -> tuple[dict, bool]:
+    """The record of the lock file open as ``fd``, and whether a live process holds it (or,
+    without flock and on another host, that cannot be told); if not, it is stale, and this
+    process holds its flock until ``fd`` is closed."""
+    got = _flock(fd)
+    holder = _read_holder(fd)
+    pid = holder.get("pid")
+    same_host = holder.get("host") in (None, _host())
+    alive = isinstance(pid, int) and same_host and _pid_alive(pid)
+    return holder, got is False or alive or (got is None and not same_host)
+
+
+def check_unlocked(folder: str | Path, check: Callable[[], T]) -> T:
+    """``check()``, a look into output folder ``folder`` before its lock is taken (a refusal is
+    a one-line ``ValueError``), that tells a folder another process is writing from one that
+    holds what ``check`` refuses: while that process runs, its files being made (no manifest
+    yet) look like files no run recorded, and its manifest says "running", a run to resume. A
+    refusal while a live process holds the lock is that process's ``FolderBusy``; otherwise
+    ``check`` runs again (the writer may have finished meanwhile) and says what it finds. The
+    folder is not changed (a stale lock stays: the command taking the folder takes it over);
+    the caller checks again under the lock."""
+    try:
+        return check()
+    except FolderBusy:
+        raise
+    except ValueError:
+        path = Path(folder) / LOCK_FILE
+        try:
+            fd = os.open(path, os.O_RDONLY)
+        except OSError:  # no lock file (or none that can be read): no writer
+            return check()
+        try:
+            holder, live = _holder(fd)
+        finally:
+            os.close(fd)
+        if live:
+            raise FolderBusy(Path(folder), holder) from None
+        return check()
+
+
 class FolderLock:
     """One writer per output folder: ``with FolderLock(folder): ...``.
 
@@ -410,7 +455,15 @@ class FolderLock:
             "command": self.command,
         }
         for _ in range(20):
-            fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".flightctl.lock.", suffix=".tmp")
+            try:
+                fd, tmp = tempfile.mkstemp(
+                    dir=self.folder, prefix=".flightctl.lock.", suffix=".tmp"
+                )
+            except FileNotFoundError:
+                # Removed since it was made: another writer started at the same time removed
+                # the folder it had made (its probe of the folder, or its lock's release).
+                self.folder.mkdir(parents=True, exist_ok=True)
+                continue
             try:
                 os.write(fd, (json.dumps(info) + "\n").encode())
                 _flock(fd)  # our own new file: granted (or unsupported)
@@ -448,14 +501,10 @@ class FolderLock:
         except FileNotFoundError:  # released meanwhile
             return
         try:
-            got = _flock(fd)
-            holder = _read_holder(fd)
-            pid = holder.get("pid")
-            same_host = holder.get("host") in (None, _host())
-            alive = isinstance(pid, int) and same_host and _pid_alive(pid)
-            if got is False or alive or (got is None and not same_host):
-                # held (or, without flock and on another host, cannot tell: not taken over)
+            holder, live = _holder(fd)
+            if live:  # (without flock and on another host, cannot tell: not taken over)
                 raise FolderBusy(self.folder, holder)
+            pid = holder.get("pid")
             # Stale. Remove it only if the name still points at the file we hold.
             try:
                 if os.stat(self.path).st_ino != os.fstat(fd).st_ino:

@@ -111,6 +111,85 @@ def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
     assert f"PID {os.getpid()}" in err.getvalue() and err.getvalue().count("\n") == 1
 
 
+# The folder as the first of two writers leaves it while it starts: its lock taken, then its
+# manifest being written (write_atomic's temporary file, no campaign.json yet), then written.
+HALF_MADE = {
+    "the manifest being written": {".campaign.json.k3x9q1.tmp": '{"command": "camp'},
+    "the manifest written": {"campaign.json": '{"command": "campaign", "status": "running"}'},
+}
+
+
+@pytest.mark.parametrize("state", HALF_MADE, ids=list(HALF_MADE))
+def test_a_second_writer_finds_the_first_half_way_and_is_refused_naming_it(tmp_path, state):
+    """The race of ``test_two_writers_at_once...`` made deterministic: the folder looked into
+    before its lock was taken was refused as "holds other files" (the first state) or as a
+    campaign to resume (the second), while its first writer was still running."""
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.format(runs=2, seed=1))
+    out = tmp_path / "race"
+    with FolderLock(out, command="campaign run lock"):  # the first writer, in this process
+        for name, text in HALF_MADE[state].items():
+            (out / name).write_text(text)
+        before = sorted(p.name for p in out.iterdir())
+        err = io.StringIO()
+        with redirect_stderr(err):
+            assert main(["campaign", "run", str(spec), "--out", str(out), "--no-figures"]) == 2
+        line = err.getvalue()
+        assert line.count("\n") == 1 and f"PID {os.getpid()}" in line, line
+        assert "holds" not in line and "resume" not in line, line
+        assert sorted(p.name for p in out.iterdir()) == before, "the first writer's files stay"
+
+
+def test_summarize_of_a_folder_being_made_names_its_writer(tmp_path):
+    out = tmp_path / "race"
+    with FolderLock(out, command="campaign run lock"):
+        for name, text in HALF_MADE["the manifest being written"].items():
+            (out / name).write_text(text)
+        err = io.StringIO()
+        with redirect_stderr(err):
+            assert main(["campaign", "summarize", str(out)]) == 2
+        line = err.getvalue()
+        assert line.count("\n") == 1 and f"PID {os.getpid()}" in line, line  # not "holds no"
+
+
+def test_a_folder_of_unrelated_files_is_refused_as_such_and_left_as_it_was(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.format(runs=2, seed=1))
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    err = io.StringIO()
+    with redirect_stderr(err):
+        assert main(["campaign", "run", str(spec), "--out", str(out), "--no-figures"]) == 2
+    line = err.getvalue()
+    assert line.count("\n") == 1 and "holds other files" in line, line
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"], "no lock file left behind"
+
+
+def test_the_lock_makes_its_folder_again_when_another_writer_removed_it(tmp_path, monkeypatch):
+    """Two writers into one new folder: the other's probe of the folder (or its lock's release)
+    removes the folder it made between this lock's making it and writing the lock file in it;
+    the lock raised FileNotFoundError (a traceback)."""
+    import tempfile
+
+    import flightctl.io as fio
+
+    folder = tmp_path / "new"
+    real = tempfile.mkstemp
+    removed = []
+
+    def mkstemp(*args, **kwargs):
+        if not removed:
+            folder.rmdir()  # the other writer's rmdir of the (empty) folder it made
+            removed.append(folder)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(fio.tempfile, "mkstemp", mkstemp)
+    with FolderLock(folder) as lock:
+        assert removed and lock.held and (folder / LOCK_FILE).exists()
+    assert not folder.exists(), "the folder the lock made is removed with it"
+
+
 def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC.format(runs=2, seed=1))

@@ -6,7 +6,8 @@
    trims and commands, the output folder (``check_out_dir``: another command's results, a
    finished run, a resume from another spec or code), the backend;
 2. the folder is taken (``flightctl.io.OutputFolder``: locked, one writer at a time, the second
-   refused naming the first's PID; checked again under the lock; the manifest written first,
+   refused naming the first's PID, also when step 1 found the first's folder half made
+   (``flightctl.io.check_unlocked``); checked again under the lock; the manifest written first,
    status "running", before spec.toml and the chunks);
 3. the missing chunks are flown (``grid.grid_chunk``: locally, ``workers`` chunks at a time on
    threads of their own, each with its share of ``workers`` CasADi threads; or as Dask tasks,
@@ -62,7 +63,13 @@ from flightctl.campaigns.plan import Plan
 from flightctl.campaigns.results import summary_meta, write_summary
 from flightctl.campaigns.spec import CampaignSpec, load_spec
 from flightctl.display import html_table, record_rows
-from flightctl.io import OutputFolder, check_output_folder, interrupt_behind, write_checked
+from flightctl.io import (
+    OutputFolder,
+    check_output_folder,
+    check_unlocked,
+    interrupt_behind,
+    write_checked,
+)
 from flightctl.memory import MemoryEstimate, check_memory
 from flightctl.optional import require
 from flightctl.validation import Interval, Options, check
@@ -314,7 +321,9 @@ def run_experiment(
             load=kind.load,
         )  # fmt: skip
 
-    check_folder()
+    # Before any work, outside the lock (a refused run leaves the folder as it was, a stale
+    # lock too); a folder another writer is making is refused naming it. Again under the lock.
+    check_unlocked(out, check_folder)
     try:
         check_output_folder(out)
     except ValueError as exc:

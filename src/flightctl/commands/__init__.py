@@ -19,6 +19,7 @@ from pathlib import Path
 from flightctl.io import (
     check_folder,
     check_output_folder,
+    check_unlocked,
     is_empty_folder,
     json_text,
     read_record,
@@ -387,8 +388,9 @@ def check_out_folder(
     system: probed by making it and removing it again); with ``new_or_empty``, a folder that
     holds anything; with ``command``, a folder that ``command`` may not write
     (``flightctl.io.check_folder``: another command's results, files no run recorded, a
-    damaged manifest, or, unless ``replace``, a finished run of ``command``). The command
-    checks again under the folder's lock (``flightctl.io.OutputFolder``).
+    damaged manifest, or, unless ``replace``, a finished run of ``command``; a folder another
+    process is writing, named as that: ``flightctl.io.check_unlocked``). The command checks
+    again under the folder's lock (``flightctl.io.OutputFolder``).
     """
     if out is None:
         return None
@@ -404,8 +406,8 @@ def check_out_folder(
     if busy and new_or_empty:
         raise UsageError(f"{flag} {text} holds other files: name a new or an empty folder")
     if command is not None:
-        try:
-            check_folder(path, command, replace)
+        try:  # a folder another process is writing: named as that (FolderBusy)
+            check_unlocked(path, lambda: check_folder(path, command, replace))
         except ValueError as exc:
             raise UsageError(f"{flag} {exc}") from None
     try:

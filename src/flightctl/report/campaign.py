@@ -25,6 +25,7 @@ from flightctl.io import (
     RUN_MANIFEST,
     FolderLock,
     ManifestError,
+    check_unlocked,
     read_record,
     read_toml,
     verify_checked,
@@ -160,7 +161,8 @@ def summarize(out: str | Path, figures: bool = True, notice=None) -> dict:
     returns the summary."""
     out = Path(out)
     if not (holds_campaign(out) or (out / RUN_MANIFEST).exists()):
-        read_metrics(out)  # the one-line error for a folder without results
+        # the one-line error for a folder without results (or the writer still making them)
+        check_unlocked(out, lambda: read_metrics(out))
     with FolderLock(out, command="campaign summarize", notice=notice):
         meta = verify(out, notice)
         df = read_metrics(out)
