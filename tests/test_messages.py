@@ -132,3 +132,15 @@ def test_the_league_refuses_indi_without_actuators_naming_plant_actuators(tmp_pa
     text = LEAGUE.format(extra="gains = { k2 = 12.0 }") + "\n[plant]\nactuators = false\n"
     with pytest.raises(ValueError, match=r"plant\.actuators must be true: indi reads"):
         from_text(text, "league.toml", tmp_path)
+
+
+def test_a_key_of_control_characters_is_printed_escaped_whole(cli, tmp_path):
+    """A key from a file is echoed with every unprintable character escaped, not only the line
+    breaks: an ESC cannot drive the terminal, and the name reads as the file writes it (a
+    unit separator, which is no line break, stayed raw beside an escaped record separator)."""
+    gains = tmp_path / "g.toml"
+    gains.write_text('[gains]\n"\\u001b[31mred\\u001f\\u001e" = 1.0\n')
+    code, _, err = cli("simulate", "--gains", gains, "--duration-s", "0.05")
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert "\\x1b[31mred\\x1f\\x1e" in err, err
+    assert all(c.isprintable() for c in err.rstrip("\n")), repr(err)

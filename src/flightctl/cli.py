@@ -97,8 +97,11 @@ def _install_signal_handlers() -> dict:
     return previous
 
 
-_LINE_BREAKS = frozenset("\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029")
-"""the characters that ``str.splitlines`` (and terminals) take as line breaks"""
+def _shown(c: str) -> str:
+    """A character of a message as printed: itself, or its Python escape when it is not
+    printable (the line breaks ``str.splitlines`` takes, and every other control character, an
+    ESC of a terminal sequence among them: a file's content cannot break or drive the line)."""
+    return c if c.isprintable() else repr(c)[1:-1]
 
 
 MAX_MESSAGE_CHARS = 1000
@@ -107,8 +110,8 @@ name) keeps its start (what is wrong) and its end (how to fix it)"""
 
 
 def _one_line(exc: BaseException) -> str:
-    """The message of ``exc`` on one line (a newline from a file's content is escaped), cut in
-    the middle to ``MAX_MESSAGE_CHARS``."""
+    """The message of ``exc`` on one line (a newline or another control character from a
+    file's content is escaped: ``_shown``), cut in the middle to ``MAX_MESSAGE_CHARS``."""
     if isinstance(exc, OSError) and exc.strerror and exc.errno is not None:
         # "[Errno 28] No space left on device: 'x'" -> "x: No space left on device"
         where = [str(f) for f in (exc.filename, exc.filename2) if f is not None]
@@ -121,7 +124,7 @@ def _one_line(exc: BaseException) -> str:
 def _fit(text: str) -> str:
     """``text`` on one line of at most about ``MAX_MESSAGE_CHARS`` characters."""
     text = text.replace("\r\n", "\n")
-    text = "".join(repr(c)[1:-1] if c in _LINE_BREAKS else c for c in text)
+    text = "".join(c if c.isprintable() else _shown(c) for c in text)
     if len(text) > MAX_MESSAGE_CHARS:
         head, tail = MAX_MESSAGE_CHARS * 2 // 3, MAX_MESSAGE_CHARS // 4
         cut = len(text) - head - tail

@@ -183,8 +183,11 @@ def _names_a_touched_key(err: str) -> bool:
             if isinstance(part, int):
                 continue
             text = str(part)
-            # as written, or quoted by the message (JSON or Python escapes)
-            if any(form in err for form in (text, json.dumps(text)[1:-1], repr(text)[1:-1])):
+            # as written, as the CLI prints it (each unprintable character by its Python
+            # escape), or quoted by the message (JSON or Python escapes)
+            shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+            forms = (text, shown, json.dumps(text)[1:-1], repr(text)[1:-1])
+            if any(form in err for form in forms):
                 return True
     return False
 
