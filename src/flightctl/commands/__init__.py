@@ -377,7 +377,6 @@ def _is_cwd(path: Path) -> bool:
 def check_out_folder(
     out,
     flag: str = "--out",
-    new_or_empty: bool = False,
     command: str | None = None,
     replace: bool = False,
 ) -> Path | None:
@@ -385,12 +384,11 @@ def check_out_folder(
 
     Refused with a one-line ``UsageError``: an empty string; the current folder (``.``) unless
     it is empty; a file; a place where no folder can be made (``/proc/x``, a read-only file
-    system: probed by making it and removing it again); with ``new_or_empty``, a folder that
-    holds anything; with ``command``, a folder that ``command`` may not write
-    (``flightctl.io.check_folder``: another command's results, files no run recorded, a
-    damaged manifest, or, unless ``replace``, a finished run of ``command``; a folder another
-    process is writing, named as that: ``flightctl.io.check_unlocked``). The command checks
-    again under the folder's lock (``flightctl.io.OutputFolder``).
+    system: probed by making it and removing it again); with ``command``, a folder that
+    ``command`` may not write (``flightctl.io.check_folder``: another command's results, files
+    no run recorded, a damaged manifest, or, unless ``replace``, a finished run of ``command``;
+    a folder another process is writing, named as that: ``flightctl.io.check_unlocked``). The
+    command checks again under the folder's lock (``flightctl.io.OutputFolder``).
     """
     if out is None:
         return None
@@ -403,8 +401,6 @@ def check_out_folder(
         raise UsageError(
             f"{flag} {text} is the current folder, which is not empty: name a new folder"
         )
-    if busy and new_or_empty:
-        raise UsageError(f"{flag} {text} holds other files: name a new or an empty folder")
     if command is not None:
         try:  # a folder another process is writing: named as that (FolderBusy)
             check_unlocked(path, lambda: check_folder(path, command, replace))
