@@ -58,7 +58,8 @@ class Site:
     lon_deg: float = -75.674444444
     """longitude [deg], east positive"""
     course_deg: float = 45.0
-    """initial true course = heading [deg], clockwise from north"""
+    """initial true heading [deg], clockwise from north: the course of the air velocity (over
+    the Earth too in still air)"""
 
     def __post_init__(self) -> None:
         for name in ("lat_deg", "lon_deg", "course_deg"):
