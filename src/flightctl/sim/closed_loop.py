@@ -21,10 +21,12 @@ wind's shear profile, whether gusts blow (turbulence or discrete gusts: ``gustin
 failures of which kind can happen.
 
 The air mass: the plant's vt, alpha, beta are relative to the mean wind (``flightctl.model.
-dynamics``); the gusts of a step (held over it) act on the aerodynamics, and the controller's
-air-data channels (vt, alpha, beta) read the local flow, gusts included, as vanes and pitot
-tubes do, while its rate gyros read the body rates. A loop with wind or gusts has six more
-outputs (``AIR_OUTPUTS``: the air mass's velocity at the aircraft and the air data).
+dynamics``; over the round Earth the 13-state vector's, its raw states being inertial:
+``flightctl.sim.plants.RoundPlant``); the gusts of a step (held over it) act on the
+aerodynamics, and the controller's air-data channels (vt, alpha, beta) read the local flow,
+gusts included, as vanes and pitot tubes do, while its rate gyros read the body rates. A
+loop with wind or gusts has six more outputs (``AIR_OUTPUTS``: the air mass's velocity at the
+aircraft and the air data).
 
 Control is either continuous (the controller inside every RK4 stage, its state integrated with
 the plant) or sampled-data (controller evaluated at the start of each control period and held,
