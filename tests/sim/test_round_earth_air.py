@@ -58,9 +58,14 @@ def test_an_idle_wind_flies_todays_round_earth_run_bit_for_bit_and_idle_gusts_to
     np.testing.assert_array_equal(calm.raw_states, still.raw_states)
     np.testing.assert_array_equal(calm.states, still.states)
     np.testing.assert_array_equal(calm.surfaces, still.surfaces)
-    # Gust inputs of zero: the same numbers to the last bits (the controller's air data are
-    # then expressions of the round-Earth state with zero gust terms, which CasADi orders
-    # otherwise; 4e-17 rad of elevator at most, against 0 on the flat Earth)
+    # Gust inputs of zero: the same numbers to the last bits, not the same bits. CasADi
+    # simplifies expressions as it builds them (sqrt(s)^2 to s, (x + y) - y to x): in still air
+    # the controller's airspeed is the kinematics' sqrt, and its model's vt^2 becomes s; with
+    # gusts it is vt + (vt_g - vt_0), which no rule simplifies, so vt^2 is rounded once more.
+    # On the flat Earth the airspeed is a state in both loops, and the runs are bit for bit.
+    # (4e-17 rad of elevator at most.)
+    x = ca.SX.sym("x")
+    assert str(ca.sqrt(x) ** 2) == "x"  # the simplification this rests on
     idle = replace(
         ROUND,
         wind=Wind(speed_fps=0.0),
