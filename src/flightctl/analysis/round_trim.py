@@ -99,8 +99,8 @@ class RoundTrimResult:
 
 @lru_cache(maxsize=32)
 def _residual_function(plant: RoundEarthF16, cond: RoundTrimCondition) -> ca.Function:
-    """``f(z, wind) -> (residuals, lateral, x, u)`` at ``cond`` (its wind unread: an input, so
-    that one function serves every wind)."""
+    """``f(z, wind) -> (residuals, lateral, x, u, d residuals / d z)`` at ``cond`` (its wind
+    unread: an input, so that one function serves every wind)."""
     z = ca.SX.sym("z", 3)  # theta, throttle, elevator
     wind = ca.SX.sym("wind", 3)
     lat, lon = math.radians(cond.lat_deg), math.radians(cond.lon_deg)
@@ -132,33 +132,27 @@ def trim_round(
 ) -> RoundTrimResult:
     """Trim ``plant`` at ``cond`` from ``guess`` = (theta [rad], throttle, elevator [rad])."""
     wind = ca.DM(cond.wind_ned_fps)
-    base = _residual_function(plant, replace(cond, wind_ned_fps=(0.0, 0.0, 0.0)))
-
-    def fun(zk):
-        return base(zk, wind)
-
-    def jac(zk):
-        return fun(zk)[4]
-
+    fun = _residual_function(plant, replace(cond, wind_ned_fps=(0.0, 0.0, 0.0)))
     zk = np.array(guess, dtype=float)
     message = ""
     it = 0
     for it in range(1, max_iter + 1):
-        r = np.asarray(fun(zk)[0], dtype=float).ravel()
+        out = fun(zk, wind)  # the residuals and their Jacobian in one evaluation
+        r = np.asarray(out[0], dtype=float).ravel()
         if not np.all(np.isfinite(r)):
             message = f"the residual is not finite at iteration {it}"
             break
         if np.max(np.abs(r)) <= RESIDUAL_TOL * 1e-3:
             break
         try:
-            step = np.linalg.solve(np.asarray(jac(zk), dtype=float), -r)
+            step = np.linalg.solve(np.asarray(out[4], dtype=float), -r)
         except np.linalg.LinAlgError:
             message = f"singular trim Jacobian at iteration {it}"
             break
         zk = zk + step
         if np.max(np.abs(step)) < 1e-15:
             break
-    res, lat, x, u = (np.asarray(v, dtype=float).ravel() for v in fun(zk)[:4])
+    res, lat, x, u = (np.asarray(v, dtype=float).ravel() for v in fun(zk, wind)[:4])
     worst = float(np.max(np.abs(res)))
     converged = not message and worst <= RESIDUAL_TOL and 0.0 <= zk[1] <= 1.0
     if not message and worst > RESIDUAL_TOL:

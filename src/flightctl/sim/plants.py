@@ -124,20 +124,19 @@ class RoundPlant:
         return None if self.wind is None else self.wind(self.altitude(x))
 
     def derivative(self, x, u, air=None, surface_loss=None):
-        """``RoundEarthF16.derivative`` in the air mass's motion ``air`` (its mean wind and
-        gusts; the states being inertial, the shear acts through the wind at the altitude
-        flown, not through a term of its own), with the lost surface fractions
+        """``RoundEarthF16.derivative`` in the plant's mean wind at ``x`` (the states being
+        inertial, the shear acts through the wind at the altitude flown, not through a term of
+        its own) and the gusts of the air mass's motion ``air`` (its mean wind is the plant's
+        own, read here from ``wind`` as ``measured`` reads it), with the lost surface fractions
         ``surface_loss``"""
-        if air is None:
-            return self.plant.derivative(x, u, surface_loss=surface_loss)
         gust = None
-        if air.gust_body is not None or air.gust_rates is not None:
+        if air is not None and (air.gust_body is not None or air.gust_rates is not None):
             zero = ca.SX.zeros(3)
             gust = (
                 zero if air.gust_body is None else air.gust_body,
                 zero if air.gust_rates is None else air.gust_rates,
             )
-        return self.plant.derivative(x, u, air.wind_ned, surface_loss, gust)
+        return self.plant.derivative(x, u, self._wind(x), surface_loss, gust)
 
     def altitude(self, x):
         """the geodetic altitude [ft]"""
