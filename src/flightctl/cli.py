@@ -124,7 +124,7 @@ def _one_line(exc: BaseException) -> str:
 def _fit(text: str) -> str:
     """``text`` on one line of at most about ``MAX_MESSAGE_CHARS`` characters."""
     text = text.replace("\r\n", "\n")
-    text = "".join(c if c.isprintable() else _shown(c) for c in text)
+    text = "".join(map(_shown, text))
     if len(text) > MAX_MESSAGE_CHARS:
         head, tail = MAX_MESSAGE_CHARS * 2 // 3, MAX_MESSAGE_CHARS // 4
         cut = len(text) - head - tail

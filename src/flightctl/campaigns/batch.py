@@ -55,7 +55,6 @@ from flightctl.sim.closed_loop import (
     Layout,
     RunParams,
     initial_state,
-    nominal_plant_params,
 )
 from flightctl.sim.compile import SYMBOLIC, call_numpy
 from flightctl.sim.environment import laid_out
@@ -349,10 +348,8 @@ def _sample_trim(plan: Plan, controller: str, wind: tuple) -> TrimPoint:
     cfg = plan.configs[controller]
     if base.trim_raw is None or cfg.wind is None or tuple(wind) == tuple(base.params.wind):
         return nominal
-    scen = plan.scenario
-    xcg = plan.nominal_plant[PLANT_PARAM_NAMES.index("xcg")]
-    at = None if xcg == nominal_plant_params(cfg.plant)[PLANT_PARAM_NAMES.index("xcg")] else xcg
-    return trim_point(cfg, scen.speed_fps, scen.altitude_ft, at, wind)
+    scen, xcg = plan.scenario, plan.nominal_plant[PLANT_PARAM_NAMES.index("xcg")]
+    return trim_point(cfg, scen.speed_fps, scen.altitude_ft, xcg, wind)
 
 
 def _commands_at(plan: Plan, controller: str, alpha_rad: float) -> np.ndarray:

@@ -154,13 +154,6 @@ class F16:
         return ca.Function("f16_xdot", [x, u], [state_derivative(x, u, self)], ["x", "u"], ["xdot"])
 
 
-def _scaled_increments(plant: F16, air_state, surfaces, co, surface_loss):
-    """``co`` with each surface's increment reduced by its lost fraction (module docstring)."""
-    return lost_increments(
-        co, surfaces, surface_loss, lambda off: _coefficients(plant, air_state, off)
-    )
-
-
 def lost_increments(co, surfaces, surface_loss, coefficients_at) -> AeroCoefficients:
     """The coefficients ``co`` at the surface positions ``surfaces`` with each surface's
     increment reduced by its lost fraction (``surface_loss``, None entries: intact), C =
@@ -195,7 +188,9 @@ def aerodynamics(x, u, plant: F16, air: AirMotion | None = None, surface_loss=No
     surfaces = (u[U.ELEVATOR], u[U.AILERON], u[U.RUDDER])
     co = _coefficients(plant, air_state, surfaces)
     if surface_loss is not None and any(v is not None for v in surface_loss):
-        co = _scaled_increments(plant, air_state, surfaces, co, surface_loss)
+        co = lost_increments(
+            co, surfaces, surface_loss, lambda off: _coefficients(plant, air_state, off)
+        )
     return data, co
 
 
