@@ -261,3 +261,17 @@ def test_a_league_entry_reads_its_policy_relative_to_the_spec(tmp_path):
     with pytest.raises(ValueError) as exc:
         league_from_text(LEAGUE.format(options='{ weights = "no.npz" }'), "l.toml", tmp_path)
     assert "policy file not found" in _one_line(exc)
+
+
+def test_a_league_takes_a_policy_file_past_the_spec_files_size_limit(tmp_path):
+    # a policy may be up to MAX_POLICY_BYTES, more than a spec file's MAX_INPUT_BYTES: the
+    # league's fingerprint refused a policy its controller had read (the spec's limit)
+    from flightctl.control.policy import MAX_POLICY_BYTES
+    from flightctl.io import MAX_INPUT_BYTES
+
+    path = random_policy(tmp_path / "p.npz", hidden=(1500, 1500))
+    assert MAX_INPUT_BYTES < path.stat().st_size < MAX_POLICY_BYTES
+    spec = league_from_text(LEAGUE.format(options='{ weights = "p.npz" }'), "l.toml", tmp_path)
+    before = spec.fingerprint()
+    random_policy(tmp_path / "p.npz", seed=9, hidden=(1500, 1500))
+    assert spec.fingerprint() != before

@@ -66,7 +66,7 @@ from flightctl.campaigns.spec import CampaignSpec
 from flightctl.control import registry
 from flightctl.control.gain_file import read_gains
 from flightctl.control.guidance import EVERY_LOOP
-from flightctl.io import load_spec_file, parse_toml, read_bytes, sha256_bytes, spec_from_text
+from flightctl.io import load_spec_file, parse_toml, sha256_file, spec_from_text
 from flightctl.league.cases import NOMINAL, Case, parse_cases
 from flightctl.metrics.tracking import CHANNELS
 from flightctl.model.actuators import Actuators
@@ -416,10 +416,12 @@ class LeagueSpec:
 
 
 def _option_files(entry: Entry) -> dict[str, str]:
-    """option -> SHA-256 of the file it names, for the entry's ``Controller.file_options``."""
+    """option -> SHA-256 of the file it names, for the entry's ``Controller.file_options``.
+    Hashed as it is, in blocks: the controller, made as the spec was read, checked the file
+    with its own size limit (a policy's is larger than ``read_bytes``' default for specs)."""
     opts = dict(entry.options)
     names = registry.controller_class(entry.type).file_options
-    return {n: sha256_bytes(read_bytes(opts[n], f"{n} file")) for n in names if opts.get(n)}
+    return {n: sha256_file(opts[n]) for n in names if opts.get(n)}
 
 
 # ----------------------------------------------------------------------------- parsing
