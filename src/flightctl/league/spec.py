@@ -64,6 +64,7 @@ from flightctl.campaigns.grid import NO_FAILURE, Entry, Experiment
 from flightctl.campaigns.plan import Condition
 from flightctl.campaigns.spec import CampaignSpec
 from flightctl.control import registry
+from flightctl.control.base import Controller
 from flightctl.control.gain_file import read_gains
 from flightctl.control.guidance import EVERY_LOOP
 from flightctl.io import load_spec_file, parse_toml, sha256_file, spec_from_text
@@ -443,7 +444,8 @@ def _scenario_source(where: str, name: str, base_dir: Path | None) -> str:
     return str(path.resolve())
 
 
-def _entry(label: str, table, base_dir: Path | None) -> Entry:
+def _entry(label: str, table, base_dir: Path | None) -> tuple[Entry, Controller]:
+    """The entry of [controller.LABEL] and its controller (made once, to check it)."""
     where = f"controller.{label}"
     t = check_table(where, table if table is not None else {}, CONTROLLER_KEYS)
     ctype = t["type"] or label
@@ -498,7 +500,7 @@ def _entry(label: str, table, base_dir: Path | None) -> Entry:
             loop.with_gains(entry.all_gains())
         except ValueError as exc:
             fail(f"{where}.gains", f"gains of {ctype}", str(exc))
-    return entry
+    return entry, ctrl
 
 
 def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
@@ -511,7 +513,8 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
     unused = [k for k in tables if k not in lg["controllers"]]
     if unused:
         fail("controller", "tables of entries of league.controllers", f"[controller.{unused[0]}]")
-    entries = tuple(_entry(c, tables.get(c), base_dir) for c in lg["controllers"])
+    made = [_entry(c, tables.get(c), base_dir) for c in lg["controllers"]]
+    entries = tuple(entry for entry, _ in made)
     scenarios = tuple(
         _scenario_source(f"league.scenarios[{i}]", s, base_dir)
         for i, s in enumerate(lg["scenarios"])
@@ -553,14 +556,13 @@ def from_dict(doc: dict, base_dir: Path | None = None) -> LeagueSpec:
             campaign_spec.from_dict(case_doc, base_dir)
         except ValueError as exc:
             raise ValueError(f"failure case {name}: {exc}") from None
-    made = {e.label: registry.make(e.type, **dict(e.options)) for e in entries}
-    needs = [e.label for e in entries if made[e.label].requires_actuators]
+    needs = [e.label for e, ctrl in made if ctrl.requires_actuators]
     if needs and not template.actuators:
         fail("plant.actuators", f"true: {needs[0]} reads the surfaces' positions", "false")
     cases = parse_cases(top["robustness"], template.actuators, template.sensors is not None)
     points = tuple(sorted(float(p) for p in lg["points"]))
     if points != (1.0,):
-        bare = [e for e in entries if not made[e.label].bandwidth_gains]
+        bare = [e for e, ctrl in made if not ctrl.bandwidth_gains]
         if bare:
             fail(
                 "league.points",
