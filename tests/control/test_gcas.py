@@ -679,7 +679,10 @@ def test_over_a_stateless_users_law_without_a_state_rate_the_gcas_state_has_no_i
         w = gc.filter_omega_rps
         a_cmd = float(ca.evalf(ca.substitute(out.diagnostics["alpha_cmd_rad"],
                                              ca.vertcat(x, u, z), ca.DM(np.r_[x0, 0, 0, 0, z0]))))  # fmt: skip
-        cmd = np.array([a_cmd, 0.0, phi_cmd[0]])
+        # the filter's commands: standby holds the bank (phi itself, not the code's output);
+        # the alpha of the nz reference is alpha_for_nz's (its own test above)
+        assert phi_cmd[0] == x0[X.PHI]
+        cmd = np.array([a_cmd, 0.0, x0[X.PHI]])
         xf_dot = np.vstack([xf[1], xf[2], w**3 * (cmd - xf[0]) - 3 * w**2 * xf[1] - 3 * w * xf[2]])
         np.testing.assert_allclose(rate, np.r_[0, 0, 0, 0, xf_dot.ravel(order="F")], rtol=1e-12)
     finally:
