@@ -306,6 +306,9 @@ def test_the_flag_equals_the_key_end_to_end(ref, tmp_path, capsys):
         df[(df["controller"] == "backstepping").to_numpy()].reset_index(drop=True),
     )
     assert not got[~mine]["gain_k1"].isin(df[~mine]["gain_k1"]).any()
+    # soft flew the flag's budget: 3 iterations at each of its 2 points
+    tuning = json.loads((cli_out / "league.json").read_text())["tuning"]
+    assert tuning["max_iter"] == 3 and tuning["entries"]["soft"]["iteration_budget"] == 6
     assert (cli_out / TUNING_DIR / "cell0" / "soft" / "s1.41421" / "gains.toml").exists()
 
 
