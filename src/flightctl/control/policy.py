@@ -76,11 +76,6 @@ class ResidualPolicy:
     def __hash__(self) -> int:
         return hash(self.digest)
 
-    @property
-    def n_obs(self) -> int:
-        """the network's input size"""
-        return self.weights[0].shape[1]
-
     def action_expr(self, obs):
         """The deterministic action (the network's output clipped to [-1, 1]) at ``obs``."""
         h = ca.reshape(obs, obs.numel(), 1)
