@@ -18,7 +18,7 @@ functions; compute: the chunks, flights and per-run metrics; results: assemble, 
 and the figures), runs per second, and the share of the flown cells decided (a winner at equal
 effort), partly decided and tied. The machine's load average is printed before and after: the
 cores may be shared. ``--table`` prints league.md of the last run; ``--keep DIR`` copies its
-folder (league.md, league.json, report.html, figures/) to DIR.
+folder (league.md, league.json, metrics.parquet, figures/) to DIR.
 """
 
 from __future__ import annotations

@@ -40,3 +40,45 @@ def test_a_long_cell_names_title_stays_inside_the_front_figure():
     box = fig._suptitle.get_window_extent()
     width, height = fig.canvas.get_width_height()
     assert 0 <= box.x0 and box.x1 <= width and box.y1 <= height, (box, width, height)
+
+
+def _heat_cell(scenario: str) -> dict:
+    cell = _cell(scenario)
+    cell.update(flown=True)
+    for c in cell["controllers"].values():
+        c.update(fails_cell=False, failure_share=0.0)
+        c["levels"] = [{"value": 1.0, "edge": False}]
+    return cell
+
+
+def _scenario_labels_overlap(scenarios) -> bool:
+    from flightctl.league.figures import heatmap
+
+    results = {
+        "league": {"name": "grid", "controllers": ["backstepping", "adaptive"]},
+        "report": {
+            "metric": "rms_norm_error_deg",
+            "statistic": "median",
+            "reference": "backstepping",
+        },
+        "cells": [_heat_cell(s) for s in scenarios],
+    }
+    fig = heatmap(results)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    ax = fig.axes[0]
+    # every scenario's name is drawn once, above its columns or in its column's label
+    texts = [t for t in ax.texts if t.get_text() in scenarios]
+    texts += [t for t in ax.get_xticklabels() if t.get_text().split("\n")[0] in scenarios]
+    assert {t.get_text().split("\n")[0] for t in texts} == set(scenarios)
+    boxes = [t.get_window_extent(renderer) for t in texts]
+    return any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+
+
+def test_the_heat_maps_scenario_names_never_overlap():
+    """A fault grid has one column per scenario and failure case: the names no longer fit
+    above their columns and go under them, turned up; a league's wide groups keep them
+    above."""
+    narrow = [f"moderate-turbulence [{f}]" for f in ("elevator-50", "elevator-25", "rudder-lost")]
+    assert not _scenario_labels_overlap(narrow)
+    assert not _scenario_labels_overlap(["paper", "paper", "bank-to-bank", "bank-to-bank"])

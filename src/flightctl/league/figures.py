@@ -30,6 +30,9 @@ from flightctl.io import write_atomic
 HEATMAP_FILE = "heatmap.png"
 FRONTS_DIR = "fronts"
 DPI = 110
+GROUP_CHARS_PER_COLUMN = 8
+"""a scenario's name above its columns fits when it has at most this many characters per
+column (8-point bold over a column of the map's width)"""
 
 
 def heatmap(results: dict, ax=None):
@@ -82,22 +85,29 @@ def heatmap(results: dict, ax=None):
                     ax.text(j, i, f"{values[i, j]:.2g}", ha="center", va="center", fontsize=5.5,
                             color="white" if dark else "black")  # fmt: skip
     ax.set_yticks(range(len(ctrls)), ctrls, fontsize=8)
-    ax.set_xticks(
-        range(len(cells)),
-        [e["condition_label"].replace(" ft/s, ", " ft/s\n").replace(", xcg", "\nxcg")
-         for e in cells],
-        fontsize=5.5,
-    )  # fmt: skip
-    # Scenario groups: a separator between them and each name above its columns.
-    top = ax.get_xaxis_transform()
+    groups = []  # (first column, last column + 1) of each scenario's run of cells
     start = 0
     for j in range(1, len(cells) + 1):
         if j == len(cells) or cells[j]["scenario"] != cells[start]["scenario"]:
-            ax.text((start + j - 1) / 2, 1.02, cells[start]["scenario"], transform=top,
-                    ha="center", va="bottom", fontsize=8, fontweight="bold")  # fmt: skip
-            if j < len(cells):
-                ax.axvline(j - 0.5, color="white", linewidth=3)
+            groups.append((start, j))
             start = j
+    # A scenario's name goes above its columns when it fits there (about 8 bold characters to
+    # a column); else every column names its own scenario, turned up, under the map.
+    fits = all(len(cells[a]["scenario"]) <= GROUP_CHARS_PER_COLUMN * (b - a) for a, b in groups)
+    conditions = [
+        e["condition_label"].replace(" ft/s, ", " ft/s\n").replace(", xcg", "\nxcg") for e in cells
+    ]
+    if fits:
+        ax.set_xticks(range(len(cells)), conditions, fontsize=5.5)
+    else:
+        labels = [f"{e['scenario']}\n{c.replace(chr(10), ', ')}" for e, c in zip(cells, conditions)]
+        ax.set_xticks(range(len(cells)), labels, fontsize=5.5, rotation=90)
+    for a, b in groups:
+        if fits:
+            ax.text((a + b - 1) / 2, 1.02, cells[a]["scenario"], transform=ax.get_xaxis_transform(),
+                    ha="center", va="bottom", fontsize=8, fontweight="bold")  # fmt: skip
+        if b < len(cells):
+            ax.axvline(b - 0.5, color="white", linewidth=3)
     if norm is not None:
         bar = fig.colorbar(image, ax=ax, fraction=0.025, pad=0.01)
         bar.set_label(f"{rep['statistic']} {rep['metric']}", fontsize=7)

@@ -686,7 +686,7 @@ def tuning_markdown(t: dict) -> list[str]:
         )
     family = [(c, f) for c, e in t["entries"].items() for f in e["family"]]
     if family:
-        lines += ["", "Points that kept the family's gains (no iterate met the budget):", ""]
+        lines += ["", "Points that kept the family's gains, and why:", ""]
         lines += [f"- {c}, {f}" for c, f in family]
     return lines
 
